@@ -1,0 +1,1 @@
+"""Motor calibration, distance tables, camera/arena calibration and robot profiles."""

@@ -1,0 +1,1 @@
+"""The PC -> overhead-controller (OHC) serial protocol and the robots' message formats."""

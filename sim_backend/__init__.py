@@ -1,0 +1,1 @@
+"""Everything simulated: the particle study, the Kilobot world, the virtual lab."""

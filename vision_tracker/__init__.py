@@ -1,0 +1,1 @@
+"""AprilTag detection, arena mapping (pixels -> mm) and multi-robot tracking."""
