@@ -1,0 +1,1 @@
+"""The particle study: canonical PSO vs neighbourhood PSO under measurement noise."""

@@ -1,0 +1,43 @@
+"""Writing a particle study's outputs into one folder: runs, summary, figures."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from sim_backend.pso.config import StudyConfig
+from sim_backend.pso.figures import quad_chart
+from sim_backend.pso.study import ChunkResult
+from sim_backend.pso.tables import runs_table, summary_markdown, summary_table
+
+
+@dataclass(frozen=True)
+class StudyOutputs:
+    """Where a study's files went."""
+
+    runs: Path
+    summary_csv: Path
+    summary_md: Path
+    figures: list[Path]
+
+
+def write_study(config: StudyConfig, chunks: list[ChunkResult], out_dir: Path) -> StudyOutputs:
+    """Write runs.parquet, summary.csv, summary.md and figures/<function>.png under ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs = runs_table(config, chunks)
+    summary = summary_table(config, runs)
+    runs_path = out_dir / "runs.parquet"
+    runs.to_parquet(runs_path, index=False)
+    csv_path = out_dir / "summary.csv"
+    summary.to_csv(csv_path, index=False)
+    md_path = out_dir / "summary.md"
+    md_path.write_text(summary_markdown(config, summary))
+    (out_dir / "config.json").write_text(config.model_dump_json(indent=2) + "\n")
+    unit = "mm" if config.setting == "arena" else "units"
+    figures = [
+        quad_chart(runs, function, unit, out_dir / "figures" / f"{function}.png")
+        for function in pd.unique(runs["function"])
+    ]
+    return StudyOutputs(runs=runs_path, summary_csv=csv_path, summary_md=md_path, figures=figures)
