@@ -8,6 +8,7 @@ how many runs, which other scenarios or how many processes a study uses.
 
 from __future__ import annotations
 
+import signal
 import zlib
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -111,7 +112,7 @@ def iter_study(
                 progress(len(result.final_best))
             yield result
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts) as pool:
         futures = [pool.submit(run_chunk, config, s, k) for s, k in tasks]
         try:
             for future in futures:
@@ -120,5 +121,9 @@ def iter_study(
                     progress(len(result.final_best))
                 yield result
         finally:
-            for future in futures:
-                future.cancel()
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _ignore_interrupts() -> None:
+    """Worker processes leave Ctrl-C to the parent, which keeps what finished and stops them."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

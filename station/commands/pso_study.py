@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from station.errors import StationError
+from station.interrupts import StopRequest
 
 QUICK = {"runs": 10, "iterations": 30, "particles": 20, "chunk_runs": 10}
 
@@ -149,15 +150,18 @@ def run_study_to(config, out_dir: Path, workers: int = 1) -> int:
     total = len(scenarios(config)) * config.runs
     chunks = []
     started = time.perf_counter()
-    interrupted = False
-    with tqdm(
-        total=total, unit="run", desc="pso-study", file=sys.stderr, dynamic_ncols=True
-    ) as bar:
+    with (
+        StopRequest("writing the runs finished so far") as stop,
+        tqdm(total=total, unit="run", desc="pso-study", file=sys.stderr, dynamic_ncols=True) as bar,
+    ):
         try:
             for chunk in iter_study(config, workers=workers, progress=bar.update):
                 chunks.append(chunk)
+                if stop.requested:
+                    break
         except KeyboardInterrupt:
-            interrupted = True
+            stop.requested = True
+    interrupted = stop.requested
     elapsed = time.perf_counter() - started
     if not chunks:
         print("pso-study: interrupted before any run finished; nothing written", file=sys.stderr)

@@ -1,9 +1,13 @@
 """``kilostation pso-study`` end to end: files written and read back, and clear errors."""
 
 import json
+import re
 import shutil
+import signal
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import matplotlib.image
@@ -173,3 +177,51 @@ def test_console_script_runs_and_reports_where_outputs_are(tmp_path):
     assert usage.stderr.strip().splitlines() == [
         "kilostation pso-study: error: the following arguments are required: --out"
     ]
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_ctrl_c_keeps_the_finished_runs(tmp_path, workers):
+    """Interrupt a long study once its progress bar shows finished runs: they are written."""
+    script = Path(sys.executable).with_name("kilostation")
+    process = subprocess.Popen(
+        [
+            str(script),
+            "pso-study",
+            "--out",
+            str(tmp_path),
+            "--functions",
+            "rastrigin",
+            "--algorithms",
+            "npso",
+            "--iterations",
+            "3000",
+            "--runs",
+            "40",
+            "--workers",
+            workers,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    stderr = bytearray()
+
+    def collect() -> None:
+        while chunk := process.stderr.read1(4096):
+            stderr.extend(chunk)
+
+    reader = threading.Thread(target=collect)
+    reader.start()
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and not re.search(rb"\| +[1-9]\d*/160", bytes(stderr)):
+        time.sleep(0.1)
+    process.send_signal(signal.SIGINT)
+    out = process.stdout.read().decode()
+    process.wait(timeout=120)
+    reader.join(timeout=10)
+    err = stderr.decode()
+    assert process.returncode == 130, err
+    assert "interrupted: kept" in out
+    runs = pd.read_parquet(tmp_path / "runs.parquet")
+    assert 0 < len(runs) < 160
+    assert len(pd.read_csv(tmp_path / "summary.csv")) >= 1
+    assert "Traceback" not in err
