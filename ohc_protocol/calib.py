@@ -59,7 +59,9 @@ class CalibPayload:
             object.__setattr__(self, "mode", CalibMode(self.mode))
         except ValueError:
             modes = ", ".join(f"{m.value} {m.name}" for m in CalibMode)
-            raise PacketError(f"calibration mode must be one of {modes}; got {self.mode!r}") from None
+            raise PacketError(
+                f"calibration mode must be one of {modes}; got {self.mode!r}"
+            ) from None
         if not isinstance(self.uid, int) or not 0 <= self.uid <= UID_MAX:
             raise PacketError(f"a robot uid is 0..{UID_MAX}, got {self.uid!r}")
         for name in ("turn_left", "turn_right", "straight_left", "straight_right"):

@@ -112,4 +112,3 @@ def load_hex(path: str | Path) -> Program:
     hexfile.padding = 0
     image = hexfile.tobinstr(start=0, size=top + 1)
     return Program(path.name, image)
-

@@ -1,0 +1,133 @@
+"""Uploading a program: BOOT, then passes of the size packet and every page, then STOP.
+
+The OHC never acknowledges, so the host repeats whole passes: a robot that missed part of a
+page gets it on a later pass. Packets are paced at least ``packet_gap_s`` apart (>= 130 ms
+on the hardware: the OHC loses serial bytes while it sends a page with interrupts off).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from ohc_protocol.errors import LinkLostError, UploadInterruptedError
+from ohc_protocol.link import OHCLink
+from ohc_protocol.messages import Message, MessageType
+from ohc_protocol.pacing import Cancel, wait
+from ohc_protocol.packets import ForwardMsg
+from ohc_protocol.program import Program
+
+HARDWARE_MIN_GAP_S = 0.130
+DEFAULT_PASSES = 3
+
+
+class UploadConfig(BaseModel):
+    """How long and how fast to upload (seconds). Give ``passes``, ``duration_s`` or both."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    packet_gap_s: float = Field(HARDWARE_MIN_GAP_S, ge=0.0, le=10.0)
+    passes: int | None = Field(None, ge=1)
+    duration_s: float | None = Field(None, gt=0.0)
+    bootload_s: float = Field(3.0, ge=0.0)
+
+    @model_validator(mode="after")
+    def _default_passes(self) -> UploadConfig:
+        if self.passes is None and self.duration_s is None:
+            object.__setattr__(self, "passes", DEFAULT_PASSES)
+        return self
+
+    @property
+    def below_hardware_pacing(self) -> bool:
+        """True if packets would come faster than a real OHC can take boot pages."""
+        return self.packet_gap_s < HARDWARE_MIN_GAP_S
+
+
+@dataclass(frozen=True)
+class UploadReport:
+    """What an upload did: passes completed, packets sent, wall time (s), why it ended."""
+
+    program: str
+    page_count: int
+    passes_completed: int
+    packets_sent: int
+    elapsed_s: float
+    ended_by: str  # "passes", "time" or "cancel"
+
+    @property
+    def packets_per_pass(self) -> int:
+        return self.page_count + 1
+
+
+def pass_floor_s(page_count: int, packet_gap_s: float = HARDWARE_MIN_GAP_S) -> float:
+    """The least time one pass takes at the given pacing: (pages + size packet) x gap."""
+    return (page_count + 1) * packet_gap_s
+
+
+def upload(
+    link: OHCLink,
+    program: Program,
+    config: UploadConfig | None = None,
+    *,
+    progress: Callable[[int], None] | None = None,
+    cancel: Cancel | None = None,
+) -> UploadReport:
+    """Program the robots in range; ``progress(n)`` after every n packets; STOP at the end.
+
+    Ends after ``config.passes`` passes or ``config.duration_s`` seconds (whichever first),
+    or when ``cancel()`` turns true. STOP is sent on every way out, Ctrl-C included. If the
+    port fails, UploadInterruptedError says how far it got and what the robots are left doing.
+    """
+    config = config or UploadConfig()
+    link.packet_gap_s = config.packet_gap_s
+    packets = program.pass_packets()
+    started = time.monotonic()
+    deadline = started + config.duration_s if config.duration_s is not None else None
+    passes_done = 0
+    sent = 0
+    ended_by = "passes"
+    try:
+        if config.bootload_s > 0:
+            link.send(ForwardMsg(Message.command(MessageType.BOOT)))
+            if not wait(config.bootload_s, cancel):
+                ended_by = "cancel"
+        while ended_by != "cancel" and (config.passes is None or passes_done < config.passes):
+            for packet in packets:
+                if deadline is not None and time.monotonic() >= deadline:
+                    ended_by = "time"
+                    break
+                if not link.wait_turn(cancel):
+                    ended_by = "cancel"
+                    break
+                link.send(packet)
+                sent += 1
+                if progress is not None:
+                    progress(1)
+            else:
+                passes_done += 1
+                continue
+            break
+    except LinkLostError as error:
+        raise UploadInterruptedError(
+            f"{error}; upload of {program.name} stopped after {passes_done} complete passes "
+            f"({sent} packets): robots that did not write every page are still in their "
+            "bootloader (blinking blue), the others run the new program (IDLE)",
+            passes_completed=passes_done,
+            packets_sent=sent,
+        ) from None
+    finally:
+        if not link.closed:
+            with contextlib.suppress(LinkLostError):
+                link.stop_or_explain()
+    return UploadReport(
+        program=program.name,
+        page_count=program.page_count,
+        passes_completed=passes_done,
+        packets_sent=sent,
+        elapsed_s=time.monotonic() - started,
+        ended_by=ended_by,
+    )
