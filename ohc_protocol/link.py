@@ -66,6 +66,7 @@ class OHCLink:
         self.repeating: PacketType | None = None
         self.kept = False
         self.packets_sent = 0
+        self.lost = False
         self._closed = False
 
     @property
@@ -93,6 +94,7 @@ class OHCLink:
             self._serial.write(data)
             self._serial.flush()
         except (serial.SerialException, OSError) as error:
+            self.lost = True
             raise LinkLostError(f"lost the OHC port {self.port} while sending: {error}") from None
         self._pacer.mark()
         self.packets_sent += 1
@@ -154,11 +156,14 @@ class OHCLink:
 
     # -- life cycle ------------------------------------------------------------------------
     def close(self, *, force_stop: bool = False) -> None:
-        """Stop a broadcast this link left running (unless kept on purpose), close the port."""
+        """Stop a broadcast this link left running (unless kept on purpose), close the port.
+
+        A link whose port already failed (``lost``) is only closed: that failure was reported.
+        """
         if self._closed:
             return
         try:
-            if self.repeating is not None and (force_stop or not self.kept):
+            if self.repeating is not None and not self.lost and (force_stop or not self.kept):
                 self.stop_or_explain()
         finally:
             self._closed = True

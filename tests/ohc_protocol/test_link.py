@@ -1,0 +1,143 @@
+"""The serial link: settings, port discovery, broadcasts always ended by STOP, pacing, failures."""
+
+import pytest
+import serial
+from serial.tools.list_ports_common import ListPortInfo
+
+from ohc_protocol.decoder import decode_stream
+from ohc_protocol.errors import LinkLostError, LinkOpenError, PortNotFoundError
+from ohc_protocol.link import OHCLink
+from ohc_protocol.messages import Message, MessageType
+from ohc_protocol.packets import ForwardMsg, LedToggle, Stop
+from ohc_protocol.ports import find_ohc_port
+from tests.ohc_protocol.wire import PtyWire
+
+RUN = ForwardMsg(Message.command(MessageType.RUN))
+
+
+@pytest.fixture
+def wire():
+    pty = PtyWire()
+    yield pty
+    pty.close()
+
+
+def port_info(device, vid=None, pid=None):
+    info = ListPortInfo(device, skip_link_detection=True)
+    info.vid, info.pid = vid, pid
+    return info
+
+
+def loop_bytes(link: OHCLink) -> bytes:
+    return link._serial.read(link._serial.in_waiting)
+
+
+def test_serial_settings_are_38400_8n1_without_flow_control(wire):
+    with OHCLink(wire.port) as link:
+        port = link._serial
+        assert (port.baudrate, port.bytesize, port.parity, port.stopbits) == (38400, 8, "N", 1)
+        assert not (port.xonxoff or port.rtscts or port.dsrdtr)
+
+
+def test_broadcast_is_followed_by_stop(wire):
+    with OHCLink(wire.port, packet_gap_s=0.0) as link:
+        assert link.broadcast(RUN.message, 0.05)
+        assert link.repeating is None
+    assert wire.packets() == [RUN, Stop()]
+
+
+def test_kept_broadcast_on_loop_leaves_no_stop():
+    with OHCLink("loop://", packet_gap_s=0.0) as link:
+        link.broadcast(RUN.message, 0.0, keep=True)
+        assert link.kept and link.repeating == RUN.TYPE
+        assert decode_stream(loop_bytes(link)) == [RUN]
+    # close() left it running on purpose: nothing more was written.
+    assert link.closed
+
+
+def test_unfinished_broadcast_is_stopped_on_close(wire):
+    link = OHCLink(wire.port, packet_gap_s=0.0)
+    link.send(RUN)
+    link.close()
+    assert wire.packets() == [RUN, Stop()]
+
+
+def test_exception_inside_the_block_stops_even_a_kept_broadcast(wire):
+    with pytest.raises(RuntimeError), OHCLink(wire.port, packet_gap_s=0.0) as link:
+        link.broadcast(RUN.message, 0.0, keep=True)
+        raise RuntimeError("trial failed")
+    assert wire.packets() == [RUN, Stop()]
+
+
+def test_ctrl_c_during_a_broadcast_sends_stop(wire):
+    def ctrl_c():
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt), OHCLink(wire.port, packet_gap_s=0.0) as link:
+        link.broadcast(RUN.message, 5.0, cancel=ctrl_c)
+    assert wire.packets() == [RUN, Stop()]
+
+
+def test_cancelled_broadcast_stops_early_even_with_keep(wire):
+    with OHCLink(wire.port, packet_gap_s=0.0) as link:
+        assert not link.broadcast(RUN.message, 5.0, keep=True, cancel=lambda: True)
+    assert wire.packets() == [RUN, Stop()]
+
+
+def test_packets_are_paced_start_to_start(wire):
+    with OHCLink(wire.port, packet_gap_s=0.13) as link:
+        for _ in range(3):
+            link.send(LedToggle())
+    assert wire.packets() == [LedToggle()] * 3
+    times = [t for t, _ in wire.received]
+    assert len(times) == 3
+    assert min(b - a for a, b in zip(times, times[1:], strict=False)) >= 0.12
+
+
+def test_port_vanishing_is_a_link_error_naming_the_port(wire):
+    link = OHCLink(wire.port, packet_gap_s=0.0)
+    link.send(RUN)
+    wire.vanish()
+    with pytest.raises(LinkLostError, match=f"lost the OHC port {wire.port}"):
+        link.send(Stop())
+    with pytest.raises(LinkLostError, match="could not send STOP.*still be repeating FORWARDMSG"):
+        link.stop_or_explain()
+    link.close()  # the failure was reported once; closing a lost link is quiet
+    assert link.closed and link.lost
+
+
+def test_unopenable_port_names_it(tmp_path):
+    with pytest.raises(LinkOpenError, match="cannot open serial port .*ttyNOPE"):
+        OHCLink(str(tmp_path / "ttyNOPE"))
+    with pytest.raises(LinkOpenError, match="nosuch://x"):
+        OHCLink("nosuch://x")
+
+
+def test_finds_the_one_ftdi_port():
+    ports = [port_info("/dev/ttyS0"), port_info("/dev/ttyUSB3", 0x0403, 0x6001)]
+    assert find_ohc_port(ports) == "/dev/ttyUSB3"
+
+
+def test_no_ohc_lists_what_is_there():
+    ports = [port_info("/dev/ttyS0"), port_info("/dev/ttyACM0", 0x2341, 0x0043)]
+    with pytest.raises(
+        PortNotFoundError, match=r"no OHC found .*/dev/ttyS0; /dev/ttyACM0 2341:0043"
+    ):
+        find_ohc_port(ports)
+    with pytest.raises(PortNotFoundError, match="serial ports present: none"):
+        find_ohc_port([])
+
+
+def test_several_ohcs_are_listed():
+    ports = [port_info(f"/dev/ttyUSB{i}", 0x0403, 0x6001) for i in range(2)]
+    with pytest.raises(
+        PortNotFoundError, match=r"2 possible OHCs found \(/dev/ttyUSB0, /dev/ttyUSB1\)"
+    ):
+        find_ohc_port(ports)
+
+
+def test_loop_url_reads_back_exact_bytes():
+    with OHCLink("loop://", packet_gap_s=0.0) as link:
+        link.send(LedToggle())
+        assert loop_bytes(link) == LedToggle().encode()
+    assert isinstance(serial.serial_for_url("loop://"), serial.SerialBase)

@@ -1,0 +1,116 @@
+"""Upload: BOOT, passes of size packet + pages, pacing, cancel, STOP on every way out."""
+
+import threading
+
+import pytest
+from pydantic import ValidationError
+
+from ohc_protocol.errors import UploadInterruptedError
+from ohc_protocol.link import OHCLink
+from ohc_protocol.messages import Message, MessageType, boot_size_message
+from ohc_protocol.packets import BootPage, ForwardMsg, Stop
+from ohc_protocol.program import Program
+from ohc_protocol.upload import UploadConfig, pass_floor_s, upload
+from tests.ohc_protocol.wire import PtyWire
+
+IMAGE = bytes((7 * i) % 251 for i in range(300))
+PROGRAM = Program("test.hex", IMAGE)
+BOOT = ForwardMsg(Message.command(MessageType.BOOT))
+ONE_PASS = [
+    ForwardMsg(boot_size_message(3)),
+    *(BootPage(i, PROGRAM.page(i)) for i in range(3)),
+]
+
+
+@pytest.fixture
+def wire():
+    pty = PtyWire()
+    yield pty
+    pty.close()
+
+
+def test_upload_sends_boot_then_passes_then_stop(wire):
+    config = UploadConfig(packet_gap_s=0.01, passes=2, bootload_s=0.05)
+    counted = []
+    with OHCLink(wire.port) as link:
+        report = upload(link, PROGRAM, config, progress=counted.append)
+    assert wire.packets() == [BOOT, *ONE_PASS, *ONE_PASS, Stop()]
+    assert b"".join(p.data for p in ONE_PASS[1:])[: len(IMAGE)] == IMAGE
+    assert (report.passes_completed, report.packets_sent, report.ended_by) == (2, 8, "passes")
+    assert sum(counted) == 8
+
+
+def test_upload_paces_every_packet_including_stop(wire):
+    config = UploadConfig(packet_gap_s=0.13, passes=1, bootload_s=0.0)
+    with OHCLink(wire.port) as link:
+        report = upload(link, PROGRAM, config)
+    assert wire.packets() == [*ONE_PASS, Stop()]
+    times = [t for t, _ in wire.received]
+    assert min(b - a for a, b in zip(times, times[1:], strict=False)) >= 0.12
+    assert report.elapsed_s >= pass_floor_s(3, 0.13) - 0.13 - 0.01
+
+
+def test_upload_for_a_time_ends_mid_pass(wire):
+    config = UploadConfig(packet_gap_s=0.05, duration_s=0.3, bootload_s=0.0)
+    with OHCLink(wire.port) as link:
+        report = upload(link, PROGRAM, config)
+    packets = wire.packets()
+    assert report.ended_by == "time" and packets[-1] == Stop()
+    assert 3 <= report.packets_sent <= 8 and len(packets) == report.packets_sent + 1
+
+
+def test_cancel_ends_with_stop(wire):
+    cancelled = threading.Event()
+
+    def progress(_count):
+        cancelled.set()
+
+    with OHCLink(wire.port) as link:
+        report = upload(
+            link,
+            PROGRAM,
+            UploadConfig(packet_gap_s=0.01, passes=5, bootload_s=0.0),
+            progress=progress,
+            cancel=cancelled.is_set,
+        )
+    assert report.ended_by == "cancel" and report.packets_sent == 1
+    assert wire.packets() == [ONE_PASS[0], Stop()]
+
+
+def test_ctrl_c_mid_upload_still_sends_stop(wire):
+    def ctrl_c(_count):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt), OHCLink(wire.port) as link:
+        upload(link, PROGRAM, UploadConfig(packet_gap_s=0.01, bootload_s=0.0), progress=ctrl_c)
+    assert wire.packets() == [ONE_PASS[0], Stop()]
+
+
+def test_port_vanishing_mid_upload_says_how_far_it_got(wire):
+    seen = []
+
+    def vanish_after_pass(count):
+        seen.append(count)
+        if len(seen) == len(ONE_PASS) + 1:
+            wire.vanish()
+
+    expected = pytest.raises(UploadInterruptedError, match="still in their bootloader")
+    with expected as error, OHCLink(wire.port) as link:
+        upload(
+            link,
+            PROGRAM,
+            UploadConfig(packet_gap_s=0.01, passes=3, bootload_s=0.0),
+            progress=vanish_after_pass,
+        )
+    assert error.value.passes_completed == 1 and error.value.packets_sent == 5
+    assert wire.port in str(error.value)
+
+
+def test_config_refuses_unknown_keys_and_bad_values():
+    with pytest.raises(ValidationError, match="extra"):
+        UploadConfig(gap=0.2)
+    with pytest.raises(ValidationError, match="passes"):
+        UploadConfig(passes=0)
+    assert UploadConfig().passes == 3 and not UploadConfig().below_hardware_pacing
+    assert UploadConfig(packet_gap_s=0.05).below_hardware_pacing
+    assert UploadConfig(duration_s=10).passes is None

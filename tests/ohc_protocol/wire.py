@@ -1,0 +1,59 @@
+"""A real pseudo-terminal standing in for the OHC's port: records every byte, with times."""
+
+from __future__ import annotations
+
+import os
+import select
+import threading
+import time
+import tty
+
+from ohc_protocol.decoder import StreamDecoder
+
+
+class PtyWire:
+    """Opens a pty pair; ``port`` is the slave path to give the link. A thread reads the master
+    side and feeds a StreamDecoder, keeping ``(monotonic time, packet)`` for every packet."""
+
+    def __init__(self) -> None:
+        self.master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        # Holding the slave open keeps the master readable between the link's open and close.
+        self.port = os.ttyname(self._slave)
+        self.decoder = StreamDecoder()
+        self.received: list[tuple[float, object]] = []
+        self.raw = bytearray()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, daemon=True)
+        self._thread.start()
+
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.master], [], [], 0.02)
+            if not ready:
+                continue
+            try:
+                chunk = os.read(self.master, 4096)
+            except OSError:
+                return
+            now = time.monotonic()
+            self.raw += chunk
+            for packet in self.decoder.feed(chunk):
+                self.received.append((now, packet))
+
+    def packets(self, settle_s: float = 0.1) -> list:
+        """The packets received so far, after letting in-flight bytes arrive."""
+        time.sleep(settle_s)
+        return [packet for _, packet in self.received]
+
+    def vanish(self) -> None:
+        """Close the master side: the port goes away for whoever has it open."""
+        self._stop.set()
+        self._thread.join()
+        os.close(self.master)
+        os.close(self._slave)
+        self.master = -1
+
+    def close(self) -> None:
+        if self.master >= 0:
+            self.vanish()
