@@ -1,0 +1,37 @@
+"""The debug-serial reader: whole lines, line endings stripped, timestamps from first byte."""
+
+import os
+import threading
+import tty
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ohc_protocol.debug_serial import DebugSerialReader, split_lines
+
+
+@given(
+    st.lists(st.text(alphabet=st.characters(exclude_characters="\r\n"), max_size=20), max_size=6)
+)
+def test_split_lines_keeps_every_line(texts):
+    raw = "".join(text + "\r\n" for text in texts).encode()
+    complete, rest = split_lines(raw + b"partial")
+    assert [line.decode() for line in complete] == texts and rest == b"partial"
+
+
+def test_lines_split_across_reads_and_stamped_when_they_began():
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    try:
+        with DebugSerialReader(os.ttyname(slave)) as reader:
+            os.write(master, b"first ha")
+            later = threading.Timer(0.2, os.write, (master, b"lf\nsecond\nunterminated"))
+            later.start()
+            got = list(reader.lines(duration_s=0.6))
+            later.join()
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert [line.text for line in got] == ["first half", "second", "unterminated"]
+    assert got[0].t_s < 0.15 and got[1].t_s >= 0.15
+    assert got[0].unix_s <= got[1].unix_s
