@@ -1,1 +1,2 @@
-"""The virtual lab: a virtual OHC on a pty, a "physical" world with per-robot quirks, a virtual camera."""
+"""The virtual lab: a virtual OHC on a pty with virtual robots (kilolib's state machine and
+bootloader); the "physical" world and the virtual camera live beside it."""
