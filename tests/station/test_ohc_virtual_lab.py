@@ -1,0 +1,148 @@
+"""The OHC link and `kilostation ohc` against the virtual OHC: real pty, real bytes, virtual robots."""
+
+import threading
+
+import pytest
+from intelhex import IntelHex
+
+from ohc_protocol.link import OHCLink
+from ohc_protocol.program import load_hex
+from ohc_protocol.upload import UploadConfig, upload
+from station.cli import main
+
+virtual_ohc = pytest.importorskip(
+    "sim_backend.virtual_lab.ohc", reason="the virtual OHC (sim_backend.virtual_lab) is not there"
+)
+VirtualOHC = virtual_ohc.VirtualOHC
+
+
+def hex_program(path, pages: int, seed: int = 3):
+    """Write a real Intel-HEX file of ``pages`` pages (last one partial) and load it back."""
+    data = bytes((seed * 31 + 17 * i) % 256 for i in range(pages * 128 - 40))
+    hexfile = IntelHex()
+    hexfile.frombytes(data, offset=0)
+    hexfile.write_hex_file(str(path))
+    return load_hex(path)
+
+
+def holds(robot, program) -> bool:
+    """The robot runs the program: every page written, exact bytes in flash, waiting in IDLE."""
+    image = program.padded()
+    return (
+        robot.state == "IDLE"
+        and robot.program_pages == program.page_count
+        and robot.flash[: len(image)] == image
+    )
+
+
+def test_upload_to_30_robots_at_5_percent_ir_loss(tmp_path):
+    program = hex_program(tmp_path / "prog.hex", pages=2)
+    with VirtualOHC(robots=30, ir_loss=0.05, seed=1) as lab:
+
+        def everyone_done() -> bool:
+            return all(holds(robot, program) for robot in lab.robots)
+
+        with OHCLink(lab.port) as link:
+            report = upload(
+                link, program, UploadConfig(passes=60, bootload_s=0.3), cancel=everyone_done
+            )
+        assert report.ended_by == "cancel", (
+            f"not every robot programmed in {report.passes_completed} passes"
+        )
+        assert lab.wait_until(lambda lab: lab.status()["ohc"]["broadcast"] is None, 2.0)
+        assert all(holds(robot, program) for robot in lab.robots)
+
+
+def test_sending_without_pacing_loses_pages(tmp_path):
+    program = hex_program(tmp_path / "prog.hex", pages=4)
+    with VirtualOHC(robots=5, ir_loss=0.0, seed=2) as lab, OHCLink(lab.port) as link:
+        upload(link, program, UploadConfig(packet_gap_s=0.0, passes=1, bootload_s=0.2))
+        assert lab.wait_until(lambda lab: lab.status()["ohc"]["broadcast"] is None, 2.0)
+        assert lab.status()["ohc"]["bytes_lost"] > 0
+        assert not any(holds(robot, program) for robot in lab.robots)
+        # The same single pass at the OHC's pacing programs everyone.
+        upload(link, program, UploadConfig(passes=1, bootload_s=0.0))
+        assert lab.wait_until(lambda lab: all(holds(r, program) for r in lab.robots), 2.0)
+
+
+def test_cli_upload_programs_the_virtual_swarm(tmp_path, capsys):
+    program = hex_program(tmp_path / "blink.hex", pages=2)
+    with VirtualOHC(robots=10, ir_loss=0.0, seed=4) as lab:
+        argv = ["ohc", "upload", str(tmp_path / "blink.hex"), "--port", lab.port, "--passes", "1"]
+        assert main([*argv, "--bootload-s", "0.3"]) == 0
+        assert lab.wait_until(lambda lab: all(holds(r, program) for r in lab.robots), 2.0)
+        assert lab.status()["ohc"]["broadcast"] is None
+    assert "1 complete passes" in capsys.readouterr().out
+
+
+def ohc(lab, *argv: str) -> int:
+    """Run one `kilostation ohc` command on the lab's port with a short broadcast."""
+    duration = [] if argv[0] in ("stop", "led") or "--duration" in argv else ["--duration", "0.15"]
+    return main(["ohc", *argv, "--port", lab.port, *duration])
+
+
+def all_in(lab, state: str) -> bool:
+    return lab.wait_until(lambda lab: set(lab.states()) == {state}, 1.0)
+
+
+def test_each_command_changes_the_robots_as_kilolib_does(capsys):
+    with VirtualOHC(robots=8, ir_loss=0.0, seed=5, wake_interval_s=0.3) as lab:
+        assert all_in(lab, "IDLE")
+        assert ohc(lab, "run") == 0 and all_in(lab, "RUNNING")
+        assert ohc(lab, "pause") == 0 and all_in(lab, "IDLE")
+        assert ohc(lab, "run") == 0 and all_in(lab, "RUNNING")
+        assert all(robot.setup_runs == 1 for robot in lab.robots)  # pause then RUN resumes loop()
+        assert ohc(lab, "voltage") == 0 and all_in(lab, "BATTERY")
+        assert ohc(lab, "charge") == 0 and all_in(lab, "CHARGING")
+        assert ohc(lab, "sleep") == 0 and all_in(lab, "SLEEPING")
+        # Sleeping robots listen once per wake interval (0.3 s here): WAKEUP must outlast it.
+        assert ohc(lab, "wakeup", "--duration", "0.5") == 0 and all_in(lab, "IDLE")
+        assert ohc(lab, "reset") == 0 and all_in(lab, "IDLE")
+
+        assert ohc(lab, "bootload") == 0 and all_in(lab, "BOOTLOADER")
+        # A robot in its bootloader that hears any other message returns to its old program.
+        assert ohc(lab, "send", "0102", "--type", "3") == 0 and all_in(lab, "IDLE")
+        assert ohc(lab, "send", "0102", "--type", "3") == 0
+        assert all(robot.last_message == (3, b"\x01\x02" + bytes(7)) for robot in lab.robots)
+
+        assert ohc(lab, "calib", "uid", "77") == 0 and all_in(lab, "MOVING")
+        assert ohc(lab, "calib", "left", "70") == 0
+        assert ohc(lab, "calib", "right", "66") == 0
+        assert ohc(lab, "calib", "straight", "61", "63") == 0
+        assert all(robot.motion == "STRAIGHT" for robot in lab.robots)
+        assert ohc(lab, "calib", "save") == 0 and all_in(lab, "IDLE")
+        saved = {
+            "uid": 77,
+            "turn_left": 70,
+            "turn_right": 66,
+            "straight_left": 61,
+            "straight_right": 63,
+        }
+        assert all(robot.saved_calibration == saved for robot in lab.robots)
+
+        led = lab.status()["ohc"]["led"]
+        assert ohc(lab, "led") == 0
+        assert lab.wait_until(lambda lab: lab.status()["ohc"]["led"] != led, 1.0)
+
+        assert ohc(lab, "run", "--duration", "0", "--keep") == 0
+        assert lab.wait_until(lambda lab: lab.status()["ohc"]["broadcast"] is not None, 1.0)
+        assert ohc(lab, "stop") == 0
+        assert lab.wait_until(lambda lab: lab.status()["ohc"]["broadcast"] is None, 1.0)
+    capsys.readouterr()
+
+
+def test_port_vanishing_mid_upload_is_a_clear_error(tmp_path, capsys):
+    hex_program(tmp_path / "big.hex", pages=40)
+    with VirtualOHC(robots=6, ir_loss=0.0, seed=6) as lab:
+        closer = threading.Timer(0.9, lab.close)
+        closer.start()
+        status = main(
+            ["ohc", "upload", str(tmp_path / "big.hex"), "--port", lab.port, "--bootload-s", "0.3"]
+        )
+        closer.join()
+        states = set(lab.states())
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert status == 2
+    assert err.startswith("kilostation ohc: error: lost the OHC port")
+    assert "0 complete passes" in err and "still in their bootloader" in err
+    assert states == {"BOOTLOADER"}
