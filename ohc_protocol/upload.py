@@ -83,6 +83,7 @@ def upload(
     port fails, UploadInterruptedError says how far it got and what the robots are left doing.
     """
     config = config or UploadConfig()
+    previous_gap_s = link.packet_gap_s
     link.packet_gap_s = config.packet_gap_s
     packets = program.pass_packets()
     started = time.monotonic()
@@ -123,6 +124,7 @@ def upload(
         if not link.closed:
             with contextlib.suppress(LinkLostError):
                 link.stop_or_explain()
+        link.packet_gap_s = previous_gap_s
     return UploadReport(
         program=program.name,
         page_count=program.page_count,

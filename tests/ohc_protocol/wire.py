@@ -23,6 +23,7 @@ class PtyWire:
         self.decoder = StreamDecoder()
         self.received: list[tuple[float, object]] = []
         self.raw = bytearray()
+        self.reply = b""  # written back after each packet, like a device that answers
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._serve, daemon=True)
         self._thread.start()
@@ -40,6 +41,8 @@ class PtyWire:
             self.raw += chunk
             for packet in self.decoder.feed(chunk):
                 self.received.append((now, packet))
+                if self.reply:
+                    os.write(self.master, self.reply)
 
     def packets(self, settle_s: float = 0.1) -> list:
         """The packets received so far, after letting in-flight bytes arrive."""

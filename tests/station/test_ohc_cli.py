@@ -235,3 +235,10 @@ def test_console_script_runs_in_a_subprocess(wire, tmp_path):
     )
     assert done.returncode == 2
     one_line_error(done.stderr, "none.hex")
+
+
+def test_a_device_that_replies_gets_the_old_firmware_warning(wire, capsys):
+    wire.reply = b"?"
+    assert main(["ohc", "run", "--port", wire.port, "--duration", "0.2"]) == 0
+    err = capsys.readouterr().err
+    assert "received 2 bytes" in err and "pre-2013 firmware" in err  # after RUN and STOP
