@@ -1,6 +1,7 @@
 """`kilostation ohc ...` end to end through a real pty: the bytes each command puts on the wire."""
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -241,4 +242,5 @@ def test_a_device_that_replies_gets_the_old_firmware_warning(wire, capsys):
     wire.reply = b"?"
     assert main(["ohc", "run", "--port", wire.port, "--duration", "0.2"]) == 0
     err = capsys.readouterr().err
-    assert "received 2 bytes" in err and "pre-2013 firmware" in err  # after RUN and STOP
+    # One byte answers RUN; the answer to STOP may or may not be in by the time of the check.
+    assert re.search(r"received [12] bytes from", err) and "pre-2013 firmware" in err
