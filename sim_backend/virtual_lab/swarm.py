@@ -82,6 +82,7 @@ class Swarm:
         """Start the program in flash (power-on, RESET, bootloader exit): kilo_init's IDLE."""
         self.state[mask] = s.IDLE
         self.has_setup[mask] = False
+        self.setup_runs[mask] = 0
         self.uid[mask] = ee.read_uid(self.eeprom[mask])
         addresses = list(ee.MOTOR_ADDRESSES.values())
         self.motor_values[mask] = self.eeprom[mask][:, addresses]

@@ -1,0 +1,77 @@
+"""`kilostation virtual-lab`: serves a pty that robots answer on, and stops cleanly on Ctrl-C."""
+
+import select
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from station.cli import main
+from tests.sim_backend.virtual_lab.wire import command, open_port, packet
+
+KILOSTATION = Path(sys.executable).parent / "kilostation"
+
+
+def read_line(process, timeout_s=10.0):
+    """The next stdout line of ``process`` (fails the test after ``timeout_s``)."""
+    ready, _, _ = select.select([process.stdout], [], [], timeout_s)
+    assert ready, "no output from kilostation virtual-lab"
+    return process.stdout.readline().rstrip("\n")
+
+
+def test_console_script_serves_a_pty_and_stops_on_sigint():
+    process = subprocess.Popen(
+        [str(KILOSTATION), "virtual-lab", "--robots", "5", "--ir-loss", "0", "--refresh", "0.2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        first = read_line(process)
+        assert first.startswith("virtual OHC with 5 robots on ")
+        path = first.rsplit(" ", 1)[1]
+        with open_port(path) as port:
+            port.write(command(0x88))  # RUN
+            for _ in range(50):
+                line = read_line(process)
+                if "RUNNING 5" in line:
+                    break
+            else:
+                pytest.fail("robots never shown RUNNING")
+            assert "repeating RUN" in line
+            port.write(packet(0))  # STOP
+            time.sleep(0.3)
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=10)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0, err
+    last = out.strip().splitlines()[-1]
+    assert last.startswith("stopped; last status: RUNNING 5 | ohc: quiet")
+    assert err == ""
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["--ir-loss", "1.5"], "ir_loss: Input should be less than or equal to 1"),
+        (["--robots", "0"], "robots: Input should be greater than or equal to 1"),
+        (["--refresh", "0"], "--refresh must be positive, got 0.0"),
+    ],
+)
+def test_bad_values_are_one_line_errors(argv, expected, capsys):
+    assert main(["virtual-lab", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("kilostation virtual-lab: error: ") and expected in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_bad_option_type_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as caught:
+        main(["virtual-lab", "--robots", "many"])
+    assert caught.value.code == 2
+    assert "argument --robots: invalid int value: 'many'" in capsys.readouterr().err
