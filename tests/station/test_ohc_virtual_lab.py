@@ -1,6 +1,12 @@
 """The OHC link and `kilostation ohc` against the virtual OHC: real pty, real bytes, virtual robots."""
 
+import select
+import signal
+import subprocess
+import sys
 import threading
+import time
+from pathlib import Path
 
 import pytest
 from intelhex import IntelHex
@@ -146,3 +152,33 @@ def test_port_vanishing_mid_upload_is_a_clear_error(tmp_path, capsys):
     assert err.startswith("kilostation ohc: error: lost the OHC port")
     assert "0 complete passes" in err and "still in their bootloader" in err
     assert states == {"BOOTLOADER"}
+
+
+def test_console_scripts_ohc_against_kilostation_virtual_lab():
+    """Two processes, as a user runs them: `kilostation virtual-lab`, then `kilostation ohc run`."""
+    script = str(Path(sys.executable).parent / "kilostation")
+    lab = subprocess.Popen(
+        [script, "virtual-lab", "--robots", "4", "--ir-loss", "0", "--refresh", "0.2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        ready, _, _ = select.select([lab.stdout], [], [], 20.0)
+        assert ready, "kilostation virtual-lab printed nothing"
+        port = lab.stdout.readline().split()[-1]
+        done = subprocess.run(
+            [script, "ohc", "run", "--port", port, "--duration", "0.3"],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert done.returncode == 0, done.stderr
+        assert f"sent RUN on {port} for 0.3 s, then STOP" in done.stdout
+        time.sleep(0.5)
+        lab.send_signal(signal.SIGINT)
+        out, _ = lab.communicate(timeout=20)
+    finally:
+        if lab.poll() is None:
+            lab.kill()
+    assert out.strip().splitlines()[-1].startswith("stopped; last status: RUNNING 4 | ohc: quiet")
