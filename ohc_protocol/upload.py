@@ -89,30 +89,20 @@ def upload(
     started = time.monotonic()
     deadline = started + config.duration_s if config.duration_s is not None else None
     passes_done = 0
-    sent = 0
-    ended_by = "passes"
+    ended_by: str | None = None
+    first_packet = link.packets_sent
     try:
         if config.bootload_s > 0:
             link.send(ForwardMsg(Message.command(MessageType.BOOT)))
+            first_packet = link.packets_sent
             if not wait(config.bootload_s, cancel):
                 ended_by = "cancel"
-        while ended_by != "cancel" and (config.passes is None or passes_done < config.passes):
-            for packet in packets:
-                if deadline is not None and time.monotonic() >= deadline:
-                    ended_by = "time"
-                    break
-                if not link.wait_turn(cancel):
-                    ended_by = "cancel"
-                    break
-                link.send(packet)
-                sent += 1
-                if progress is not None:
-                    progress(1)
-            else:
-                passes_done += 1
-                continue
-            break
+        while ended_by is None and (config.passes is None or passes_done < config.passes):
+            ended_by = _send_pass(link, packets, deadline, cancel, progress)
+            passes_done += ended_by is None
+        sent = link.packets_sent - first_packet
     except LinkLostError as error:
+        sent = link.packets_sent - first_packet
         raise UploadInterruptedError(
             f"{error}; upload of {program.name} stopped after {passes_done} complete passes "
             f"({sent} packets): robots that did not write every page are still in their "
@@ -131,5 +121,24 @@ def upload(
         passes_completed=passes_done,
         packets_sent=sent,
         elapsed_s=time.monotonic() - started,
-        ended_by=ended_by,
+        ended_by=ended_by or "passes",
     )
+
+
+def _send_pass(
+    link: OHCLink,
+    packets: list,
+    deadline: float | None,
+    cancel: Cancel | None,
+    progress: Callable[[int], None] | None,
+) -> str | None:
+    """Send one pass, paced; why it ended early ("time", "cancel"), or None when complete."""
+    for packet in packets:
+        if deadline is not None and time.monotonic() >= deadline:
+            return "time"
+        if not link.wait_turn(cancel):
+            return "cancel"
+        link.send(packet)
+        if progress is not None:
+            progress(1)
+    return None
