@@ -9,10 +9,11 @@ from hypothesis import strategies as st
 
 from ohc_protocol.debug_serial import DebugSerialReader, split_lines
 
+# Printable text of a line: any character UTF-8 can carry except the line endings.
+TEXT = st.characters(exclude_categories=("Cs",), exclude_characters="\r\n")
 
-@given(
-    st.lists(st.text(alphabet=st.characters(exclude_characters="\r\n"), max_size=20), max_size=6)
-)
+
+@given(st.lists(st.text(alphabet=TEXT, max_size=20), max_size=6))
 def test_split_lines_keeps_every_line(texts):
     raw = "".join(text + "\r\n" for text in texts).encode()
     complete, rest = split_lines(raw + b"partial")
