@@ -96,6 +96,7 @@ def run_case(program, robots: int, loss: float, max_passes: int, gap_s: float) -
         "robots_exact_image": int(exact),
         "pages_written_fraction": round(written / (robots * program.page_count), 4),
         "bytes_lost_on_serial": status["ohc"]["bytes_lost"],
+        "model_pages_fraction": round(1.0 - (1.0 - (1.0 - loss) ** PARTS_PER_PAGE) ** passes, 4),
         "model_expected_passes": round(expected_passes(robots * program.page_count, loss), 1),
     }
 
@@ -130,8 +131,9 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{loss:5.0%} loss: {state}; {result['passes']} passes in {result['wall_s']} s "
             f"(floor {result['floor_s']} s), {result['robots_programmed']}/{args.robots} robots, "
-            f"{result['pages_written_fraction']:.1%} of pages; model expects "
-            f"{result['model_expected_passes']} passes",
+            f"{result['pages_written_fraction']:.1%} of pages (model "
+            f"{result['model_pages_fraction']:.1%}); model expects "
+            f"{result['model_expected_passes']} passes in all",
             file=sys.stderr,
         )
     for result in results:

@@ -141,3 +141,12 @@ def test_loop_url_reads_back_exact_bytes():
         link.send(LedToggle())
         assert loop_bytes(link) == LedToggle().encode()
     assert isinstance(serial.serial_for_url("loop://"), serial.SerialBase)
+
+
+def test_spy_url_logs_the_wire(wire, tmp_path):
+    log = tmp_path / "wire.txt"
+    with OHCLink(f"spy://{wire.port}?file={log}", packet_gap_s=0.0) as link:
+        link.send(LedToggle())
+    assert wire.packets() == [LedToggle()]
+    text = log.read_text()
+    assert "TX" in text and "55 01 00" in text
