@@ -372,9 +372,11 @@ def run_upload(args) -> int:
             file=sys.stderr,
         )
     per_pass = program.page_count + 1
-    total = per_pass * config.passes if config.passes is not None else None
+    total = _packet_total(per_pass, config)
     cancelled = threading.Event()
-    previous = signal.signal(signal.SIGINT, lambda *_: cancelled.set())
+    # Ctrl-C cancels between packets, so the upload ends with STOP and its report.
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, lambda *_: cancelled.set()) if in_main else None
     try:
         with _open(args) as link, tqdm(total=total, unit="pkt", desc="upload") as bar:
 
@@ -388,7 +390,8 @@ def run_upload(args) -> int:
 
             report = upload(link, program, config, progress=advance, cancel=cancelled.is_set)
     finally:
-        signal.signal(signal.SIGINT, previous)
+        if in_main:
+            signal.signal(signal.SIGINT, previous)
     print(
         f"{program.name}: {program.page_count} pages (sha256 {program.sha256[:12]}), "
         f"{report.passes_completed} complete passes, {report.packets_sent} packets in "
@@ -402,6 +405,16 @@ def run_upload(args) -> int:
         f"`kilostation ohc upload --no-bootload {args.file}` for more passes"
     )
     return 0
+
+
+def _packet_total(per_pass: int, config) -> int | None:
+    """Packets the upload will send, for the progress bar's ETA (None: unknown)."""
+    totals = []
+    if config.passes is not None:
+        totals.append(per_pass * config.passes)
+    if config.duration_s is not None and config.packet_gap_s > 0:
+        totals.append(int(config.duration_s / config.packet_gap_s))
+    return min(totals) if totals else None
 
 
 def run_debug(args) -> int:
