@@ -90,7 +90,7 @@ class CalibPayload:
         if message.type != MessageType.CALIB:
             raise PacketError(f"not a CALIB message: type 0x{message.type:02X}")
         d = message.data
-        return cls(CalibMode(d[0]) if d[0] <= 4 else d[0], d[1] | d[2] << 8, d[3], d[4], d[5], d[6])
+        return cls(d[0], d[1] | d[2] << 8, d[3], d[4], d[5], d[6])
 
 
 def calib_uid(uid: int) -> CalibPayload:

@@ -70,9 +70,6 @@ class Stop:
 
     TYPE: ClassVar[PacketType] = PacketType.STOP
 
-    def payload(self) -> bytes:
-        return b""
-
     def encode(self) -> bytes:
         return frame(self.TYPE)
 
