@@ -10,7 +10,8 @@ class VirtualLabConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, title="virtual lab options")
 
-    robots: int = Field(30, ge=1, le=10_000, description="number of virtual robots")
+    # Each robot keeps a 28 KiB flash image: 1000 robots hold 28 MB.
+    robots: int = Field(30, ge=1, le=1000, description="number of virtual robots")
     ir_loss: float = Field(0.0, ge=0.0, le=1.0, description="chance each robot misses a message")
     seed: int | None = Field(0, description="seed of the loss draws and the factory data")
     wake_interval_s: float = Field(8.0, gt=0.0, description="a sleeping robot's wake-up period")

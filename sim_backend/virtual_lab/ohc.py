@@ -101,6 +101,16 @@ class VirtualOHC:
         self._pty.close()
 
     @property
+    def swarm(self) -> Swarm:
+        """The robots' arrays (robots, ...), for vectorised readers; hold ``lock`` while reading."""
+        return self._swarm
+
+    @property
+    def lock(self) -> threading.RLock:
+        """The lock the service thread holds while it changes the swarm."""
+        return self._lock
+
+    @property
     def closed(self) -> bool:
         """Whether ``close`` was called."""
         return self._closed

@@ -111,6 +111,18 @@ def test_boot_restarts_the_bootloader():
     assert s.boot.page_count[0] == 0 and not s.boot.written.any() and s.boot.page_total[0] == 220
 
 
+def test_readuid_turns_robots_whose_uid_has_the_bit():
+    s = swarm(3)  # uids 1, 2, 3
+    everyone(s, msg(m.MSG_READUID, bytes([1])))
+    assert (s.state == 6).all()
+    assert list(s.motion) == [0, 1, 1]
+    assert [tuple(x) for x in s.motors()] == [
+        (0, 0),
+        (s.motor_values[1, 0], 0),
+        (s.motor_values[2, 0], 0),
+    ]
+
+
 def test_bad_crc_is_ignored():
     s = swarm()
     bad = bytearray(msg(m.MSG_RUN))
