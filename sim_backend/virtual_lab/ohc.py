@@ -10,7 +10,6 @@ from __future__ import annotations
 import select
 import threading
 import time
-import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -82,13 +81,6 @@ class VirtualOHC:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-    def __del__(self) -> None:
-        if not getattr(self, "_closed", True):
-            warnings.warn(
-                f"VirtualOHC on {self.port} was never closed", ResourceWarning, stacklevel=1
-            )
-            self.close()
 
     def close(self) -> None:
         """Stop serving and close the pty (the port vanishes for whoever has it open)."""

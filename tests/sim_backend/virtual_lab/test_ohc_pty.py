@@ -233,3 +233,13 @@ def test_bad_options_name_the_option():
         VirtualOHC(robots=3, ir_loss=1.5)
     with pytest.raises(ValidationError, match="uids"):
         VirtualOHC(robots=3, uids=[1, 1, 2])
+
+
+def test_a_failed_service_thread_is_reported():
+    from sim_backend.errors import LabFailedError
+
+    with VirtualOHC(robots=2) as lab:
+        os.close(lab._pty.master)  # the pty goes away under the running OHC
+        with pytest.raises(LabFailedError, match="stopped"):
+            lab.wait_until(lambda lab: False, 1.0)
+        lab._pty.master = os.open(os.devnull, os.O_RDONLY)  # let close() close something
