@@ -119,9 +119,9 @@ class VirtualOHC:
                     [self._pty.master], [], [], min(max(wait, 0.0), IDLE_POLL_S)
                 )
                 if ready:
-                    data = self._pty.read()
-                    now = time.monotonic()
-                    with self._lock:
+                    with self._lock:  # read and act as one step for observers
+                        data = self._pty.read()
+                        now = time.monotonic()
                         self._firmware.advance(now)
                         self._firmware.feed(data, now)
         except BaseException as error:  # kept for the user's thread to raise

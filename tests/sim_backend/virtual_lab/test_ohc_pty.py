@@ -86,7 +86,8 @@ def test_packet_with_a_flipped_byte_is_dropped(lab, port):
     bad = bytearray(command(RUN))
     bad[11] ^= 0x01
     port.write(bytes(bad) + bytes(200))
-    time.sleep(0.2)
+    assert lab.wait_until(lambda lab: lab.status()["ohc"]["bytes_received"] == 332, 2.0)
+    time.sleep(0.05)
     status = lab.status()
     assert status["states"] == {"IDLE": 12} and status["ohc"]["packets"] == {}
 
@@ -123,7 +124,7 @@ def test_sleeping_robots_hear_only_at_their_wake_ups(lab, port):
 
 def test_calibration_applies_values_and_save_writes_eeprom(lab, port):
     port.write(command(CALIB, bytes([0])))  # SAVE before any test: ignored
-    time.sleep(0.1)
+    assert lab.wait_until(lambda lab: lab.status()["ohc"]["ir_messages"] >= 10, 2.0)
     assert lab.status()["states"] == {"IDLE": 12}
     assert broadcast(lab, port, command(CALIB, bytes([2, 0, 0, 71])), "MOVING")
     assert all(r.motors == (71, 0) and r.motion == "LEFT" for r in lab.robots)
@@ -169,7 +170,8 @@ def test_single_user_message_led_toggle_and_raw_message_crc():
         data = bytes(9)
         crc = message_crc(data, RUN)
         port.write(packet(FORWARDRAWMSG, data + bytes([RUN, crc & 0xFF, (crc >> 8) ^ 1])))
-        time.sleep(0.1)
+        sent = lab.status()["ohc"]["ir_messages"]
+        assert lab.wait_until(lambda lab: lab.status()["ohc"]["ir_messages"] >= sent + 10, 2.0)
         assert lab.status()["states"] == {"IDLE": 3}  # a wrong CRC: robots discard it
         port.write(packet(FORWARDRAWMSG, data + bytes([RUN, crc & 0xFF, crc >> 8])))
         assert lab.wait_until(all_in("RUNNING"), 1.0)
@@ -243,3 +245,15 @@ def test_a_failed_service_thread_is_reported():
         with pytest.raises(LabFailedError, match="stopped"):
             lab.wait_until(lambda lab: False, 1.0)
         lab._pty.master = os.open(os.devnull, os.O_RDONLY)  # let close() close something
+
+
+def test_bytes_written_during_a_page_are_counted_lost():
+    with VirtualOHC(robots=3, ir_loss=0.0, seed=1) as lab, open_port(lab.port) as port:
+        page = packet(BOOTPAGE, bytes(129))
+        port.write(command(BOOT) + page + page + page)  # two pages fall in the first's busy time
+        # status() counts bytes once read: wait for all of them (the kernel hands them over
+        # asynchronously), then the counters are final.
+        assert lab.wait_until(lambda lab: lab.status()["ohc"]["bytes_received"] == 4 * 132, 2.0)
+        status = lab.status()["ohc"]
+        assert status["bytes_lost"] == 2 * 132 - 2  # two bytes wait in the UART FIFO
+        assert status["packets"] == {"FORWARDMSG": 1, "BOOTPAGE": 1}
