@@ -186,13 +186,12 @@ class Swarm:
         elif msg_type == m.MSG_CALIB:
             self._calib_message(data, mask)
         elif msg_type == m.MSG_READUID:
+            # Robots turn while bit data[0] of their uid is set: the host reads uids bit by bit.
             self._enter_moving(mask)
             bit = data[0]
-            on = (
-                mask & (((self.uid.astype(np.int64) >> bit) & 1) == 1) if bit < 16 else mask & False
-            )
+            has_bit = (self.uid.astype(np.int64) >> bit) & 1 == 1 if bit < 16 else False
             self.motion[mask] = s.MOVE_STOP
-            self.motion[on] = s.MOVE_LEFT
+            self.motion[mask & has_bit] = s.MOVE_LEFT
 
     def _user_message(self, data: bytes, msg_type: int, mask: np.ndarray) -> None:
         self.last_message[mask] = np.frombuffer(bytes(data) + bytes([msg_type]), dtype=np.uint8)
