@@ -25,6 +25,7 @@ from .states import BOOTLOADER, STATE_NAMES
 from .swarm import Swarm
 
 IDLE_POLL_S = 0.02
+OHC_BAUD = 38400
 
 
 class VirtualOHC:
@@ -68,6 +69,8 @@ class VirtualOHC:
         )
         self.robots = [VirtualRobot(self._swarm, i, self._lock) for i in range(self._swarm.n)]
         self._error: BaseException | None = None
+        self._bytes_garbled = 0
+        self._wrong_baud: int | None = None
         self._stop = threading.Event()
         self._pty = PtyPair()
         self.port: str = self._pty.path
@@ -123,10 +126,22 @@ class VirtualOHC:
                         data = self._pty.read()
                         now = time.monotonic()
                         self._firmware.advance(now)
-                        self._firmware.feed(data, now)
+                        self._take(data, now)
         except BaseException as error:  # kept for the user's thread to raise
             if not self._stop.is_set():
                 self._error = error
+
+    def _take(self, data: bytes, t: float) -> None:
+        """Hand bytes to the firmware, unless the port is set to a baud rate the OHC cannot read.
+
+        A UART at the wrong rate sees framing errors and wrong bytes; they are counted, not fed.
+        """
+        baud = self._pty.baud()
+        if baud == OHC_BAUD:
+            self._firmware.feed(data, t)
+        else:
+            self._bytes_garbled += len(data)
+            self._wrong_baud = baud
 
     def _check(self) -> None:
         if self._error is not None:
@@ -186,6 +201,8 @@ class VirtualOHC:
                     "packets_overwritten": firmware.packets_overwritten,
                     "bytes_received": firmware.bytes_received,
                     "bytes_lost": firmware.bytes_lost,
+                    "bytes_garbled": self._bytes_garbled,
+                    "wrong_baud": self._wrong_baud,
                     "ir_messages": firmware.ir_messages,
                 },
             }

@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import contextlib
 import os
+import termios
 import tty
 
 from sim_backend.errors import LabOpenError
+
+# termios speed codes -> baud rates (B38400 -> 38400, ...).
+SPEEDS = {
+    getattr(termios, name): int(name[1:])
+    for name in dir(termios)
+    if name.startswith("B") and name[1:].isdigit()
+}
 
 
 class PtyPair:
@@ -28,6 +36,10 @@ class PtyPair:
             return os.read(self.master, size)
         except BlockingIOError:
             return b""
+
+    def baud(self) -> int:
+        """The baud rate the program on the slave side set (a pty keeps it, though it has no wire)."""
+        return SPEEDS.get(termios.tcgetattr(self.slave)[5], 0)
 
     def close(self) -> None:
         """Close both ends; whoever holds the slave open then gets I/O errors. Idempotent."""

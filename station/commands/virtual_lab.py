@@ -57,7 +57,13 @@ def format_status(status: dict[str, Any]) -> str:
     ohc = status["ohc"]
     doing = f"repeating {ohc['broadcast']}" if ohc["broadcast"] else "quiet"
     packets = sum(ohc["packets"].values())
-    parts.append(f"ohc: {doing}, {packets} packets, {ohc['bytes_lost']} bytes lost")
+    line = f"ohc: {doing}, {packets} packets, {ohc['bytes_lost']} bytes lost"
+    if ohc["bytes_garbled"]:
+        line += (
+            f", {ohc['bytes_garbled']} bytes unreadable at {ohc['wrong_baud']} baud"
+            " (the OHC runs at 38400)"
+        )
+    parts.append(line)
     return " | ".join(parts)
 
 

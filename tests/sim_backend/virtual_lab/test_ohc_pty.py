@@ -257,3 +257,17 @@ def test_bytes_written_during_a_page_are_counted_lost():
         status = lab.status()["ohc"]
         assert status["bytes_lost"] == 2 * 132 - 2  # two bytes wait in the UART FIFO
         assert status["packets"] == {"FORWARDMSG": 1, "BOOTPAGE": 1}
+
+
+def test_a_port_set_to_the_wrong_baud_rate_reaches_nobody():
+    with VirtualOHC(robots=3, ir_loss=0.0, seed=1) as lab:
+        with serial.Serial(lab.port, 19200, timeout=0.1) as slow:
+            slow.write(command(RUN))
+            assert lab.wait_until(lambda lab: lab.status()["ohc"]["bytes_garbled"] == 132, 2.0)
+        status = lab.status()
+        assert status["ohc"]["wrong_baud"] == 19200 and status["ohc"]["packets"] == {}
+        assert status["states"] == {"IDLE": 3}
+        with open_port(lab.port) as port:  # the same bytes at 38400 work
+            port.write(command(RUN))
+            assert lab.wait_until(all_in("RUNNING"), 2.0)
+            port.write(STOP)
