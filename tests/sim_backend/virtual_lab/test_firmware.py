@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim_backend.virtual_lab.firmware import OHCFirmware
 from sim_backend.virtual_lab.swarm import Swarm
@@ -63,3 +65,32 @@ def test_a_broadcast_cut_short_still_goes_out_once(ohc):
     ohc.feed(command(VOLTAGE) + packet(0), 0.0)
     ohc.advance(0.5)
     assert ohc.ir_messages == 1 and states(ohc) == {2}
+
+
+kinds = st.sampled_from([0, 1, 2, 3, 4, 5, 6])
+# Bytes without 0x55: the only windows that can match are the packets themselves.
+junk = st.binary(max_size=60).map(lambda b: b.replace(b"\x55", b"\x00"))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.tuples(junk, kinds, junk), min_size=1, max_size=12))
+def test_paced_packets_are_all_taken_in(items):
+    swarm = Swarm(np.arange(1, 4), np.random.default_rng(0), wake_interval_s=8.0)
+    ohc = OHCFirmware(swarm, np.random.default_rng(1), 0.1, page_busy_s=0.117, ir_repeat_s=0.01)
+    for k, (garbage, kind, payload) in enumerate(items):
+        ohc.feed(garbage + packet(kind, payload), 0.13 * k)
+        ohc.advance(0.13 * k + 0.129)
+    assert ohc.bytes_lost == 0
+    assert sum(ohc.packets.values()) == len(items)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.binary(min_size=129, max_size=129), kinds, st.floats(0.0, 0.116))
+def test_any_packet_inside_a_page_busy_time_is_lost(page, kind, delay):
+    swarm = Swarm(np.arange(1, 4), np.random.default_rng(0), wake_interval_s=8.0)
+    ohc = OHCFirmware(swarm, np.random.default_rng(1), 0.0, page_busy_s=0.117, ir_repeat_s=0.01)
+    ohc.feed(packet(4, page), 0.0)
+    before = sum(ohc.packets.values())
+    ohc.feed(packet(kind, bytes(129)), delay)
+    ohc.advance(1.0)
+    assert ohc.bytes_lost == 130 and sum(ohc.packets.values()) == before
