@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import time
 from typing import Any
 
@@ -68,7 +69,7 @@ def format_status(status: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Serve until Ctrl-C, then print a last status and exit 0."""
+    """Serve until Ctrl-C (or SIGTERM), then print a last status and exit 0."""
     from station.errors import StationError
 
     if args.refresh <= 0:
@@ -84,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
         page_busy_s=args.page_busy,
         ir_repeat_s=args.ir_repeat,
     )
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops it like Ctrl-C
     try:
         print(f"virtual OHC with {args.robots} robots on {lab.port}", flush=True)
         print("press Ctrl-C to stop", flush=True)
@@ -95,4 +97,10 @@ def run(args: argparse.Namespace) -> int:
             print("stopped; last status: " + format_status(lab.status()), flush=True)
         return 0
     finally:
+        signal.signal(signal.SIGTERM, previous)
         lab.close()
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    """Turn SIGTERM into the same clean stop as Ctrl-C."""
+    raise KeyboardInterrupt

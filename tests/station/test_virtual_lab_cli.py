@@ -22,6 +22,28 @@ def read_line(process, timeout_s=10.0):
     return process.stdout.readline().rstrip("\n")
 
 
+def test_sigterm_stops_it_cleanly_too():
+    process = subprocess.Popen(
+        [sys.executable, "-m", "station.cli", "virtual-lab", "--robots", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        path = read_line(process).rsplit(" ", 1)[1]
+        process.terminate()
+        out, err = process.communicate(timeout=10)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0, err
+    assert (
+        out.strip().splitlines()[-1]
+        == "stopped; last status: IDLE 2 | ohc: quiet, 0 packets, 0 bytes lost"
+    )
+    assert not Path(path).exists()
+
+
 def test_console_script_serves_a_pty_and_stops_on_sigint():
     process = subprocess.Popen(
         [str(KILOSTATION), "virtual-lab", "--robots", "5", "--ir-loss", "0", "--refresh", "0.2"],
