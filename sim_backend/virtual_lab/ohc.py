@@ -10,7 +10,6 @@ from __future__ import annotations
 import select
 import threading
 import time
-import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -26,6 +25,7 @@ from .states import BOOTLOADER, STATE_NAMES
 from .swarm import Swarm
 
 IDLE_POLL_S = 0.02
+OHC_BAUD = 38400
 
 
 class VirtualOHC:
@@ -69,6 +69,8 @@ class VirtualOHC:
         )
         self.robots = [VirtualRobot(self._swarm, i, self._lock) for i in range(self._swarm.n)]
         self._error: BaseException | None = None
+        self._bytes_garbled = 0
+        self._wrong_baud: int | None = None
         self._stop = threading.Event()
         self._pty = PtyPair()
         self.port: str = self._pty.path
@@ -83,13 +85,6 @@ class VirtualOHC:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def __del__(self) -> None:
-        if not getattr(self, "_closed", True):
-            warnings.warn(
-                f"VirtualOHC on {self.port} was never closed", ResourceWarning, stacklevel=1
-            )
-            self.close()
-
     def close(self) -> None:
         """Stop serving and close the pty (the port vanishes for whoever has it open)."""
         if self._closed:
@@ -99,6 +94,16 @@ class VirtualOHC:
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=5.0)
         self._pty.close()
+
+    @property
+    def swarm(self) -> Swarm:
+        """The robots' arrays (robots, ...), for vectorised readers; hold ``lock`` while reading."""
+        return self._swarm
+
+    @property
+    def lock(self) -> threading.RLock:
+        """The lock the service thread holds while it changes the swarm."""
+        return self._lock
 
     @property
     def closed(self) -> bool:
@@ -117,14 +122,26 @@ class VirtualOHC:
                     [self._pty.master], [], [], min(max(wait, 0.0), IDLE_POLL_S)
                 )
                 if ready:
-                    data = self._pty.read()
-                    now = time.monotonic()
-                    with self._lock:
+                    with self._lock:  # read and act as one step for observers
+                        data = self._pty.read()
+                        now = time.monotonic()
                         self._firmware.advance(now)
-                        self._firmware.feed(data, now)
+                        self._take(data, now)
         except BaseException as error:  # kept for the user's thread to raise
             if not self._stop.is_set():
                 self._error = error
+
+    def _take(self, data: bytes, t: float) -> None:
+        """Hand bytes to the firmware, unless the port is set to a baud rate the OHC cannot read.
+
+        A UART at the wrong rate sees framing errors and wrong bytes; they are counted, not fed.
+        """
+        baud = self._pty.baud()
+        if baud == OHC_BAUD:
+            self._firmware.feed(data, t)
+        else:
+            self._bytes_garbled += len(data)
+            self._wrong_baud = baud
 
     def _check(self) -> None:
         if self._error is not None:
@@ -184,6 +201,8 @@ class VirtualOHC:
                     "packets_overwritten": firmware.packets_overwritten,
                     "bytes_received": firmware.bytes_received,
                     "bytes_lost": firmware.bytes_lost,
+                    "bytes_garbled": self._bytes_garbled,
+                    "wrong_baud": self._wrong_baud,
                     "ir_messages": firmware.ir_messages,
                 },
             }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import time
 from typing import Any
 
@@ -57,12 +58,18 @@ def format_status(status: dict[str, Any]) -> str:
     ohc = status["ohc"]
     doing = f"repeating {ohc['broadcast']}" if ohc["broadcast"] else "quiet"
     packets = sum(ohc["packets"].values())
-    parts.append(f"ohc: {doing}, {packets} packets, {ohc['bytes_lost']} bytes lost")
+    line = f"ohc: {doing}, {packets} packets, {ohc['bytes_lost']} bytes lost"
+    if ohc["bytes_garbled"]:
+        line += (
+            f", {ohc['bytes_garbled']} bytes unreadable at {ohc['wrong_baud']} baud"
+            " (the OHC runs at 38400)"
+        )
+    parts.append(line)
     return " | ".join(parts)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Serve until Ctrl-C, then print a last status and exit 0."""
+    """Serve until Ctrl-C (or SIGTERM), then print a last status and exit 0."""
     from station.errors import StationError
 
     if args.refresh <= 0:
@@ -78,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
         page_busy_s=args.page_busy,
         ir_repeat_s=args.ir_repeat,
     )
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops it like Ctrl-C
     try:
         print(f"virtual OHC with {args.robots} robots on {lab.port}", flush=True)
         print("press Ctrl-C to stop", flush=True)
@@ -89,4 +97,10 @@ def run(args: argparse.Namespace) -> int:
             print("stopped; last status: " + format_status(lab.status()), flush=True)
         return 0
     finally:
+        signal.signal(signal.SIGTERM, previous)
         lab.close()
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    """Turn SIGTERM into the same clean stop as Ctrl-C."""
+    raise KeyboardInterrupt
