@@ -29,16 +29,19 @@ def wait(seconds: float, cancel: Cancel | None = None) -> bool:
 
 
 class Pacer:
-    """Spaces events at least ``gap_s`` apart (seconds, start to start)."""
+    """Spaces events at least ``gap_s`` apart (seconds, start to start).
+
+    The gap may change between events; the next wait uses the gap in force then.
+    """
 
     def __init__(self, gap_s: float) -> None:
         self.gap_s = gap_s
-        self._next = time.monotonic()
+        self._last = -float("inf")
 
     def wait_turn(self, cancel: Cancel | None = None) -> bool:
         """Wait until the next event may start; False if cancelled while waiting."""
-        return wait(self._next - time.monotonic(), cancel)
+        return wait(self._last + self.gap_s - time.monotonic(), cancel)
 
     def mark(self) -> None:
         """Record that an event started now."""
-        self._next = time.monotonic() + self.gap_s
+        self._last = time.monotonic()

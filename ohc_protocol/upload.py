@@ -79,8 +79,9 @@ def upload(
     """Program the robots in range; ``progress(n)`` after every n packets; STOP at the end.
 
     Ends after ``config.passes`` passes or ``config.duration_s`` seconds (whichever first),
-    or when ``cancel()`` turns true. STOP is sent on every way out, Ctrl-C included. If the
-    port fails, UploadInterruptedError says how far it got and what the robots are left doing.
+    or when ``cancel()`` turns true. STOP is sent on every way out, Ctrl-C included, at least
+    130 ms after the last packet. If the port fails, UploadInterruptedError says how far it
+    got and what the robots are left doing.
     """
     config = config or UploadConfig()
     previous_gap_s = link.packet_gap_s
@@ -111,6 +112,9 @@ def upload(
             packets_sent=sent,
         ) from None
     finally:
+        # STOP keeps at least the hardware gap even when pages were sent faster: a STOP
+        # that lands while the OHC sends a page is lost and would leave it broadcasting.
+        link.packet_gap_s = max(config.packet_gap_s, HARDWARE_MIN_GAP_S)
         if not link.closed:
             with contextlib.suppress(LinkLostError):
                 link.stop_or_explain()

@@ -50,6 +50,15 @@ def test_upload_paces_every_packet_including_stop(wire):
     assert report.elapsed_s >= pass_floor_s(3, 0.13) - 0.13 - 0.01
 
 
+def test_stop_keeps_the_hardware_gap_even_after_unpaced_pages(wire):
+    with OHCLink(wire.port) as link:
+        upload(link, PROGRAM, UploadConfig(packet_gap_s=0.0, passes=1, bootload_s=0.0))
+        assert link.packet_gap_s == 0.13  # the link's own pacing is restored
+    assert wire.packets() == [*ONE_PASS, Stop()]
+    (last_page, _), (stop, _) = wire.received[-2:]
+    assert stop - last_page >= 0.12
+
+
 def test_upload_for_a_time_ends_mid_pass(wire):
     config = UploadConfig(packet_gap_s=0.05, duration_s=0.3, bootload_s=0.0)
     with OHCLink(wire.port) as link:
