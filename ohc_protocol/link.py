@@ -15,7 +15,7 @@ import warnings
 import serial
 
 from ohc_protocol.errors import LinkLostError, LinkOpenError
-from ohc_protocol.messages import Message
+from ohc_protocol.messages import Message, MessageType
 from ohc_protocol.pacing import Cancel, Pacer, wait
 from ohc_protocol.packets import (
     REPEATING_TYPES,
@@ -129,6 +129,11 @@ class OHCLink:
             else:
                 self.stop_or_explain()
         return completed
+
+    def pause_and_stop(self, pause_s: float = 2.0) -> None:
+        """The safe stop of a trial: WAKEUP (kilogui's Pause: robots go IDLE) for ``pause_s``
+        seconds, then STOP. Ctrl-C during the pause still sends STOP."""
+        self.broadcast(Message.command(MessageType.WAKEUP), pause_s)
 
     def send_once(self, message: Message) -> None:
         """Have the OHC send ``message`` a single time (FORWARDMSGSINGLE; no STOP needed)."""

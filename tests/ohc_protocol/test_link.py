@@ -55,6 +55,12 @@ def test_kept_broadcast_on_loop_leaves_no_stop():
     assert link.closed
 
 
+def test_pause_and_stop_is_wakeup_then_stop(wire):
+    with OHCLink(wire.port, packet_gap_s=0.0) as link:
+        link.pause_and_stop(0.05)
+    assert wire.packets() == [ForwardMsg(Message.command(MessageType.WAKEUP)), Stop()]
+
+
 def test_unfinished_broadcast_is_stopped_on_close(wire):
     link = OHCLink(wire.port, packet_gap_s=0.0)
     link.send(RUN)
