@@ -73,6 +73,18 @@ def test_keep_leaves_the_broadcast_running(wire, capsys):
     assert wire.packets()[-1] == Stop()
 
 
+def test_ctrl_c_during_a_broadcast_sends_stop(wire, capsys):
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        status = main(["ohc", "sleep", "--port", wire.port, "--duration", "5"])
+    finally:
+        timer.cancel()
+    assert status == 130
+    assert wire.packets() == [ForwardMsg(Message.command(MessageType.SLEEP)), Stop()]
+    assert "interrupted: sent STOP after SLEEP" in capsys.readouterr().err
+
+
 def test_led_toggles(wire):
     assert main(["ohc", "led", "--port", wire.port]) == 0
     assert wire.packets() == [LedToggle()]
