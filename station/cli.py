@@ -18,6 +18,8 @@ from station import __version__
 COMMAND_MODULES: tuple[str, ...] = (
     "station.commands.demo",
     "station.commands.pso_study",
+    "station.commands.ohc",
+    "station.commands.virtual_lab",
 )
 
 # Root errors a user can cause, one per package; the CLI prints them as a single line.
