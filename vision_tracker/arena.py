@@ -1,0 +1,307 @@
+"""Arena calibration: pixels -> arena millimetres from corner tags, with lens and parallax corrections.
+
+Corner tags lie flat on the floor at known arena positions, axis-aligned with the arena (a
+tag's +x along arena +x). Their 4 corners each give point pairs for a RANSAC homography from
+undistorted pixels to floor millimetres. A robot's tag sits ``tag_height_mm`` above the
+floor; seen from the camera centre C it lands on the floor farther out, so its true position
+is C + (floor point - C) * (C_z - h) / C_z. C comes from solvePnP on the corner tags, with
+the intrinsics if given, else with a focal length fitted to a given camera height.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from vision_tracker.detection import Detections
+from vision_tracker.errors import ArenaCalibrationError
+
+# The thesis arena: a 1113 x 889 mm whiteboard; corner tags 60 mm, 50 mm in from each corner.
+DEFAULT_CORNER_IDS = (583, 584, 585, 586)
+DEFAULT_CORNER_SIZE_MM = 60.0
+
+
+def default_corner_positions(
+    width_mm: float = 1113.0, height_mm: float = 889.0, inset_mm: float = 50.0
+) -> dict[int, tuple[float, float]]:
+    """Centres of the default corner tags: bottom-left, bottom-right, top-right, top-left."""
+    hx, hy = width_mm / 2 - inset_mm, height_mm / 2 - inset_mm
+    centres = ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))
+    return dict(zip(DEFAULT_CORNER_IDS, centres, strict=True))
+
+
+class ArenaLayout(BaseModel):
+    """Where the corner tags are: id -> centre (x_mm, y_mm), all of one side length (mm)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    corner_tags: dict[int, tuple[float, float]] = Field(default_factory=default_corner_positions)
+    corner_tag_size_mm: float = Field(DEFAULT_CORNER_SIZE_MM, gt=0)
+
+    @model_validator(mode="after")
+    def _enough_tags(self) -> ArenaLayout:
+        if len(self.corner_tags) < 4:
+            raise ValueError(f"an arena needs at least 4 corner tags, got {len(self.corner_tags)}")
+        return self
+
+    def tag_corners_mm(self, tag_ids: np.ndarray) -> np.ndarray:
+        """Arena positions (N, 4, 2) of the corners TL, TR, BR, BL of the given corner tags."""
+        half = self.corner_tag_size_mm / 2
+        local = np.array([[-half, half], [half, half], [half, -half], [-half, -half]])
+        centres = np.array([self.corner_tags[int(i)] for i in tag_ids], dtype=np.float64)
+        return centres.reshape(-1, 1, 2) + local
+
+
+class Intrinsics(BaseModel):
+    """A camera's matrix K (3 x 3, px), distortion coefficients and the image size it holds for."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    camera_matrix: tuple[tuple[float, float, float], ...]
+    dist_coeffs: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    image_size: tuple[int, int]
+    rms_px: float | None = None
+
+    @property
+    def k(self) -> np.ndarray:
+        return np.array(self.camera_matrix, dtype=np.float64)
+
+    @property
+    def d(self) -> np.ndarray:
+        return np.array(self.dist_coeffs, dtype=np.float64)
+
+
+class ArenaCalibration(BaseModel):
+    """Everything needed to turn tag pixels into arena millimetres, and how well it fits."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    version: int = 1
+    image_size: tuple[int, int]
+    homography: tuple[tuple[float, float, float], ...]
+    intrinsics: Intrinsics | None = None
+    camera_centre_mm: tuple[float, float, float] | None = None
+    tag_height_mm: float = Field(0.0, ge=0)
+    layout: ArenaLayout
+    reprojection_error_mm: float
+    reprojection_error_px: float
+    corner_tags_used: tuple[int, ...]
+
+    @model_validator(mode="after")
+    def _parallax_needs_camera(self) -> ArenaCalibration:
+        if self.tag_height_mm > 0 and self.camera_centre_mm is None:
+            raise ValueError("tag_height_mm > 0 needs camera_centre_mm for the parallax correction")
+        return self
+
+    # ---- mapping ---------------------------------------------------------------------
+    def undistort(self, points_px: np.ndarray) -> np.ndarray:
+        """Pixel positions (..., 2) as an ideal pinhole camera would see them."""
+        points = np.asarray(points_px, dtype=np.float64)
+        if self.intrinsics is None or not np.any(self.intrinsics.d):
+            return points
+        k = self.intrinsics.k
+        flat = cv2.undistortPoints(points.reshape(-1, 1, 2), k, self.intrinsics.d, P=k)
+        return flat.reshape(points.shape)
+
+    def to_floor(self, points_px: np.ndarray) -> np.ndarray:
+        """Floor positions (..., 2) in mm of image points (..., 2) on the floor plane."""
+        points = self.undistort(points_px)
+        flat = points.reshape(-1, 1, 2).astype(np.float64)
+        if len(flat) == 0:
+            return points.copy()
+        mapped = cv2.perspectiveTransform(flat, np.array(self.homography))
+        return mapped.reshape(points.shape)
+
+    def to_arena(self, points_px: np.ndarray, height_mm: float | None = None) -> np.ndarray:
+        """Arena positions (..., 2) in mm of image points at a height above the floor (mm)."""
+        floor = self.to_floor(points_px)
+        height = self.tag_height_mm if height_mm is None else float(height_mm)
+        if height == 0:
+            return floor
+        if self.camera_centre_mm is None:
+            raise ArenaCalibrationError(
+                "this calibration has no camera centre, so it cannot correct for tag height"
+            )
+        cx, cy, cz = self.camera_centre_mm
+        centre = np.array([cx, cy])
+        return centre + (floor - centre) * ((cz - height) / cz)
+
+    def to_pixels(self, points_mm: np.ndarray, height_mm: float | None = None) -> np.ndarray:
+        """Ideal (undistorted) pixel positions (..., 2) of arena points at a height, for regions."""
+        points = np.asarray(points_mm, dtype=np.float64)
+        height = self.tag_height_mm if height_mm is None else float(height_mm)
+        if height and self.camera_centre_mm is not None:
+            cx, cy, cz = self.camera_centre_mm
+            centre = np.array([cx, cy])
+            points = centre + (points - centre) * (cz / (cz - height))
+        flat = points.reshape(-1, 1, 2)
+        if len(flat) == 0:
+            return points.copy()
+        inverse = np.linalg.inv(np.array(self.homography))
+        pixels = cv2.perspectiveTransform(flat, inverse).reshape(points.shape)
+        if self.intrinsics is not None and np.any(self.intrinsics.d):
+            return _distort(pixels, self.intrinsics)
+        return pixels
+
+    def poses(self, corners_px: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tag centres x, y (mm) and headings (rad CCW from +x) from tag corners (N, 4, 2) px."""
+        quad = self.to_arena(corners_px)
+        centre = quad.mean(axis=1)
+        axis = (quad[:, 1] + quad[:, 2]) - (quad[:, 0] + quad[:, 3])
+        return centre[:, 0], centre[:, 1], np.arctan2(axis[:, 1], axis[:, 0])
+
+    # ---- files -----------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write the calibration as JSON; returns the path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(self.model_dump_json(indent=2) + "\n")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> ArenaCalibration:
+        """Read a calibration file; a missing, unreadable or malformed file is one clear error."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as error:
+            raise ArenaCalibrationError(
+                f"cannot read calibration file {path}: {error.strerror}"
+            ) from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as error:
+            raise ArenaCalibrationError(
+                f"calibration file {path} line {error.lineno}: not JSON ({error.msg})"
+            ) from None
+        try:
+            return cls.model_validate(data)
+        except ValidationError as error:
+            first = error.errors()[0]
+            where = ".".join(str(p) for p in first["loc"]) or "top level"
+            raise ArenaCalibrationError(
+                f"calibration file {path}: {where}: {first['msg']}"
+            ) from None
+
+
+def _distort(ideal_px: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
+    """Distorted pixel positions of ideal ones, through the lens model."""
+    k = intrinsics.k
+    flat = ideal_px.reshape(-1, 2)
+    normalised = (flat - k[:2, 2]) / np.diag(k)[:2]
+    points = np.column_stack([normalised, np.ones(len(flat))])
+    pixels, _ = cv2.projectPoints(points, np.zeros(3), np.zeros(3), k, intrinsics.d)
+    return pixels.reshape(ideal_px.shape)
+
+
+def _camera_centre(
+    object_mm: np.ndarray, image_px: np.ndarray, k: np.ndarray, d: np.ndarray
+) -> np.ndarray:
+    """Camera centre (x, y, z) in arena mm from floor points (N, 2) and their pixels (N, 2)."""
+    objects = np.column_stack([object_mm, np.zeros(len(object_mm))])
+    ok, rvec, tvec = cv2.solvePnP(objects, image_px, k, d, flags=cv2.SOLVEPNP_ITERATIVE)
+    if not ok:
+        raise ArenaCalibrationError("cannot find the camera pose from the corner tags")
+    rotation, _ = cv2.Rodrigues(rvec)
+    centre = -rotation.T @ tvec.reshape(3)
+    if centre[2] <= 0:
+        raise ArenaCalibrationError("the corner tags put the camera below the floor")
+    return centre
+
+
+def _centre_for_height(
+    object_mm: np.ndarray, image_px: np.ndarray, image_size: tuple[int, int], height_mm: float
+) -> np.ndarray:
+    """Camera centre with a focal length fitted so the camera stands ``height_mm`` above the floor.
+
+    The principal point is taken at the image centre and pixels square; solvePnP's camera
+    height grows in proportion to the focal length, so a few fixed-point steps converge.
+    """
+    w, h = image_size
+    focal = float(max(w, h))
+    centre = np.zeros(3)
+    for _ in range(8):
+        k = np.array([[focal, 0, (w - 1) / 2], [0, focal, (h - 1) / 2], [0, 0, 1]])
+        centre = _camera_centre(object_mm, image_px, k, np.zeros(5))
+        if abs(centre[2] - height_mm) < 1e-3 * height_mm:
+            break
+        focal *= height_mm / centre[2]
+    return centre
+
+
+def calibrate_arena(
+    detections: Detections,
+    image_size: tuple[int, int],
+    layout: ArenaLayout | None = None,
+    intrinsics: Intrinsics | None = None,
+    camera_height_mm: float | None = None,
+    tag_height_mm: float = 0.0,
+    ransac_threshold_mm: float = 3.0,
+) -> ArenaCalibration:
+    """The arena calibration from one frame's detections of the corner tags.
+
+    ``image_size`` is (width, height) in px. Parallax correction (``tag_height_mm`` > 0)
+    needs the intrinsics or the camera's height above the floor.
+    """
+    layout = layout or ArenaLayout()
+    wanted = np.array(sorted(layout.corner_tags), dtype=np.int64)
+    seen = np.isin(detections.ids, wanted)
+    ids, counts = np.unique(detections.ids[seen], return_counts=True)
+    if np.any(counts > 1):
+        raise ArenaCalibrationError(
+            f"corner tag(s) {ids[counts > 1].tolist()} seen more than once in the frame"
+        )
+    missing = sorted(set(wanted.tolist()) - set(ids.tolist()))
+    if len(ids) < 4:
+        raise ArenaCalibrationError(
+            f"only {len(ids)} of the corner tags are visible; missing ids {missing} "
+            "(at least 4 are needed)"
+        )
+    image_px = detections.corners[seen].reshape(-1, 2)
+    object_mm = layout.tag_corners_mm(detections.ids[seen]).reshape(-1, 2)
+    ideal_px = image_px
+    if intrinsics is not None:
+        if tuple(intrinsics.image_size) != tuple(image_size):
+            raise ArenaCalibrationError(
+                f"the intrinsics are for {intrinsics.image_size[0]}x{intrinsics.image_size[1]} "
+                f"images, the frame is {image_size[0]}x{image_size[1]}"
+            )
+        k = intrinsics.k
+        ideal_px = cv2.undistortPoints(image_px.reshape(-1, 1, 2), k, intrinsics.d, P=k)
+        ideal_px = ideal_px.reshape(-1, 2)
+    homography, inliers = cv2.findHomography(
+        ideal_px, object_mm, cv2.RANSAC, ransacReprojThreshold=ransac_threshold_mm
+    )
+    if homography is None:
+        raise ArenaCalibrationError("the corner tags do not determine a homography")
+    mapped = cv2.perspectiveTransform(ideal_px.reshape(-1, 1, 2), homography).reshape(-1, 2)
+    back = cv2.perspectiveTransform(object_mm.reshape(-1, 1, 2), np.linalg.inv(homography)).reshape(
+        -1, 2
+    )
+    error_mm = float(np.sqrt(np.mean(np.sum((mapped - object_mm) ** 2, axis=1))))
+    error_px = float(np.sqrt(np.mean(np.sum((back - ideal_px) ** 2, axis=1))))
+    centre = None
+    if intrinsics is not None:
+        centre = _camera_centre(object_mm, image_px, intrinsics.k, intrinsics.d)
+    elif camera_height_mm is not None:
+        centre = _centre_for_height(object_mm, image_px, image_size, camera_height_mm)
+    if tag_height_mm > 0 and centre is None:
+        raise ArenaCalibrationError(
+            "a tag height above the floor needs --camera-height-mm or intrinsics "
+            "to correct for parallax"
+        )
+    return ArenaCalibration(
+        image_size=(int(image_size[0]), int(image_size[1])),
+        homography=tuple(tuple(float(v) for v in row) for row in homography / homography[2, 2]),
+        intrinsics=intrinsics,
+        camera_centre_mm=None if centre is None else tuple(float(v) for v in centre),
+        tag_height_mm=float(tag_height_mm),
+        layout=layout,
+        reprojection_error_mm=error_mm,
+        reprojection_error_px=error_px,
+        corner_tags_used=tuple(int(i) for i in ids),
+    )

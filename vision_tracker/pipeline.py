@@ -1,0 +1,182 @@
+"""Frames in, robot poses out: detection, roster, arena mapping and tracking in one pipeline.
+
+Every ``full_scan_every`` frames (and whenever no robot is tracked) the whole frame is
+searched, which finds new and re-appearing robots; in between only small regions around
+the predicted robots are searched, which keeps a 1080p swarm well above 30 frames/s.
+Results come as a stream of ``TrackedFrame`` (iterate, or pass a callback) and as rows of
+the trajectory table: run, t_s, tick, uid, x_mm, y_mm, theta_rad, state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from vision_tracker.arena import ArenaCalibration
+from vision_tracker.detection import Detections, DetectorConfig, TagDetector
+from vision_tracker.frames import Frame, as_frame
+from vision_tracker.roster import Roster
+from vision_tracker.tracker import (
+    STATE_NAMES,
+    PoseBatch,
+    Tracker,
+    TrackerConfig,
+    TrackEvent,
+    wrap_angle,
+)
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+TICKS_PER_SECOND = 31
+TRAJECTORY_COLUMNS = ("run", "t_s", "tick", "uid", "x_mm", "y_mm", "theta_rad", "state")
+
+
+@dataclass(frozen=True)
+class TrackedFrame:
+    """One processed frame: the frame, its detections (px), which were robots, poses, events."""
+
+    frame: Frame
+    detections: Detections
+    robot_rows: np.ndarray
+    poses: PoseBatch
+    events: tuple[TrackEvent, ...]
+    full_scan: bool
+
+
+class TrackingPipeline:
+    """Turns frames into robot poses with one detector, calibration, roster and tracker."""
+
+    def __init__(
+        self,
+        calibration: ArenaCalibration,
+        roster: Roster,
+        detector: DetectorConfig | None = None,
+        tracker: TrackerConfig | None = None,
+        full_scan_every: int = 15,
+    ) -> None:
+        self.calibration = calibration
+        self.roster = roster
+        self.detector = TagDetector(detector)
+        self.tracker = Tracker(roster.uids, roster.tags, tracker)
+        self.full_scan_every = max(int(full_scan_every), 1)
+        self._corner_ids = np.array(sorted(calibration.layout.corner_tags), dtype=np.int64)
+        self._reported_unknown: set[int] = set()
+        self._reported_duplicate: set[int] = set()
+        self._count = 0
+        self._t0: float | None = None
+
+    def _detect(self, frame: Frame) -> tuple[Detections, bool]:
+        """Search the whole frame, or only regions around the tracked robots' predictions."""
+        tracked = self.tracker.tracked()
+        if self._count % self.full_scan_every == 0 or not tracked.any():
+            return self.detector.detect(frame.image), True
+        predicted = self.tracker.predict(frame.t_s)[tracked, :2]
+        return self.detector.detect_near(frame.image, self.calibration.to_pixels(predicted)), False
+
+    def process(self, frame: Frame) -> TrackedFrame:
+        """Detect, identify, map and track the robots of one frame."""
+        if self._t0 is None:
+            self._t0 = frame.t_s
+        detections, full = self._detect(frame)
+        self._count += 1
+        lookup = self.roster.lookup(detections.ids)
+        events = self._unknown_tags(frame.t_s, detections.ids[~lookup.known])
+        rows = lookup.index[lookup.known]
+        x, y, theta = self.calibration.poses(detections.corners[lookup.known])
+        theta = wrap_angle(theta + self.roster.heading_offsets_rad[rows])
+        tick = int(round((frame.t_s - self._t0) * TICKS_PER_SECOND))
+        poses, tracker_events = self.tracker.update(
+            frame.t_s, rows, np.column_stack([x, y, theta]), tick
+        )
+        events += self._once(tracker_events)
+        return TrackedFrame(frame, detections, lookup.index, poses, tuple(events), full)
+
+    def _unknown_tags(self, t_s: float, ids: np.ndarray) -> list[TrackEvent]:
+        """One event for each tag id not in the roster (nor a corner tag), the first time only."""
+        strangers = set(np.setdiff1d(ids, self._corner_ids).tolist()) - self._reported_unknown
+        self._reported_unknown |= strangers
+        return [
+            TrackEvent("unknown_tag", t_s, tag, None, f"tag {tag} is not in the roster; ignored")
+            for tag in sorted(strangers)
+        ]
+
+    def _once(self, events: list[TrackEvent]) -> list[TrackEvent]:
+        """Pass tracker events on, but each duplicated tag only the first time it is seen."""
+        kept = []
+        for event in events:
+            if event.kind == "duplicate_tag":
+                if event.tag in self._reported_duplicate:
+                    continue
+                self._reported_duplicate.add(event.tag)
+            kept.append(event)
+        return kept
+
+    def run(
+        self,
+        frames: Iterable[Any],
+        callback: Callable[[TrackedFrame], None] | None = None,
+        progress: Callable[[int], None] | None = None,
+        max_frames: int | None = None,
+    ) -> Iterator[TrackedFrame]:
+        """Process frames lazily; each result goes to ``callback`` (if any) and is yielded."""
+        for index, item in enumerate(frames):
+            if max_frames is not None and index >= max_frames:
+                return
+            result = self.process(as_frame(item, index))
+            if callback is not None:
+                callback(result)
+            if progress is not None:
+                progress(1)
+            yield result
+
+
+class TrajectoryTable:
+    """Collects pose batches into the trajectory table (one row per robot per frame)."""
+
+    def __init__(self, run: int = 0) -> None:
+        self.run = int(run)
+        self._parts: list[PoseBatch] = []
+
+    def add(self, poses: PoseBatch) -> None:
+        """Append one frame's poses."""
+        if len(poses):
+            self._parts.append(poses)
+
+    def __len__(self) -> int:
+        return sum(len(p) for p in self._parts)
+
+    def to_frame(self) -> pd.DataFrame:
+        """The rows as a DataFrame with the columns of the trajectory table."""
+        import pandas as pd
+
+        parts = self._parts
+        sizes = [len(p) for p in parts]
+        table = pd.DataFrame(
+            {
+                "run": np.full(sum(sizes), self.run, dtype=np.int64),
+                "t_s": np.repeat([p.t_s for p in parts], sizes).astype(np.float64),
+                "tick": np.repeat([p.tick for p in parts], sizes).astype(np.int64),
+                "uid": _concat([p.uid for p in parts], np.int64),
+                "x_mm": _concat([p.x_mm for p in parts], np.float64),
+                "y_mm": _concat([p.y_mm for p in parts], np.float64),
+                "theta_rad": _concat([p.theta_rad for p in parts], np.float64),
+                "state": pd.Categorical.from_codes(
+                    _concat([p.state for p in parts], np.int8), categories=list(STATE_NAMES)
+                ),
+            },
+            columns=list(TRAJECTORY_COLUMNS),
+        )
+        return table
+
+    def write_parquet(self, path: Any) -> None:
+        """Write the table as a Parquet file."""
+        self.to_frame().to_parquet(path, index=False)
+
+
+def _concat(arrays: list[np.ndarray], dtype: Any) -> np.ndarray:
+    """Concatenate arrays, empty of the right type when there are none."""
+    return np.concatenate(arrays).astype(dtype) if arrays else np.zeros(0, dtype)
