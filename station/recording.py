@@ -12,6 +12,7 @@ import contextlib
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import rerun as rr
 
@@ -76,3 +77,108 @@ def _concat(parts: list[pa.RecordBatch]) -> pa.Table:
     """One table from record batches whose schemas may differ in the columns present."""
     tables = [pa.Table.from_batches([batch]) for batch in parts]
     return pa.concat_tables(tables, promote_options="permissive")
+
+
+# ---- Tracking: camera image, detections, robot poses and trails -------------------------
+# Camera things are logged in pixels under /camera, robots in arena millimetres under
+# /arena (x right, y up: the viewer draws y downward, so the arena appears mirrored top to
+# bottom relative to the camera image).
+
+CAMERA_ENTITY = "/camera"
+ARENA_ENTITY = "/arena"
+STATE_COLORS = np.array(
+    [[128, 128, 128], [40, 180, 60], [240, 170, 20], [220, 40, 40]], dtype=np.uint8
+)  # unseen, seen, predicted, lost
+HEADING_LENGTH_MM = 25.0
+
+
+def tracking_blueprint() -> rr.blueprint.Blueprint:
+    """The camera view beside the arena view, with robots seen over time below."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(
+                rrb.Spatial2DView(origin=CAMERA_ENTITY, name="camera"),
+                rrb.Spatial2DView(origin=ARENA_ENTITY, name="arena (mm)"),
+            ),
+            rrb.TimeSeriesView(origin="/tracking", name="tracking"),
+            row_shares=[3, 1],
+        )
+    )
+
+
+class Trails:
+    """The last ``length`` positions (mm) of every robot by uid, as a ring of arrays."""
+
+    def __init__(self, uids: np.ndarray, length: int = 60) -> None:
+        self.uids = np.sort(np.asarray(uids, dtype=np.int64))
+        self.points = np.full((len(self.uids), length, 2), np.nan)
+        self._next = 0
+
+    def push(self, uid: np.ndarray, x_mm: np.ndarray, y_mm: np.ndarray) -> None:
+        """Add one frame of positions; robots not in this frame get a gap (NaN)."""
+        slot = self._next % self.points.shape[1]
+        self.points[:, slot] = np.nan
+        rows = np.searchsorted(self.uids, uid)
+        valid = (rows < len(self.uids)) & (self.uids[np.minimum(rows, len(self.uids) - 1)] == uid)
+        self.points[rows[valid], slot, 0] = x_mm[valid]
+        self.points[rows[valid], slot, 1] = y_mm[valid]
+        self._next += 1
+
+    def strips(self) -> tuple[list[np.ndarray], np.ndarray]:
+        """One line strip (k, 2) per robot with at least two known points, and their uids."""
+        order = (np.arange(self.points.shape[1]) + self._next) % self.points.shape[1]
+        ordered = self.points[:, order]
+        valid = ~np.isnan(ordered[:, :, 0])
+        counts = valid.sum(axis=1)
+        pieces = np.split(ordered[valid], np.cumsum(counts)[:-1])
+        keep = np.flatnonzero(counts >= 2)
+        return [pieces[i] for i in keep], self.uids[keep]
+
+
+def log_tracked_frame(
+    stream: rr.RecordingStream,
+    tracked,
+    trails: Trails | None = None,
+    log_image: bool = True,
+    jpeg_quality: int | None = 80,
+) -> None:
+    """Log one ``vision_tracker.pipeline.TrackedFrame``: image, tag outlines, poses, trails, events."""
+    frame, poses, detections = tracked.frame, tracked.poses, tracked.detections
+    set_time(stream, tick=poses.tick, seconds=frame.t_s)
+    if log_image:
+        image = rr.Image(frame.image)
+        stream.log(
+            f"{CAMERA_ENTITY}/image", image.compress(jpeg_quality) if jpeg_quality else image
+        )
+    known = tracked.robot_rows >= 0
+    outlines = np.concatenate([detections.corners, detections.corners[:, :1]], axis=1)
+    stream.log(
+        f"{CAMERA_ENTITY}/detections",
+        rr.LineStrips2D(
+            list(outlines),
+            labels=[str(i) for i in detections.ids],
+            colors=np.where(known[:, None], [40, 180, 60], [220, 40, 40]).astype(np.uint8),
+        ),
+    )
+    positions = np.column_stack([poses.x_mm, poses.y_mm])
+    colors = STATE_COLORS[poses.state]
+    labels = [str(u) for u in poses.uid]
+    stream.log(
+        f"{ARENA_ENTITY}/robots",
+        rr.Points2D(positions, radii=16.5, colors=colors, labels=labels),
+    )
+    headings = HEADING_LENGTH_MM * np.column_stack(
+        [np.cos(poses.theta_rad), np.sin(poses.theta_rad)]
+    )
+    stream.log(
+        f"{ARENA_ENTITY}/headings", rr.Arrows2D(origins=positions, vectors=headings, colors=colors)
+    )
+    if trails is not None:
+        trails.push(poses.uid, poses.x_mm, poses.y_mm)
+        strips, uids = trails.strips()
+        stream.log(f"{ARENA_ENTITY}/trails", rr.LineStrips2D(strips, labels=[str(u) for u in uids]))
+    stream.log("/tracking/robots_seen", rr.Scalars(float(np.sum(poses.state == 1))))
+    for event in tracked.events:
+        stream.log("/tracking/events", rr.TextLog(event.message, level=rr.TextLogLevel.WARN))

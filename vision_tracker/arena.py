@@ -305,3 +305,37 @@ def calibrate_arena(
         reprojection_error_px=error_px,
         corner_tags_used=tuple(int(i) for i in ids),
     )
+
+
+def load_layout(path: str | Path) -> ArenaLayout:
+    """Read an arena layout TOML (``corner_tag_size_mm``, ``[corner_tags]`` id = [x_mm, y_mm])."""
+    import tomllib
+
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as error:
+        raise ArenaCalibrationError(f"cannot read layout file {path}: {error.strerror}") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ArenaCalibrationError(f"layout file {path}: {error}") from None
+    try:
+        return ArenaLayout.model_validate(data)
+    except ValidationError as error:
+        first = error.errors()[0]
+        where = ".".join(str(p) for p in first["loc"]) or "top level"
+        raise ArenaCalibrationError(f"layout file {path}: {where}: {first['msg']}") from None
+
+
+def load_intrinsics(path: str | Path) -> Intrinsics:
+    """Read camera intrinsics saved as JSON (``camera_matrix``, ``dist_coeffs``, ``image_size``)."""
+    path = Path(path)
+    try:
+        return Intrinsics.model_validate_json(path.read_text())
+    except OSError as error:
+        raise ArenaCalibrationError(
+            f"cannot read intrinsics file {path}: {error.strerror}"
+        ) from None
+    except ValidationError as error:
+        first = error.errors()[0]
+        where = ".".join(str(p) for p in first["loc"]) or "top level"
+        raise ArenaCalibrationError(f"intrinsics file {path}: {where}: {first['msg']}") from None

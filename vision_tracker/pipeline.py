@@ -165,7 +165,7 @@ class TrajectoryTable:
                 "y_mm": _concat([p.y_mm for p in parts], np.float64),
                 "theta_rad": _concat([p.theta_rad for p in parts], np.float64),
                 "state": pd.Categorical.from_codes(
-                    _concat([p.state for p in parts], np.int8), categories=list(STATE_NAMES)
+                    _concat([p.state for p in parts], np.int8) - 1, categories=list(STATE_NAMES[1:])
                 ),
             },
             columns=list(TRAJECTORY_COLUMNS),

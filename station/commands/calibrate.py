@@ -1,0 +1,106 @@
+"""``kilostation calibrate``: a group of calibration procedures, one subcommand each.
+
+``arena`` makes the pixel -> millimetre calibration from a frame showing the corner tags.
+Further procedures (motors, distance tables) register here as more subcommands: append a
+``register_*`` function to ``SUBCOMMANDS``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from station.errors import StationError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``calibrate`` group and its subcommands."""
+    parser = subparsers.add_parser(
+        "calibrate",
+        help="calibrate the lab: the arena camera, ...",
+        description="Calibration procedures; each is a subcommand with its own --help.",
+    )
+    group = parser.add_subparsers(
+        dest="procedure", metavar="PROCEDURE", required=True, parser_class=type(parser)
+    )
+    for add in SUBCOMMANDS:
+        add(group)
+
+
+def register_arena(group: argparse._SubParsersAction) -> None:
+    """Add ``calibrate arena``."""
+    parser = group.add_parser(
+        "arena",
+        help="pixels -> arena mm from a frame with the corner tags in view",
+        description=(
+            "Find the corner tags in one frame (camera, URL, video file, image or image "
+            "folder), fit the pixel -> millimetre homography (RANSAC) and save it with its "
+            "reprojection error. Give --tag-height-mm with --camera-height-mm or "
+            "--intrinsics to correct robot tags for parallax."
+        ),
+    )
+    parser.add_argument(
+        "--camera", required=True, help="device index, URL, video file, image or folder"
+    )
+    parser.add_argument("--out", required=True, type=Path, help="calibration file to write (JSON)")
+    parser.add_argument(
+        "--layout",
+        type=Path,
+        default=None,
+        help="corner tag layout TOML (default: the thesis arena)",
+    )
+    parser.add_argument(
+        "--intrinsics", type=Path, default=None, help="camera intrinsics JSON, to undistort first"
+    )
+    parser.add_argument(
+        "--camera-height-mm", type=float, default=None, help="camera height above the floor"
+    )
+    parser.add_argument(
+        "--tag-height-mm", type=float, default=0.0, help="robot tags' height above the floor"
+    )
+    parser.add_argument(
+        "--frame", type=int, default=0, help="which frame of the source to use (default 0)"
+    )
+    parser.set_defaults(handler=run_arena)
+
+
+SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [register_arena]
+
+
+def run_arena(args: argparse.Namespace) -> int:
+    """Calibrate the arena from one frame and write the calibration file."""
+    from vision_tracker.arena import ArenaLayout, calibrate_arena, load_intrinsics, load_layout
+    from vision_tracker.detection import DetectorConfig, TagDetector
+    from vision_tracker.sources import open_source
+
+    if args.frame < 0:
+        raise StationError(f"--frame must be 0 or more, not {args.frame}")
+    if args.tag_height_mm < 0:
+        raise StationError(f"--tag-height-mm must be 0 or more, not {args.tag_height_mm}")
+    layout = load_layout(args.layout) if args.layout else ArenaLayout()
+    intrinsics = load_intrinsics(args.intrinsics) if args.intrinsics else None
+    with open_source(args.camera) as source:
+        frame = next((f for f in source if f.index >= args.frame), None)
+    if frame is None:
+        raise StationError(f"{args.camera} has no frame {args.frame}")
+    detector = TagDetector(DetectorConfig(corner_refinement="subpix", max_tag_side_px=600))
+    detections = detector.detect(frame.image)
+    height, width = frame.image.shape
+    calibration = calibrate_arena(
+        detections,
+        (width, height),
+        layout=layout,
+        intrinsics=intrinsics,
+        camera_height_mm=args.camera_height_mm,
+        tag_height_mm=args.tag_height_mm,
+    )
+    calibration.save(args.out)
+    print(
+        f"arena calibration from corner tags {list(calibration.corner_tags_used)}: reprojection "
+        f"error {calibration.reprojection_error_mm:.2f} mm ({calibration.reprojection_error_px:.2f}"
+        f" px); wrote {args.out}",
+        file=sys.stderr,
+    )
+    return 0

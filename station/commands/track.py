@@ -1,0 +1,117 @@
+"""``kilostation track``: follow every robot's tag from a camera, stream or file; write poses and a recording."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from station.errors import StationError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``track`` subcommand."""
+    parser = subparsers.add_parser(
+        "track",
+        help="track the swarm's AprilTags from an overhead camera or a recorded file",
+        description=(
+            "Track every robot of the roster from a camera (device index), a stream URL, a "
+            "video file or a folder of images; write DIR/trajectory.parquet (run, t_s, tick, "
+            "uid, x_mm, y_mm, theta_rad, state) and DIR/tracking.rrd (camera image, "
+            "detections, poses, trails). Ctrl-C stops and keeps what was tracked."
+        ),
+    )
+    parser.add_argument(
+        "--camera", required=True, help="device index (0), URL, video file or image folder"
+    )
+    parser.add_argument(
+        "--calibration",
+        required=True,
+        type=Path,
+        help="arena calibration file (from `calibrate arena`)",
+    )
+    parser.add_argument(
+        "--roster", required=True, type=Path, help="roster TOML: tag id -> kilo uid, heading offset"
+    )
+    parser.add_argument("--out", required=True, type=Path, help="output folder")
+    parser.add_argument(
+        "--run", type=int, default=0, help="run number written to every row (default 0)"
+    )
+    parser.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="frame rate of an image folder or a file without one",
+    )
+    parser.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
+    parser.add_argument(
+        "--image-every", type=int, default=1, help="log the camera image every N frames (0: never)"
+    )
+    parser.add_argument(
+        "--full-scan-every", type=int, default=15, help="search the whole frame every N frames"
+    )
+    parser.add_argument(
+        "--max-speed-mm-s",
+        type=float,
+        default=40.0,
+        help="fastest a robot can move (jump rejection)",
+    )
+    parser.add_argument(
+        "--lost-after-s", type=float, default=2.0, help="mark a robot lost after this long unseen"
+    )
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Track until the source ends, Ctrl-C, or --max-frames; always write what was tracked."""
+    from tqdm import tqdm
+
+    from station.recording import Trails, log_tracked_frame, open_recording, tracking_blueprint
+    from vision_tracker.arena import ArenaCalibration
+    from vision_tracker.pipeline import TrackingPipeline, TrajectoryTable
+    from vision_tracker.roster import Roster
+    from vision_tracker.sources import open_source
+    from vision_tracker.tracker import TrackerConfig
+
+    for name in ("max_frames", "full_scan_every"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise StationError(f"--{name.replace('_', '-')} must be at least 1, not {value}")
+    if args.image_every < 0:
+        raise StationError(f"--image-every must be 0 or more, not {args.image_every}")
+    calibration = ArenaCalibration.load(args.calibration)
+    roster = Roster.load(args.roster)
+    config = TrackerConfig(max_speed_mm_s=args.max_speed_mm_s, lost_after_s=args.lost_after_s)
+    pipeline = TrackingPipeline(
+        calibration, roster, tracker=config, full_scan_every=args.full_scan_every
+    )
+    table = TrajectoryTable(run=args.run)
+    trails = Trails(roster.uids)
+    args.out.mkdir(parents=True, exist_ok=True)
+    parquet_path, rrd_path = args.out / "trajectory.parquet", args.out / "tracking.rrd"
+    interrupted = False
+    with (
+        open_source(args.camera, fps=args.fps) as source,
+        open_recording(
+            rrd_path, recording_id=f"track-{args.run}", blueprint=tracking_blueprint()
+        ) as stream,
+        tqdm(total=args.max_frames, unit="frame", desc="tracking", file=sys.stderr) as bar,
+    ):
+        try:
+            for index, tracked in enumerate(pipeline.run(source, max_frames=args.max_frames)):
+                table.add(tracked.poses)
+                log_image = args.image_every > 0 and index % args.image_every == 0
+                log_tracked_frame(stream, tracked, trails, log_image=log_image)
+                for event in tracked.events:
+                    bar.write(f"kilostation track: warning: {event.message}", file=sys.stderr)
+                bar.set_postfix(seen=int((tracked.poses.state == 1).sum()), of=len(roster))
+                bar.update(1)
+        except KeyboardInterrupt:
+            interrupted = True
+    table.write_parquet(parquet_path)
+    print(
+        f"wrote {len(table)} rows to {parquet_path} and the recording {rrd_path}", file=sys.stderr
+    )
+    if interrupted:
+        raise KeyboardInterrupt
+    return 0
