@@ -42,10 +42,12 @@ def as_frame(item: Any, index: int) -> Frame:
     """A ``Frame`` from any item of the frame contract; the error names the item's position."""
     if isinstance(item, Frame):
         return item
+    own_index = index
     if isinstance(item, tuple) and len(item) == 2:
         image, t_s = item
     elif hasattr(item, "image") and hasattr(item, "t_s"):
         image, t_s = item.image, item.t_s
+        own_index = getattr(item, "index", index)
     else:
         raise SourceReadError(
             f"frame {index}: expected a Frame, an object with .image and .t_s, or (image, t_s); "
@@ -58,4 +60,4 @@ def as_frame(item: Any, index: int) -> Frame:
         t = float(t_s)
     except (TypeError, ValueError):
         raise SourceReadError(f"frame {index}: timestamp {t_s!r} is not a number") from None
-    return Frame(to_gray(image), t, int(getattr(item, "index", index)))
+    return Frame(to_gray(image), t, int(own_index))

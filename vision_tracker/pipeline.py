@@ -95,6 +95,10 @@ class TrackingPipeline:
         events += self._once(tracker_events)
         return TrackedFrame(frame, detections, lookup.index, poses, tuple(events), full)
 
+    def process_image(self, image: np.ndarray, t_s: float) -> TrackedFrame:
+        """Process one image (grey or colour uint8) taken at ``t_s`` seconds."""
+        return self.process(as_frame((image, t_s), self._count))
+
     def _unknown_tags(self, t_s: float, ids: np.ndarray) -> list[TrackEvent]:
         """One event for each tag id not in the roster (nor a corner tag), the first time only."""
         strangers = set(np.setdiff1d(ids, self._corner_ids).tolist()) - self._reported_unknown
