@@ -1,0 +1,226 @@
+"""`kilostation calibrate arena` and `kilostation track` end to end on rendered frames."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from sim_backend.virtual_lab.camera import Imaging, VirtualCamera, WorldState
+from station.cli import main
+from station.recording import read_entities, recording_ids
+from tests.vision_tracker.scenes import empty_state, grid_state
+
+ROBOTS = 6
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    """A folder of rendered frames of 6 moving robots (plus one stray tag), a roster, an empty frame."""
+    root = tmp_path_factory.mktemp("lab")
+    camera = VirtualCamera(imaging=Imaging(noise_sigma=3), seed=1)
+    start = grid_state(ROBOTS, seed=3)
+    frames = root / "frames"
+    frames.mkdir()
+    for k in range(8):
+        x = np.r_[start.x_mm + 3.0 * k, 0.0]
+        y = np.r_[start.y_mm, 0.0]
+        state = WorldState(x, y, np.r_[start.theta_rad, 0.0], np.r_[start.tag_ids, 321])
+        cv2.imwrite(str(frames / f"{k:03d}.png"), camera.render(state, k))
+    cv2.imwrite(str(root / "empty.png"), camera.render(empty_state()))
+    roster = root / "roster.toml"
+    roster.write_text("".join(f"[[robot]]\ntag = {t}\nuid = {10 + t}\n" for t in range(ROBOTS)))
+    return root
+
+
+def calibrate(lab, out):
+    return main(
+        [
+            "calibrate",
+            "arena",
+            "--camera",
+            str(lab / "empty.png"),
+            "--out",
+            str(out),
+            "--camera-height-mm",
+            "1500",
+            "--tag-height-mm",
+            "34",
+        ]
+    )
+
+
+def test_calibrate_then_track_writes_the_table_and_the_recording(lab, tmp_path, capsys):
+    calibration = tmp_path / "arena.json"
+    assert calibrate(lab, calibration) == 0
+    assert "reprojection error" in capsys.readouterr().err
+    out = tmp_path / "run"
+    status = main(
+        [
+            "track",
+            "--camera",
+            str(lab / "frames"),
+            "--calibration",
+            str(calibration),
+            "--roster",
+            str(lab / "roster.toml"),
+            "--out",
+            str(out),
+            "--fps",
+            "10",
+            "--run",
+            "2",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert status == 0
+    assert err.count("tag 321 is not in the roster") == 1
+    table = pd.read_parquet(out / "trajectory.parquet")
+    assert list(table.columns) == [
+        "run",
+        "t_s",
+        "tick",
+        "uid",
+        "x_mm",
+        "y_mm",
+        "theta_rad",
+        "state",
+    ]
+    assert len(table) == 8 * ROBOTS and set(table.uid) == set(range(10, 10 + ROBOTS))
+    assert (table.run == 2).all() and np.allclose(sorted(set(table.t_s)), np.arange(8) / 10)
+    start = grid_state(ROBOTS, seed=3)
+    last = table[table.t_s == table.t_s.max()].sort_values("uid")
+    assert np.abs(last.x_mm.to_numpy() - (start.x_mm + 21.0)).max() < 1.0
+    entities = read_entities(out / "tracking.rrd")
+    assert {"/camera/image", "/camera/detections", "/arena/robots", "/arena/trails"} <= set(
+        entities
+    )
+    robots = entities["/arena/robots"]
+    assert robots.num_rows == 8
+    assert len(robots.column("Points2D:positions").to_pylist()[-1]) == ROBOTS
+    assert recording_ids(out / "tracking.rrd") == [("kilostation", "track-2")]
+
+
+def test_track_stops_after_max_frames(lab, tmp_path):
+    calibration = tmp_path / "arena.json"
+    calibrate(lab, calibration)
+    out = tmp_path / "short"
+    args = [
+        "track",
+        "--camera",
+        str(lab / "frames"),
+        "--calibration",
+        str(calibration),
+        "--roster",
+        str(lab / "roster.toml"),
+        "--out",
+        str(out),
+        "--max-frames",
+        "3",
+        "--image-every",
+        "0",
+    ]
+    assert main(args) == 0
+    assert pd.read_parquet(out / "trajectory.parquet").t_s.nunique() == 3
+    assert "/camera/image" not in read_entities(out / "tracking.rrd")
+
+
+def test_a_camera_that_cannot_be_opened_is_one_line_and_exit_2(lab, tmp_path, capsys):
+    calibration = tmp_path / "arena.json"
+    calibrate(lab, calibration)
+    capsys.readouterr()
+    status = main(
+        [
+            "track",
+            "--camera",
+            "63",
+            "--calibration",
+            str(calibration),
+            "--roster",
+            str(lab / "roster.toml"),
+            "--out",
+            str(tmp_path / "x"),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err == "kilostation track: error: cannot open camera 63\n"
+
+
+def test_bad_calibration_and_roster_files_are_one_line(lab, tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    status = main(
+        [
+            "track",
+            "--camera",
+            str(lab / "frames"),
+            "--calibration",
+            str(bad),
+            "--roster",
+            str(lab / "roster.toml"),
+            "--out",
+            str(tmp_path / "x"),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "bad.json" in err and "Field required" in err
+    roster = tmp_path / "roster.toml"
+    roster.write_text("[[robot]]\ntag = 1\nuid = 1\n[[robot]]\ntag = 1\nuid = 2\n")
+    calibrate(lab, tmp_path / "arena.json")
+    capsys.readouterr()
+    status = main(
+        [
+            "track",
+            "--camera",
+            str(lab / "frames"),
+            "--calibration",
+            str(tmp_path / "arena.json"),
+            "--roster",
+            str(roster),
+            "--out",
+            str(tmp_path / "x"),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "both have tag 1" in err
+
+
+def test_calibrating_a_frame_without_corner_tags_fails_clearly(lab, tmp_path, capsys):
+    frame = cv2.imread(str(lab / "empty.png"), cv2.IMREAD_GRAYSCALE)
+    frame[:, :] = 200
+    cv2.imwrite(str(tmp_path / "blank.png"), frame)
+    status = main(
+        [
+            "calibrate",
+            "arena",
+            "--camera",
+            str(tmp_path / "blank.png"),
+            "--out",
+            str(tmp_path / "a.json"),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.startswith("kilostation calibrate: error: only 0 of the corner tags are visible")
+    assert not (tmp_path / "a.json").exists()
+
+
+def test_the_installed_console_script_calibrates(lab, tmp_path):
+    beside = Path(sys.executable).with_name("kilostation")
+    script = str(beside) if beside.is_file() else shutil.which("kilostation")
+    assert script, "the kilostation console script is not installed"
+    out = tmp_path / "arena.json"
+    done = subprocess.run(
+        [script, "calibrate", "arena", "--camera", str(lab / "empty.png"), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "corner tags [583, 584, 585, 586]" in done.stderr
+    assert out.is_file()
