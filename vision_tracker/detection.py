@@ -43,6 +43,10 @@ class DetectorConfig(BaseModel):
     threshold_window_px: tuple[int, ...] = (5, 15)
     threshold_constant: float = 7.0
     subpix_window_px: int = Field(3, ge=1, le=10)
+    # bit reading: cells resampled at 8 px, their outer 30 % ignored (blur bleeds across edges)
+    pixels_per_cell: int = Field(8, ge=2, le=32)
+    cell_margin: float = Field(0.3, ge=0, lt=0.5)
+    error_correction_rate: float = Field(0.6, ge=0, le=1)
     region_side_px: int = Field(64, ge=16)
 
     @field_validator("family")
@@ -137,6 +141,9 @@ class TagDetector:
         p.cornerRefinementMinAccuracy = 0.01
         p.cornerRefinementMaxIterations = 50
         p.minDistanceToBorder = 1
+        p.perspectiveRemovePixelPerCell = c.pixels_per_cell
+        p.perspectiveRemoveIgnoredMarginPerCell = c.cell_margin
+        p.errorCorrectionRate = c.error_correction_rate
         if c.corner_refinement == "apriltag":
             p.aprilTagQuadDecimate = 2.0
             p.aprilTagQuadSigma = 0.8

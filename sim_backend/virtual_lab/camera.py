@@ -131,6 +131,7 @@ class VirtualCamera:
     def __init__(
         self,
         camera: CameraModel | None = None,
+        *,
         scene: ArenaScene | None = None,
         imaging: Imaging | None = None,
         seed: int = 0,

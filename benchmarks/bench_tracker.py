@@ -1,0 +1,137 @@
+"""Tracker speed and accuracy on rendered 1920x1080 frames of 30 and 100 moving robots.
+
+Frames come from the virtual camera (tags 20 mm, the 1113 x 889 mm arena filling the
+frame's height, about 1.17 px/mm); rendering is not timed. For each case the script prints
+one JSON line: frames/s of the tracking pipeline (detection with region search, mapping,
+tracking), the frames/s of whole-frame detection alone for comparison, and the RMS
+position (mm) and heading (degrees) errors of the seen robots against the truth.
+Goals: >= 30 frames/s with 30 robots; RMS <= 1 mm / 2 deg clean, <= 2 mm / 4 deg degraded.
+
+    python benchmarks/bench_tracker.py [--quick] [--frames N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from sim_backend.virtual_lab.camera import CameraModel, Imaging, VirtualCamera, WorldState
+from vision_tracker.arena import Intrinsics, calibrate_arena
+from vision_tracker.detection import DetectorConfig, TagDetector
+from vision_tracker.pipeline import TrackingPipeline
+from vision_tracker.roster import Roster
+
+FPS = 30.0
+CLEAN = (CameraModel(), Imaging())
+DEGRADED = (
+    CameraModel(tilt_deg=3.0, yaw_deg=2.0, fit_margin=1.08, dist_coeffs=(-0.08, 0.02, 0, 0, 0)),
+    Imaging(blur_sigma_px=1.0, noise_sigma=5.0, vignetting=0.3, light_gradient=0.2),
+)
+
+
+def start_state(n: int, seed: int) -> WorldState:
+    """n robots on a jittered grid over the arena, random headings, tags 0..n-1."""
+    rng = np.random.default_rng(seed)
+    gx, gy = np.meshgrid(np.linspace(-440, 440, 10), np.linspace(-320, 320, 10))
+    cells = np.column_stack([gx.ravel(), gy.ravel()])[rng.permutation(100)[:n]]
+    pos = cells + rng.uniform(-10, 10, (n, 2))
+    return WorldState(pos[:, 0], pos[:, 1], rng.uniform(-np.pi, np.pi, n), np.arange(n))
+
+
+def trajectory(start: WorldState, frames: int) -> list[tuple[float, WorldState]]:
+    """Robots driving at 10 mm/s while turning at 0.3 rad/s, sampled at 30 frames/s."""
+    states = []
+    for k in range(frames):
+        t = k / FPS
+        theta = start.theta_rad + 0.3 * t
+        x = start.x_mm + (10 / 0.3) * (np.sin(theta) - np.sin(start.theta_rad))
+        y = start.y_mm - (10 / 0.3) * (np.cos(theta) - np.cos(start.theta_rad))
+        states.append((t, WorldState(x, y, theta, start.tag_ids)))
+    return states
+
+
+def calibrate(camera: VirtualCamera, with_intrinsics: bool):
+    """The arena calibration from an empty frame, as `kilostation calibrate arena` makes it."""
+    empty = WorldState(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
+    detections = TagDetector(DetectorConfig(corner_refinement="subpix")).detect(
+        camera.render(empty)
+    )
+    size = (camera.camera.width_px, camera.camera.height_px)
+    intrinsics = None
+    if with_intrinsics:
+        intrinsics = Intrinsics(
+            camera_matrix=camera.camera_matrix.tolist(),
+            dist_coeffs=camera.dist_coeffs.tolist(),
+            image_size=size,
+        )
+    return calibrate_arena(
+        detections,
+        size,
+        intrinsics=intrinsics,
+        camera_height_mm=None if with_intrinsics else camera.camera.height_mm,
+        tag_height_mm=camera.scene.tag_height_mm,
+    )
+
+
+def run_case(robots: int, degraded: bool, frames: int) -> dict:
+    """Render a sequence, track it, and measure speed and errors."""
+    model, imaging = DEGRADED if degraded else CLEAN
+    camera = VirtualCamera(model, imaging=imaging, seed=robots)
+    states = trajectory(start_state(robots, seed=robots), frames)
+    images = [camera.render(state, k) for k, (_, state) in enumerate(states)]
+    calibration = calibrate(camera, with_intrinsics=degraded)
+    pipeline = TrackingPipeline(calibration, Roster.from_tags(list(range(robots))))
+    results = []
+    began = time.perf_counter()
+    for image, (t_s, _) in zip(images, states, strict=True):
+        results.append(pipeline.process_image(image, t_s))
+    tracking_s = time.perf_counter() - began
+    detector = TagDetector()
+    began = time.perf_counter()
+    for image in images:
+        detector.detect(image)
+    whole_s = time.perf_counter() - began
+    error_mm, error_rad, seen = [], [], 0
+    for result, (_, state) in zip(results, states, strict=True):
+        mask = result.poses.state == 1
+        uid = result.poses.uid[mask]
+        error_mm.append(
+            np.hypot(
+                result.poses.x_mm[mask] - state.x_mm[uid], result.poses.y_mm[mask] - state.y_mm[uid]
+            )
+        )
+        error_rad.append(
+            np.angle(np.exp(1j * (result.poses.theta_rad[mask] - state.theta_rad[uid])))
+        )
+        seen += int(mask.sum())
+    mm, rad = np.concatenate(error_mm), np.concatenate(error_rad)
+    return {
+        "bench": "tracker",
+        "robots": robots,
+        "degraded": degraded,
+        "fps": round(frames / tracking_s, 1),
+        "rms_mm": round(float(np.sqrt(np.mean(mm**2))), 3),
+        "rms_deg": round(float(np.degrees(np.sqrt(np.mean(rad**2)))), 3),
+        "whole_frame_detect_fps": round(frames / whole_s, 1),
+        "seen_fraction": round(seen / (frames * robots), 3),
+        "frames": frames,
+        "px_per_mm": round(float(camera.camera_matrix[0, 0] / camera.camera.height_mm), 3),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a smoke run: few frames")
+    parser.add_argument("--frames", type=int, default=None, help="frames per case (default 90)")
+    args = parser.parse_args()
+    frames = args.frames or (8 if args.quick else 90)
+    for robots in (30, 100):
+        for degraded in (False, True):
+            print(json.dumps(run_case(robots, degraded, frames)), flush=True)
+
+
+if __name__ == "__main__":
+    main()
