@@ -115,6 +115,19 @@ class WorldState:
     tag_ids: np.ndarray
 
 
+def board_corners(
+    width_mm: float, height_mm: float, centre_mm: tuple[float, float, float], angles_deg=(0, 0, 0)
+) -> np.ndarray:
+    """Corners (4, 3) TL, TR, BR, BL of a flat board turned by angles about x, y, z (degrees)."""
+    ax, ay, az = np.deg2rad(angles_deg)
+    rx = np.array([[1, 0, 0], [0, np.cos(ax), -np.sin(ax)], [0, np.sin(ax), np.cos(ax)]])
+    ry = np.array([[np.cos(ay), 0, np.sin(ay)], [0, 1, 0], [-np.sin(ay), 0, np.cos(ay)]])
+    rz = np.array([[np.cos(az), -np.sin(az), 0], [np.sin(az), np.cos(az), 0], [0, 0, 1]])
+    hw, hh = width_mm / 2, height_mm / 2
+    local = np.array([[-hw, hh, 0], [hw, hh, 0], [hw, -hh, 0], [-hw, -hh, 0]])
+    return local @ (rz @ ry @ rx).T + np.asarray(centre_mm, dtype=np.float64)
+
+
 def tag_square(centre_xy: np.ndarray, theta: np.ndarray, side_mm: float) -> np.ndarray:
     """Corners (N, 4, 2) of tags in their own order TL, TR, BR, BL; a tag's +x points along theta."""
     half = side_mm / 2
@@ -255,26 +268,7 @@ class VirtualCamera:
 
     def _paste_tag(self, canvas: np.ndarray, tag_id: int, quad_px: np.ndarray) -> None:
         """Warp one tag (with margin) onto the canvas at the pixel quad TL, TR, BR, BL."""
-        h, w = canvas.shape
-        x0, y0 = np.floor(quad_px.min(axis=0)).astype(int) - 1
-        x1, y1 = np.ceil(quad_px.max(axis=0)).astype(int) + 2
-        cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
-        if cx0 >= cx1 or cy0 >= cy1:
-            return
-        texture = self._texture(tag_id)
-        side = texture.shape[0]
-        source = np.array([[0, 0], [side, 0], [side, side], [0, side]], np.float32) - 0.5
-        s = SUPERSAMPLE
-        target = ((quad_px - [cx0, cy0] + 0.5) * s - 0.5).astype(np.float32)
-        warp = cv2.getPerspectiveTransform(source, target)
-        size = ((cx1 - cx0) * s, (cy1 - cy0) * s)
-        patch = cv2.warpPerspective(texture, warp, size, flags=cv2.INTER_LINEAR)
-        cover = cv2.warpPerspective(np.ones_like(texture), warp, size, flags=cv2.INTER_LINEAR)
-        patch = cv2.resize(patch, (cx1 - cx0, cy1 - cy0), interpolation=cv2.INTER_AREA)
-        cover = cv2.resize(cover, (cx1 - cx0, cy1 - cy0), interpolation=cv2.INTER_AREA)
-        region = canvas[cy0:cy1, cx0:cx1]
-        region *= 1 - cover
-        region += patch
+        _paste_texture(canvas, self._texture(tag_id), quad_px)
 
     def _tag_quads(self, centres: np.ndarray, theta: np.ndarray, side: float, z: float):
         """Pixel quads (N, 4, 2) of tags including their one-cell white margin."""
@@ -325,7 +319,24 @@ class VirtualCamera:
     def render(self, state: WorldState, frame_index: int = 0) -> np.ndarray:
         """One grey-scale frame (H x W uint8) of the world state; noise seeded by (seed, index)."""
         _check_state(state)
-        image = self.render_ideal(state)
+        return self._expose(self.render_ideal(state), frame_index)
+
+    def render_board(
+        self, texture: np.ndarray, corners_mm: np.ndarray, frame_index: int = 0
+    ) -> np.ndarray:
+        """A frame of the empty arena with a flat board (a uint8 picture) held in view.
+
+        ``corners_mm`` (4, 3) are the board's top-left, top-right, bottom-right and
+        bottom-left corners in arena mm; used to film a ChArUco board for intrinsics.
+        """
+        corners = np.asarray(corners_mm, dtype=np.float64).reshape(4, 3)
+        canvas = self.render_ideal(WorldState(*(np.zeros(0),) * 3, np.zeros(0, np.int64)))
+        _paste_texture(canvas, np.asarray(texture, np.float32), self._project_ideal(corners))
+        return self._expose(canvas, frame_index)
+
+    def _expose(self, ideal: np.ndarray, frame_index: int) -> np.ndarray:
+        """The sensor's view of an ideal canvas: lens, blur, light, noise, 8-bit."""
+        image = ideal
         if self._pad:
             image = cv2.remap(image, *self._lens_map, interpolation=cv2.INTER_LINEAR)
         im = self.imaging
@@ -344,6 +355,33 @@ class VirtualCamera:
         """Render a stream of (t_s, state) pairs as frames, lazily, one per state."""
         for index, (t_s, state) in enumerate(states, start=start_index):
             yield CameraFrame(self.render(state, index), float(t_s), index)
+
+
+def _paste_texture(canvas: np.ndarray, texture: np.ndarray, quad_px: np.ndarray) -> None:
+    """Warp a float32 texture onto the canvas at the pixel quad TL, TR, BR, BL, anti-aliased.
+
+    The quad is drawn SUPERSAMPLE times finer and averaged down (pixel centres at integers,
+    so a texture edge lands exactly where the projection puts it).
+    """
+    h, w = canvas.shape
+    x0, y0 = np.floor(quad_px.min(axis=0)).astype(int) - 1
+    x1, y1 = np.ceil(quad_px.max(axis=0)).astype(int) + 2
+    cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+    if cx0 >= cx1 or cy0 >= cy1:
+        return
+    th, tw = texture.shape
+    source = np.array([[0, 0], [tw, 0], [tw, th], [0, th]], np.float32) - 0.5
+    s = SUPERSAMPLE
+    target = ((quad_px - [cx0, cy0] + 0.5) * s - 0.5).astype(np.float32)
+    warp = cv2.getPerspectiveTransform(source, target)
+    size = ((cx1 - cx0) * s, (cy1 - cy0) * s)
+    patch = cv2.warpPerspective(texture, warp, size, flags=cv2.INTER_LINEAR)
+    cover = cv2.warpPerspective(np.ones_like(texture), warp, size, flags=cv2.INTER_LINEAR)
+    patch = cv2.resize(patch, (cx1 - cx0, cy1 - cy0), interpolation=cv2.INTER_AREA)
+    cover = cv2.resize(cover, (cx1 - cx0, cy1 - cy0), interpolation=cv2.INTER_AREA)
+    region = canvas[cy0:cy1, cx0:cx1]
+    region *= 1 - cover
+    region += patch
 
 
 def _check_state(state: WorldState) -> None:

@@ -1,6 +1,7 @@
 """``kilostation calibrate``: a group of calibration procedures, one subcommand each.
 
-``arena`` makes the pixel -> millimetre calibration from a frame showing the corner tags.
+``arena`` makes the pixel -> millimetre calibration from a frame showing the corner tags;
+``intrinsics`` fits the camera matrix and lens distortion from views of a ChArUco board.
 Further procedures (motors, distance tables) register here as more subcommands: append a
 ``register_*`` function to ``SUBCOMMANDS``.
 """
@@ -66,7 +67,37 @@ def register_arena(group: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run_arena)
 
 
-SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [register_arena]
+def register_intrinsics(group: argparse._SubParsersAction) -> None:
+    """Add ``calibrate intrinsics``."""
+    parser = group.add_parser(
+        "intrinsics",
+        help="camera matrix and lens distortion from views of a ChArUco board",
+        description=(
+            "Find a ChArUco board in every frame of the source (an image folder, a video "
+            "file or a camera with --max-frames) and fit the camera matrix and distortion; "
+            "pass the file to `calibrate arena --intrinsics`."
+        ),
+    )
+    parser.add_argument(
+        "--camera", required=True, help="image folder, video file, device index or URL"
+    )
+    parser.add_argument("--out", required=True, type=Path, help="intrinsics file to write (JSON)")
+    parser.add_argument("--squares", default="7x5", help="squares across x down (default 7x5)")
+    parser.add_argument("--square-mm", type=float, default=80.0, help="side of a chessboard square")
+    parser.add_argument(
+        "--marker-mm", type=float, default=60.0, help="side of a marker in a square"
+    )
+    parser.add_argument(
+        "--dictionary", default="DICT_5X5_100", help="marker dictionary of the board"
+    )
+    parser.add_argument("--max-frames", type=int, default=None, help="use at most this many frames")
+    parser.set_defaults(handler=run_intrinsics)
+
+
+SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
+    register_arena,
+    register_intrinsics,
+]
 
 
 def run_arena(args: argparse.Namespace) -> int:
@@ -101,6 +132,44 @@ def run_arena(args: argparse.Namespace) -> int:
         f"arena calibration from corner tags {list(calibration.corner_tags_used)}: reprojection "
         f"error {calibration.reprojection_error_mm:.2f} mm ({calibration.reprojection_error_px:.2f}"
         f" px); wrote {args.out}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def run_intrinsics(args: argparse.Namespace) -> int:
+    """Fit intrinsics from the board views of a source and write them as JSON."""
+    import itertools
+
+    from tqdm import tqdm
+
+    from vision_tracker.intrinsics import CharucoBoardSpec, calibrate_intrinsics
+    from vision_tracker.sources import open_source
+
+    across, _, down = args.squares.partition("x")
+    if not (across.isdigit() and down.isdigit()):
+        raise StationError(f"--squares must look like 7x5, not {args.squares!r}")
+    spec = CharucoBoardSpec(
+        squares_x=int(across),
+        squares_y=int(down),
+        square_mm=args.square_mm,
+        marker_mm=args.marker_mm,
+        dictionary=args.dictionary,
+    )
+    if args.max_frames is not None and args.max_frames < 1:
+        raise StationError(f"--max-frames must be at least 1, not {args.max_frames}")
+    with (
+        open_source(args.camera) as source,
+        tqdm(total=args.max_frames, unit="view", desc="board views", file=sys.stderr) as bar,
+    ):
+        views = (frame.image for frame in itertools.islice(source, args.max_frames))
+        intrinsics = calibrate_intrinsics(views, spec, progress=bar.update)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(intrinsics.model_dump_json(indent=2) + "\n")
+    k = intrinsics.camera_matrix
+    print(
+        f"intrinsics: focal {k[0][0]:.1f} x {k[1][1]:.1f} px, centre ({k[0][2]:.1f}, {k[1][2]:.1f}),"
+        f" k1 {intrinsics.dist_coeffs[0]:+.4f}, rms {intrinsics.rms_px:.3f} px; wrote {args.out}",
         file=sys.stderr,
     )
     return 0
