@@ -224,3 +224,50 @@ def test_the_installed_console_script_calibrates(lab, tmp_path):
     assert done.returncode == 0, done.stderr
     assert "corner tags [583, 584, 585, 586]" in done.stderr
     assert out.is_file()
+
+
+def test_ctrl_c_keeps_what_was_tracked(lab, tmp_path):
+    """SIGINT mid-run: exit 130, and the table and recording hold the frames done so far."""
+    import os
+    import signal
+
+    calibration = tmp_path / "arena.json"
+    calibrate(lab, calibration)
+    frames = sorted((lab / "frames").iterdir())
+    long_run = tmp_path / "long"
+    long_run.mkdir()
+    for k in range(400):
+        os.symlink(frames[k % len(frames)], long_run / f"{k:04d}.png")
+    out = tmp_path / "interrupted"
+    script = Path(sys.executable).with_name("kilostation")
+    process = subprocess.Popen(
+        [
+            str(script),
+            "track",
+            "--camera",
+            str(long_run),
+            "--calibration",
+            str(calibration),
+            "--roster",
+            str(lab / "roster.toml"),
+            "--out",
+            str(out),
+            "--fps",
+            "2",
+        ],
+        stderr=subprocess.PIPE,
+    )
+    seen = b""
+    while b"3frame" not in seen:  # the progress bar has counted three frames
+        chunk = process.stderr.read1(256)
+        assert chunk, seen.decode()
+        seen += chunk
+    process.send_signal(signal.SIGINT)
+    _, rest = process.communicate(timeout=60)
+    err = (seen + rest).decode()
+    assert process.returncode == 130, err
+    assert "interrupted" in err
+    table = pd.read_parquet(out / "trajectory.parquet")
+    assert 3 <= table.t_s.nunique() < 400
+    logged = read_entities(out / "tracking.rrd")["/arena/robots"].num_rows
+    assert abs(logged - table.t_s.nunique()) <= 1  # the signal may fall between the two writes

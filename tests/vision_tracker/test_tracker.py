@@ -122,3 +122,21 @@ def test_rendered_sequence_with_dropped_frames_keeps_every_identity():
     assert len(frame) == 60 and (frame.run == 3).all()
     assert frame.tick.max() == round(9 / 5 * 31)
     assert (frame.state == "predicted").sum() == 1 + 2 + 2 + 6
+
+
+def test_live_stream_from_the_virtual_camera_with_a_callback():
+    """The virtual camera's frames feed the pipeline directly; each result reaches the callback."""
+    camera = VirtualCamera(seed=1)
+    start = grid_state(3, seed=8)
+    states = [(k / 10, start) for k in range(4)]
+    pipeline = TrackingPipeline(calibrated(camera), Roster.from_tags([0, 1, 2]))
+    heard, progressed = [], []
+    results = list(
+        pipeline.run(
+            camera.frames(states), callback=heard.append, progress=progressed.append, max_frames=3
+        )
+    )
+    assert heard == results and progressed == [1, 1, 1]
+    assert [r.frame.t_s for r in results] == [0.0, 0.1, 0.2]
+    assert [r.full_scan for r in results] == [True, False, False]
+    assert all(sorted(r.poses.uid.tolist()) == [0, 1, 2] for r in results)
