@@ -158,8 +158,11 @@ class TagDetector:
         corners, ids, _ = self._detector_for(gray.shape).detectMarkers(gray)
         return normalise(corners, ids)
 
-    def detect_near(self, gray: np.ndarray, points_px: np.ndarray) -> Detections:
-        """Tags within square regions (``region_side_px``) centred on points (M, 2), in one pass.
+    def detect_near(
+        self, gray: np.ndarray, points_px: np.ndarray, side_px: int | None = None
+    ) -> Detections:
+        """Tags within square regions (``side_px``, by default ``region_side_px``) centred on
+        points (M, 2), in one pass.
 
         The regions are cut out with one fancy-indexing gather, tiled into a mosaic with
         white gutters, detected together, and mapped back to frame pixels.
@@ -167,7 +170,7 @@ class TagDetector:
         points = np.asarray(points_px, dtype=np.float64).reshape(-1, 2)
         if len(points) == 0:
             return Detections.empty()
-        side = self.config.region_side_px
+        side = int(side_px or self.config.region_side_px)
         gutter = 8
         h, w = gray.shape
         origin = np.round(points - side / 2).astype(np.int64)

@@ -32,6 +32,9 @@ if TYPE_CHECKING:
     import pandas as pd
 
 TICKS_PER_SECOND = 31
+# A search region spans 2.2 tag sides: the tag with its white margin turned 45 degrees
+# (1.25 x 1.41 = 1.77 sides) plus room for the prediction to be off by a fifth of a side.
+REGION_PER_TAG_SIDE = 2.2
 TRAJECTORY_COLUMNS = ("run", "t_s", "tick", "uid", "x_mm", "y_mm", "theta_rad", "state")
 
 
@@ -68,6 +71,7 @@ class TrackingPipeline:
         self._reported_duplicate: set[int] = set()
         self._count = 0
         self._t0: float | None = None
+        self._region_side_px = self.detector.config.region_side_px
 
     def _detect(self, frame: Frame) -> tuple[Detections, bool]:
         """Search the whole frame, or only regions around the tracked robots' predictions."""
@@ -75,7 +79,19 @@ class TrackingPipeline:
         if self._count % self.full_scan_every == 0 or not tracked.any():
             return self.detector.detect(frame.image), True
         predicted = self.tracker.predict(frame.t_s)[tracked, :2]
-        return self.detector.detect_near(frame.image, self.calibration.to_pixels(predicted)), False
+        pixels = self.calibration.to_pixels(predicted)
+        return self.detector.detect_near(frame.image, pixels, self._region_side_px), False
+
+    def _learn_tag_size(self, detections: Detections, known: np.ndarray) -> None:
+        """Size the search regions from the robots' tags as seen: room for any turn and motion."""
+        if not known.any():
+            return
+        quads = detections.corners[known]
+        sides = np.linalg.norm(quads - np.roll(quads, 1, axis=1), axis=2)
+        self._region_side_px = max(
+            self.detector.config.region_side_px,
+            int(np.ceil(REGION_PER_TAG_SIDE * np.median(sides))),
+        )
 
     def process(self, frame: Frame) -> TrackedFrame:
         """Detect, identify, map and track the robots of one frame."""
@@ -84,6 +100,8 @@ class TrackingPipeline:
         detections, full = self._detect(frame)
         self._count += 1
         lookup = self.roster.lookup(detections.ids)
+        if full:
+            self._learn_tag_size(detections, lookup.known)
         events = self._unknown_tags(frame.t_s, detections.ids[~lookup.known])
         rows = lookup.index[lookup.known]
         x, y, theta = self.calibration.poses(detections.corners[lookup.known])

@@ -74,6 +74,7 @@ class ArenaScene(BaseModel):
     corner_tag_ids: tuple[int, int, int, int] = CORNER_TAG_IDS
     corner_tag_size_mm: float = Field(60.0, gt=0)
     corner_tag_inset_mm: float = Field(50.0, ge=0)
+    corner_tag_centres_mm: tuple[tuple[float, float], ...] | None = None  # overrides the inset
     robot_diameter_mm: float = Field(33.0, gt=0)
     tag_size_mm: float = Field(20.0, gt=0)
     tag_height_mm: float = Field(34.0, ge=0)
@@ -90,6 +91,8 @@ class ArenaScene(BaseModel):
 
     def corner_tag_positions(self) -> dict[int, tuple[float, float]]:
         """Centre (x_mm, y_mm) of each corner tag: bottom-left, bottom-right, top-right, top-left."""
+        if self.corner_tag_centres_mm is not None:
+            return dict(zip(self.corner_tag_ids, self.corner_tag_centres_mm, strict=True))
         hx = self.width_mm / 2 - self.corner_tag_inset_mm
         hy = self.height_mm / 2 - self.corner_tag_inset_mm
         centres = ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy))

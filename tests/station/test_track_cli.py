@@ -266,8 +266,9 @@ def test_ctrl_c_keeps_what_was_tracked(lab, tmp_path):
     _, rest = process.communicate(timeout=60)
     err = (seen + rest).decode()
     assert process.returncode == 130, err
-    assert "interrupted" in err
+    assert "interrupted" in err, err
     table = pd.read_parquet(out / "trajectory.parquet")
-    assert 3 <= table.t_s.nunique() < 400
+    assert 3 <= table.t_s.nunique() < 400, err
     logged = read_entities(out / "tracking.rrd")["/arena/robots"].num_rows
-    assert abs(logged - table.t_s.nunique()) <= 1  # the signal may fall between the two writes
+    # the signal may fall between the two writes of a frame
+    assert abs(logged - table.t_s.nunique()) <= 1, (logged, table.t_s.nunique(), err)
