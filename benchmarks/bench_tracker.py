@@ -1,7 +1,9 @@
 """Tracker speed and accuracy on rendered 1920x1080 frames of 30 and 100 moving robots.
 
-Frames come from the virtual camera (tags 20 mm, the 1113 x 889 mm arena filling the
-frame's height, about 1.17 px/mm); rendering is not timed. For each case the script prints
+Frames come from the virtual camera with 20 mm tags, at two scales: the whole 1113 x 889 mm
+arena in view (about 1.17 px/mm), and 1.7 px/mm (the arena's width fills the frame, so the
+frame shows a 635 mm band of it; the corner tags sit at that band's corners). Rendering is
+not timed. For each case the script prints
 one JSON line: frames/s of the tracking pipeline (detection with region search, mapping,
 tracking), the frames/s of whole-frame detection alone for comparison, and the RMS
 position (mm) and heading (degrees) errors of the seen robots against the truth.
@@ -18,24 +20,46 @@ import time
 
 import numpy as np
 
-from sim_backend.virtual_lab.camera import CameraModel, Imaging, VirtualCamera, WorldState
-from vision_tracker.arena import Intrinsics, calibrate_arena
+from sim_backend.virtual_lab.camera import (
+    ArenaScene,
+    CameraModel,
+    Imaging,
+    VirtualCamera,
+    WorldState,
+)
+from vision_tracker.arena import ArenaLayout, Intrinsics, calibrate_arena
 from vision_tracker.detection import DetectorConfig, TagDetector
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
 
 FPS = 30.0
-CLEAN = (CameraModel(), Imaging())
-DEGRADED = (
-    CameraModel(tilt_deg=3.0, yaw_deg=2.0, fit_margin=1.08, dist_coeffs=(-0.08, 0.02, 0, 0, 0)),
-    Imaging(blur_sigma_px=1.0, noise_sigma=5.0, vignetting=0.3, light_gradient=0.2),
-)
+CLEAN_LIGHT = Imaging()
+DEGRADED_LIGHT = Imaging(blur_sigma_px=1.0, noise_sigma=5.0, vignetting=0.3, light_gradient=0.2)
+DEGRADED_LENS = dict(tilt_deg=3.0, yaw_deg=2.0, dist_coeffs=(-0.08, 0.02, 0, 0, 0))
+BAND_PX_PER_MM = 1.7
+BAND_CORNERS = ((-506.5, -270.0), (506.5, -270.0), (506.5, 270.0), (-506.5, 270.0))
 
 
-def start_state(n: int, seed: int) -> WorldState:
+def setup(degraded: bool, band: bool) -> tuple[VirtualCamera, ArenaLayout, float]:
+    """The camera, the corner layout and the half-height (mm) of the area robots may use."""
+    imaging = DEGRADED_LIGHT if degraded else CLEAN_LIGHT
+    lens = DEGRADED_LENS if degraded else {}
+    if not band:
+        model = CameraModel(fit_margin=1.08 if degraded else 1.04, **lens)
+        return VirtualCamera(model, imaging=imaging), ArenaLayout(), 320.0
+    scene = ArenaScene(corner_tag_centres_mm=BAND_CORNERS)
+    tilt = {**lens, "tilt_deg": 1.0} if degraded else {}
+    model = CameraModel(focal_px=BAND_PX_PER_MM * 1500.0 * (0.97 if degraded else 1.0), **tilt)
+    layout = ArenaLayout(corner_tags=dict(zip(scene.corner_tag_ids, BAND_CORNERS, strict=True)))
+    return VirtualCamera(model, scene=scene, imaging=imaging), layout, 240.0
+
+
+def start_state(n: int, seed: int, half_height_mm: float) -> WorldState:
     """n robots on a jittered grid over the arena, random headings, tags 0..n-1."""
     rng = np.random.default_rng(seed)
-    gx, gy = np.meshgrid(np.linspace(-440, 440, 10), np.linspace(-320, 320, 10))
+    gx, gy = np.meshgrid(
+        np.linspace(-440, 440, 10), np.linspace(-half_height_mm, half_height_mm, 10)
+    )
     cells = np.column_stack([gx.ravel(), gy.ravel()])[rng.permutation(100)[:n]]
     pos = cells + rng.uniform(-10, 10, (n, 2))
     return WorldState(pos[:, 0], pos[:, 1], rng.uniform(-np.pi, np.pi, n), np.arange(n))
@@ -53,7 +77,7 @@ def trajectory(start: WorldState, frames: int) -> list[tuple[float, WorldState]]
     return states
 
 
-def calibrate(camera: VirtualCamera, with_intrinsics: bool):
+def calibrate(camera: VirtualCamera, layout: ArenaLayout, with_intrinsics: bool):
     """The arena calibration from an empty frame, as `kilostation calibrate arena` makes it."""
     empty = WorldState(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
     detections = TagDetector(DetectorConfig(corner_refinement="subpix")).detect(
@@ -70,19 +94,20 @@ def calibrate(camera: VirtualCamera, with_intrinsics: bool):
     return calibrate_arena(
         detections,
         size,
+        layout=layout,
         intrinsics=intrinsics,
         camera_height_mm=None if with_intrinsics else camera.camera.height_mm,
         tag_height_mm=camera.scene.tag_height_mm,
     )
 
 
-def run_case(robots: int, degraded: bool, frames: int) -> dict:
+def run_case(robots: int, degraded: bool, band: bool, frames: int) -> dict:
     """Render a sequence, track it, and measure speed and errors."""
-    model, imaging = DEGRADED if degraded else CLEAN
-    camera = VirtualCamera(model, imaging=imaging, seed=robots)
-    states = trajectory(start_state(robots, seed=robots), frames)
+    camera, layout, half_height = setup(degraded, band)
+    camera.seed = robots
+    states = trajectory(start_state(robots, robots, half_height), frames)
     images = [camera.render(state, k) for k, (_, state) in enumerate(states)]
-    calibration = calibrate(camera, with_intrinsics=degraded)
+    calibration = calibrate(camera, layout, with_intrinsics=degraded)
     pipeline = TrackingPipeline(calibration, Roster.from_tags(list(range(robots))))
     results = []
     began = time.perf_counter()
@@ -125,12 +150,13 @@ def run_case(robots: int, degraded: bool, frames: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run: few frames")
-    parser.add_argument("--frames", type=int, default=None, help="frames per case (default 90)")
+    parser.add_argument("--frames", type=int, default=None, help="frames per case (default 60)")
     args = parser.parse_args()
-    frames = args.frames or (8 if args.quick else 90)
-    for robots in (30, 100):
-        for degraded in (False, True):
-            print(json.dumps(run_case(robots, degraded, frames)), flush=True)
+    frames = args.frames or (6 if args.quick else 60)
+    for band in (False, True):
+        for robots in (30, 100):
+            for degraded in (False, True):
+                print(json.dumps(run_case(robots, degraded, band, frames)), flush=True)
 
 
 if __name__ == "__main__":

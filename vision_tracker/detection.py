@@ -48,6 +48,8 @@ class DetectorConfig(BaseModel):
     cell_margin: float = Field(0.3, ge=0, lt=0.5)
     error_correction_rate: float = Field(0.6, ge=0, le=1)
     region_side_px: int = Field(64, ge=16)
+    # regions are searched first with one window (fast), then missed ones with all windows
+    region_threshold_window_px: tuple[int, ...] = (7,)
 
     @field_validator("family")
     @classmethod
@@ -58,7 +60,7 @@ class DetectorConfig(BaseModel):
             raise ValueError(f"unknown tag family {value!r}{hint}")
         return value
 
-    @field_validator("threshold_window_px")
+    @field_validator("threshold_window_px", "region_threshold_window_px")
     @classmethod
     def _odd_windows(cls, value: tuple[int, ...]) -> tuple[int, ...]:
         if not value or any(w < 3 or w % 2 == 0 for w in value):
@@ -114,20 +116,25 @@ class TagDetector:
         self.dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.config.family))
         self._detectors: dict[tuple[int, int], cv2.aruco.ArucoDetector] = {}
 
-    def _detector_for(self, shape: tuple[int, ...]) -> cv2.aruco.ArucoDetector:
+    def _detector_for(
+        self, shape: tuple[int, ...], windows: tuple[int, ...]
+    ) -> cv2.aruco.ArucoDetector:
         """A detector whose size limits (given in px) match this image size."""
-        key = (int(shape[0]), int(shape[1]))
+        key = (int(shape[0]), int(shape[1]), windows)
         if key not in self._detectors:
+            if len(self._detectors) >= 64:  # mosaics come in many sizes; keep the cache small
+                self._detectors.clear()
             self._detectors[key] = cv2.aruco.ArucoDetector(
-                self.dictionary, self._parameters(max(key))
+                self.dictionary, self._parameters(max(key[:2]), windows)
             )
         return self._detectors[key]
 
-    def _parameters(self, longest_side_px: int) -> cv2.aruco.DetectorParameters:
+    def _parameters(
+        self, longest_side_px: int, windows: tuple[int, ...]
+    ) -> cv2.aruco.DetectorParameters:
         """Detector parameters for small tags: few threshold windows, refined corners."""
         c = self.config
         p = cv2.aruco.DetectorParameters()
-        windows = c.threshold_window_px
         p.adaptiveThreshWinSizeMin = windows[0]
         p.adaptiveThreshWinSizeMax = windows[-1]
         p.adaptiveThreshWinSizeStep = (
@@ -149,17 +156,25 @@ class TagDetector:
             p.aprilTagQuadSigma = 0.8
         return p
 
-    def detect(self, gray: np.ndarray) -> Detections:
-        """Every tag of the family in a grey-scale image (H x W uint8)."""
+    def detect(self, gray: np.ndarray, windows: tuple[int, ...] | None = None) -> Detections:
+        """Every tag of the family in a grey-scale image (H x W uint8).
+
+        ``windows`` overrides the adaptive-threshold window sizes (px) of the configuration.
+        """
         if gray.ndim != 2 or gray.dtype != np.uint8:
             raise DetectorConfigError(
                 f"the detector needs a grey-scale uint8 image, not {gray.dtype} {gray.shape}"
             )
-        corners, ids, _ = self._detector_for(gray.shape).detectMarkers(gray)
+        windows = tuple(windows or self.config.threshold_window_px)
+        corners, ids, _ = self._detector_for(gray.shape, windows).detectMarkers(gray)
         return normalise(corners, ids)
 
     def detect_near(
-        self, gray: np.ndarray, points_px: np.ndarray, side_px: int | None = None
+        self,
+        gray: np.ndarray,
+        points_px: np.ndarray,
+        side_px: int | None = None,
+        windows: tuple[int, ...] | None = None,
     ) -> Detections:
         """Tags within square regions (``side_px``, by default ``region_side_px``) centred on
         points (M, 2), in one pass.
@@ -191,7 +206,7 @@ class TagDetector:
         tiles[:, :side, :, :side] = padded.reshape(n_rows, per_row, side, side).transpose(
             0, 2, 1, 3
         )
-        found = self.detect(mosaic)
+        found = self.detect(mosaic, windows)
         if len(found) == 0:
             return found
         centre = found.centres - gutter
@@ -203,6 +218,14 @@ class TagDetector:
         offset = origin[tile] - (np.stack([tile_col, tile_row], -1) * cell + gutter)
         corners = found.corners + offset[:, None, :]
         return _unique(Detections(found.ids[inside], corners[inside]))
+
+
+def merge(first: Detections, second: Detections) -> Detections:
+    """One set of detections from two searches, sorted by id, repeats dropped."""
+    ids = np.concatenate([first.ids, second.ids])
+    corners = np.concatenate([first.corners, second.corners])
+    order = np.argsort(ids, kind="stable")
+    return _unique(Detections(ids[order], corners[order]))
 
 
 def _unique(detections: Detections) -> Detections:

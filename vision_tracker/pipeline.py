@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from vision_tracker.arena import ArenaCalibration
-from vision_tracker.detection import Detections, DetectorConfig, TagDetector
+from vision_tracker.detection import Detections, DetectorConfig, TagDetector, merge
 from vision_tracker.frames import Frame, as_frame
 from vision_tracker.roster import Roster
 from vision_tracker.tracker import (
@@ -78,9 +78,16 @@ class TrackingPipeline:
         tracked = self.tracker.tracked()
         if self._count % self.full_scan_every == 0 or not tracked.any():
             return self.detector.detect(frame.image), True
-        predicted = self.tracker.predict(frame.t_s)[tracked, :2]
-        pixels = self.calibration.to_pixels(predicted)
-        return self.detector.detect_near(frame.image, pixels, self._region_side_px), False
+        rows = np.flatnonzero(tracked)
+        pixels = self.calibration.to_pixels(self.tracker.predict(frame.t_s)[rows, :2])
+        side = self._region_side_px
+        quick = self.detector.config.region_threshold_window_px
+        found = self.detector.detect_near(frame.image, pixels, side, quick)
+        missed = ~np.isin(rows, self.roster.lookup(found.ids).index)
+        if missed.any():
+            again = self.detector.detect_near(frame.image, pixels[missed], side)
+            found = merge(found, again)
+        return found, False
 
     def _learn_tag_size(self, detections: Detections, known: np.ndarray) -> None:
         """Size the search regions from the robots' tags as seen: room for any turn and motion."""
