@@ -11,10 +11,14 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
 import rerun as rr
+
+if TYPE_CHECKING:
+    from vision_tracker.pipeline import TrackedFrame
 
 APPLICATION_ID = "kilostation"
 TICK_TIMELINE = "tick"
@@ -139,7 +143,7 @@ class Trails:
 
 def log_tracked_frame(
     stream: rr.RecordingStream,
-    tracked,
+    tracked: TrackedFrame,
     trails: Trails | None = None,
     log_image: bool = True,
     jpeg_quality: int | None = 80,

@@ -4,7 +4,8 @@ Every ``full_scan_every`` frames (and whenever no robot is tracked) the whole fr
 searched, which finds new and re-appearing robots; in between only small regions around
 the predicted robots are searched, which keeps a 1080p swarm well above 30 frames/s.
 Results come as a stream of ``TrackedFrame`` (iterate, or pass a callback) and as rows of
-the trajectory table: run, t_s, tick, uid, x_mm, y_mm, theta_rad, state.
+the trajectory table: run, t_s, tick, uid, x_mm, y_mm, theta_rad, state, where ``tick`` is
+kilo_ticks (31 per second) since the first frame and ``state`` is seen, predicted or lost.
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ class TrackingPipeline:
         self._corner_ids = np.array(sorted(calibration.layout.corner_tags), dtype=np.int64)
         self._reported_unknown: set[int] = set()
         self._reported_duplicate: set[int] = set()
+        self.rejected_jumps: dict[int, int] = {}
         self._count = 0
         self._t0: float | None = None
         self._region_side_px = self.detector.config.region_side_px
@@ -134,13 +136,21 @@ class TrackingPipeline:
         ]
 
     def _once(self, events: list[TrackEvent]) -> list[TrackEvent]:
-        """Pass tracker events on, but each duplicated tag only the first time it is seen."""
+        """Pass tracker events on; a duplicated tag, and a robot's rejected jumps, only once.
+
+        Every rejected jump is still counted in ``rejected_jumps`` (uid -> count).
+        """
         kept = []
         for event in events:
             if event.kind == "duplicate_tag":
                 if event.tag in self._reported_duplicate:
                     continue
                 self._reported_duplicate.add(event.tag)
+            if event.kind == "rejected_jump":
+                count = self.rejected_jumps.get(event.uid, 0)
+                self.rejected_jumps[event.uid] = count + 1
+                if count:
+                    continue
             kept.append(event)
         return kept
 

@@ -89,6 +89,23 @@ class ImageFolderSource(FrameSource):
             yield Frame(image, index / self.fps, index)
 
 
+class ImageFileSource(FrameSource):
+    """A single image file as a one-frame source at t = 0 s."""
+
+    def __init__(self, path: str | Path) -> None:
+        super().__init__()
+        self.path = Path(path)
+        self.description = f"image {self.path}"
+        if not self.path.is_file():
+            raise SourceOpenError(f"no such image: {self.path}")
+
+    def _frames(self) -> Iterator[Frame]:
+        image = cv2.imread(str(self.path), cv2.IMREAD_GRAYSCALE)
+        if image is None:
+            raise SourceReadError(f"cannot read image {self.path}")
+        yield Frame(image, 0.0, 0)
+
+
 class VideoCaptureSource(FrameSource):
     """A camera device, a stream URL or a video file read through cv2.VideoCapture.
 
@@ -153,23 +170,6 @@ def open_source(spec: str | int | Iterable[Any], fps: float | None = None) -> Fr
             return ImageFileSource(path)
         return VideoCaptureSource(str(path), fps)
     raise SourceOpenError(f"no such camera, video file or image folder: {text}")
-
-
-class ImageFileSource(FrameSource):
-    """A single image file as a one-frame source at t = 0 s."""
-
-    def __init__(self, path: str | Path) -> None:
-        super().__init__()
-        self.path = Path(path)
-        self.description = f"image {self.path}"
-        if not self.path.is_file():
-            raise SourceOpenError(f"no such image: {self.path}")
-
-    def _frames(self) -> Iterator[Frame]:
-        image = cv2.imread(str(self.path), cv2.IMREAD_GRAYSCALE)
-        if image is None:
-            raise SourceReadError(f"cannot read image {self.path}")
-        yield Frame(image, 0.0, 0)
 
 
 @contextlib.contextmanager

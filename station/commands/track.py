@@ -109,6 +109,13 @@ def run(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             interrupted = True
     table.write_parquet(parquet_path)
+    if pipeline.rejected_jumps:
+        total = sum(pipeline.rejected_jumps.values())
+        robots = ", ".join(str(uid) for uid in sorted(pipeline.rejected_jumps))
+        print(
+            f"kilostation track: warning: {total} detections rejected as jumps (robots {robots})",
+            file=sys.stderr,
+        )
     print(
         f"wrote {len(table)} rows to {parquet_path} and the recording {rrd_path}", file=sys.stderr
     )

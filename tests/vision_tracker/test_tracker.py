@@ -140,3 +140,20 @@ def test_live_stream_from_the_virtual_camera_with_a_callback():
     assert [r.frame.t_s for r in results] == [0.0, 0.1, 0.2]
     assert [r.full_scan for r in results] == [True, False, False]
     assert all(sorted(r.poses.uid.tolist()) == [0, 1, 2] for r in results)
+
+
+def test_repeated_jumps_of_one_robot_are_reported_once_and_counted():
+    camera = VirtualCamera(seed=3)
+    start = grid_state(2, seed=5)
+    pipeline = TrackingPipeline(calibrated(camera), Roster.from_tags([0, 1]))
+    pipeline.process_image(camera.render(start, 0), 0.0)
+    far = WorldState(
+        start.x_mm + np.array([150.0, 0.0]), start.y_mm, start.theta_rad, start.tag_ids
+    )
+    events = []
+    for k in range(1, 4):
+        # the full scan every frame sees robot 0 150 mm away, three times in 0.3 s
+        pipeline.full_scan_every = 1
+        events += pipeline.process_image(camera.render(far, k), k / 10).events
+    assert [e.kind for e in events] == ["rejected_jump"] and events[0].uid == 0
+    assert pipeline.rejected_jumps == {0: 3}
