@@ -20,7 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``calibrate`` group and its subcommands."""
     parser = subparsers.add_parser(
         "calibrate",
-        help="calibrate the lab: the arena camera, ...",
+        help="calibration procedures: arena mapping, camera intrinsics, ...",
         description="Calibration procedures; each is a subcommand with its own --help.",
     )
     group = parser.add_subparsers(
