@@ -134,9 +134,11 @@ class VideoCaptureSource(FrameSource):
         while not self._closed:
             ok, image = self._capture.read()
             if not ok:
-                if self.is_file or index > 0:
-                    return
-                raise SourceReadError(f"{self.description} opened but delivers no frames")
+                if self.is_file or (index > 0 and not isinstance(self.target, int)):
+                    return  # the end of a file or of a stream
+                raise SourceReadError(
+                    f"{self.description} stopped delivering frames after {index} frames"
+                )
             if self.is_file:
                 position = self._capture.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
                 t_s = position if index == 0 or position > 0 else index / self.fps

@@ -64,9 +64,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Track until the source ends, Ctrl-C, or --max-frames; always write what was tracked."""
-    from tqdm import tqdm
-
-    from station.recording import Trails, log_tracked_frame, open_recording, tracking_blueprint
+    from station.recording import Trails
     from vision_tracker.arena import ArenaCalibration
     from vision_tracker.pipeline import TrackingPipeline, TrajectoryTable
     from vision_tracker.roster import Roster
@@ -89,26 +87,39 @@ def run(args: argparse.Namespace) -> int:
     trails = Trails(roster.uids)
     args.out.mkdir(parents=True, exist_ok=True)
     parquet_path, rrd_path = args.out / "trajectory.parquet", args.out / "tracking.rrd"
-    interrupted = False
+    source = open_source(args.camera, fps=args.fps)
+    try:
+        _track(args, source, pipeline, table, trails, rrd_path, len(roster))
+    finally:  # an error or Ctrl-C mid-run still leaves every tracked frame on disk
+        source.close()
+        table.write_parquet(parquet_path)
+        _report(pipeline, len(table), parquet_path, rrd_path)
+    return 0
+
+
+def _track(args, source, pipeline, table, trails, rrd_path, robots: int) -> None:
+    """Track every frame of the source into the table and the recording, with a progress bar."""
+    from tqdm import tqdm
+
+    from station.recording import log_tracked_frame, open_recording, tracking_blueprint
+
+    blueprint = tracking_blueprint()
     with (
-        open_source(args.camera, fps=args.fps) as source,
-        open_recording(
-            rrd_path, recording_id=f"track-{args.run}", blueprint=tracking_blueprint()
-        ) as stream,
+        open_recording(rrd_path, recording_id=f"track-{args.run}", blueprint=blueprint) as stream,
         tqdm(total=args.max_frames, unit="frame", desc="tracking", file=sys.stderr) as bar,
     ):
-        try:
-            for index, tracked in enumerate(pipeline.run(source, max_frames=args.max_frames)):
-                table.add(tracked.poses)
-                log_image = args.image_every > 0 and index % args.image_every == 0
-                log_tracked_frame(stream, tracked, trails, log_image=log_image)
-                for event in tracked.events:
-                    bar.write(f"kilostation track: warning: {event.message}", file=sys.stderr)
-                bar.set_postfix(seen=int((tracked.poses.state == 1).sum()), of=len(roster))
-                bar.update(1)
-        except KeyboardInterrupt:
-            interrupted = True
-    table.write_parquet(parquet_path)
+        for index, tracked in enumerate(pipeline.run(source, max_frames=args.max_frames)):
+            table.add(tracked.poses)
+            log_image = args.image_every > 0 and index % args.image_every == 0
+            log_tracked_frame(stream, tracked, trails, log_image=log_image)
+            for event in tracked.events:
+                bar.write(f"kilostation track: warning: {event.message}", file=sys.stderr)
+            bar.set_postfix(seen=int((tracked.poses.state == 1).sum()), of=robots)
+            bar.update(1)
+
+
+def _report(pipeline, rows: int, parquet_path: Path, rrd_path: Path) -> None:
+    """Say what was written, and how many detections were rejected as jumps."""
     if pipeline.rejected_jumps:
         total = sum(pipeline.rejected_jumps.values())
         robots = ", ".join(str(uid) for uid in sorted(pipeline.rejected_jumps))
@@ -116,9 +127,4 @@ def run(args: argparse.Namespace) -> int:
             f"kilostation track: warning: {total} detections rejected as jumps (robots {robots})",
             file=sys.stderr,
         )
-    print(
-        f"wrote {len(table)} rows to {parquet_path} and the recording {rrd_path}", file=sys.stderr
-    )
-    if interrupted:
-        raise KeyboardInterrupt
-    return 0
+    print(f"wrote {rows} rows to {parquet_path} and the recording {rrd_path}", file=sys.stderr)

@@ -272,3 +272,36 @@ def test_ctrl_c_keeps_what_was_tracked(lab, tmp_path):
     logged = read_entities(out / "tracking.rrd")["/arena/robots"].num_rows
     # the signal may fall between the two writes of a frame
     assert abs(logged - table.t_s.nunique()) <= 1, (logged, table.t_s.nunique(), err)
+
+
+def test_an_unreadable_frame_mid_run_keeps_the_frames_before(lab, tmp_path, capsys):
+    calibration = tmp_path / "arena.json"
+    calibrate(lab, calibration)
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for k, frame in enumerate(sorted((lab / "frames").iterdir())[:3]):
+        shutil.copy(frame, folder / f"{k:03d}.png")
+    (folder / "003.png").write_bytes(b"not a png")
+    capsys.readouterr()
+    out = tmp_path / "partial"
+    status = main(
+        [
+            "track",
+            "--camera",
+            str(folder),
+            "--calibration",
+            str(calibration),
+            "--roster",
+            str(lab / "roster.toml"),
+            "--out",
+            str(out),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert status == 2
+    assert (
+        err.strip().splitlines()[-1]
+        == f"kilostation track: error: cannot read image {folder / '003.png'}"
+    )
+    assert pd.read_parquet(out / "trajectory.parquet").t_s.nunique() == 3
+    assert read_entities(out / "tracking.rrd")["/arena/robots"].num_rows == 3
