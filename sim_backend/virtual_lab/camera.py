@@ -12,7 +12,6 @@ plain contract the tracker's iterator frame source accepts.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
@@ -161,7 +160,8 @@ class VirtualCamera:
         self.rotation, self.translation = self._pose()
         self._dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.scene.family))
         self._cells = self._dictionary.markerSize + 2  # data bits plus the black border
-        self._pad = self._ideal_padding()
+        self._textures: dict[int, np.ndarray] = {}
+        self._pad, self._lens_map = self._lens()
         self._gain = self._light_field()
 
     # ---- geometry -------------------------------------------------------------------
@@ -222,27 +222,23 @@ class VirtualCamera:
         )
 
     # ---- lens and light -----------------------------------------------------------------
-    def _ideal_padding(self) -> int:
-        """Margin (px) of the ideal canvas so that a distorting lens has every pixel to sample."""
-        if not np.any(self.dist_coeffs):
-            return 0
-        mapx, mapy = self._distortion_map(0)
-        w, h = self.camera.width_px, self.camera.height_px
-        overshoot = max(-mapx.min(), -mapy.min(), mapx.max() - w, mapy.max() - h, 0.0)
-        return int(np.ceil(overshoot)) + 2
+    def _lens(self) -> tuple[int, tuple[np.ndarray, np.ndarray] | None]:
+        """The ideal canvas's margin (px) and, with a distorting lens, the remap from it.
 
-    def _distortion_map(self, pad: int) -> tuple[np.ndarray, np.ndarray]:
-        """For every output pixel, where it samples the ideal (undistorted, padded) canvas."""
+        For every output pixel the map holds where it samples the ideal (undistorted)
+        canvas; the margin gives a barrel lens the wider view it needs.
+        """
+        if not np.any(self.dist_coeffs):
+            return 0, None
         w, h = self.camera.width_px, self.camera.height_px
         grid = np.stack(np.meshgrid(np.arange(w), np.arange(h)), axis=-1).astype(np.float64)
         ideal = cv2.undistortPoints(
             grid.reshape(-1, 1, 2), self.camera_matrix, self.dist_coeffs, P=self.camera_matrix
         ).reshape(h, w, 2)
-        return (ideal[..., 0] + pad).astype(np.float32), (ideal[..., 1] + pad).astype(np.float32)
-
-    @functools.cached_property
-    def _lens_map(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._distortion_map(self._pad)
+        mapx, mapy = ideal[..., 0], ideal[..., 1]
+        overshoot = max(-mapx.min(), -mapy.min(), mapx.max() - w, mapy.max() - h, 0.0)
+        pad = int(np.ceil(overshoot)) + 2
+        return pad, ((mapx + pad).astype(np.float32), (mapy + pad).astype(np.float32))
 
     def _light_field(self) -> np.ndarray | None:
         """Per-pixel gain (H x W float32) for vignetting, a left-right gradient and exposure."""
@@ -258,16 +254,18 @@ class VirtualCamera:
         )
 
     # ---- drawing ------------------------------------------------------------------------
-    @functools.lru_cache(maxsize=1024)  # noqa: B019 - a camera lives as long as its renders
     def _texture(self, tag_id: int) -> np.ndarray:
-        """The tag with a one-cell white margin, 8 px per cell, as float32 grey levels."""
-        per_cell = 8
-        marker = cv2.aruco.generateImageMarker(
-            self._dictionary, int(tag_id), self._cells * per_cell, borderBits=1
-        )
-        return cv2.copyMakeBorder(
-            marker, per_cell, per_cell, per_cell, per_cell, cv2.BORDER_CONSTANT, value=255
-        ).astype(np.float32)
+        """The tag with a one-cell white margin, 8 px per cell, as float32 grey levels (cached)."""
+        tag_id = int(tag_id)
+        if tag_id not in self._textures:
+            per_cell = 8
+            marker = cv2.aruco.generateImageMarker(
+                self._dictionary, tag_id, self._cells * per_cell, borderBits=1
+            )
+            self._textures[tag_id] = cv2.copyMakeBorder(
+                marker, per_cell, per_cell, per_cell, per_cell, cv2.BORDER_CONSTANT, value=255
+            ).astype(np.float32)
+        return self._textures[tag_id]
 
     def _paste_tag(self, canvas: np.ndarray, tag_id: int, quad_px: np.ndarray) -> None:
         """Warp one tag (with margin) onto the canvas at the pixel quad TL, TR, BR, BL."""
@@ -340,7 +338,7 @@ class VirtualCamera:
     def _expose(self, ideal: np.ndarray, frame_index: int) -> np.ndarray:
         """The sensor's view of an ideal canvas: lens, blur, light, noise, 8-bit."""
         image = ideal
-        if self._pad:
+        if self._lens_map is not None:
             image = cv2.remap(image, *self._lens_map, interpolation=cv2.INTER_LINEAR)
         im = self.imaging
         if im.blur_sigma_px > 0:
