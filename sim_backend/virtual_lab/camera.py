@@ -319,7 +319,7 @@ class VirtualCamera:
 
     def render(self, state: WorldState, frame_index: int = 0) -> np.ndarray:
         """One grey-scale frame (H x W uint8) of the world state; noise seeded by (seed, index)."""
-        _check_state(state)
+        _check_state(state, len(self._dictionary.bytesList), self.scene.family)
         return self._expose(self.render_ideal(state), frame_index)
 
     def render_board(
@@ -385,13 +385,19 @@ def _paste_texture(canvas: np.ndarray, texture: np.ndarray, quad_px: np.ndarray)
     region += patch
 
 
-def _check_state(state: WorldState) -> None:
-    """Every array of a world state must have one entry per robot."""
+def _check_state(state: WorldState, tag_count: int, family: str) -> None:
+    """Every array of a world state has one entry per robot, and every tag id exists."""
     sizes = {len(np.atleast_1d(a)) for a in (state.x_mm, state.y_mm, state.theta_rad)}
     sizes.add(len(state.tag_ids))
     if len(sizes) != 1:
         raise CameraRenderError(
             f"world state arrays differ in length (x, y, theta, tag ids): {sorted(sizes)}"
+        )
+    ids = np.asarray(state.tag_ids)
+    bad = ids[(ids < 0) | (ids >= tag_count)]
+    if len(bad):
+        raise CameraRenderError(
+            f"tag id {int(bad[0])} does not exist in {family} (ids 0 to {tag_count - 1})"
         )
 
 

@@ -73,3 +73,5 @@ def test_mismatched_world_arrays_are_an_error():
     bad = WorldState(np.zeros(2), np.zeros(3), np.zeros(2), np.arange(2))
     with pytest.raises(CameraRenderError, match="differ in length"):
         VirtualCamera(SMALL).render(bad)
+    with pytest.raises(CameraRenderError, match="tag id 587 does not exist in DICT_APRILTAG_36h11"):
+        VirtualCamera(SMALL).render(one_robot(tag=587))
