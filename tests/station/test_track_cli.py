@@ -258,7 +258,7 @@ def test_ctrl_c_keeps_what_was_tracked(lab, tmp_path):
         stderr=subprocess.PIPE,
     )
     seen = b""
-    while b"3frame" not in seen:  # the progress bar has counted three frames
+    while b": 3frame [" not in seen:  # the progress bar has counted three frames
         chunk = process.stderr.read1(256)
         assert chunk, seen.decode()
         seen += chunk
