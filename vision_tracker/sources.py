@@ -117,7 +117,10 @@ class VideoCaptureSource(FrameSource):
         super().__init__()
         self.target = target
         self.is_file = isinstance(target, str) and Path(target).is_file()
-        kind = "camera" if isinstance(target, int) else "video file" if self.is_file else "stream"
+        self.is_device = isinstance(target, int) or (
+            isinstance(target, str) and Path(target).exists() and not self.is_file
+        )
+        kind = "camera" if self.is_device else "video file" if self.is_file else "stream"
         self.description = f"{kind} {target}"
         with _quiet_opencv():
             self._capture = cv2.VideoCapture(target)
@@ -134,7 +137,7 @@ class VideoCaptureSource(FrameSource):
         while not self._closed:
             ok, image = self._capture.read()
             if not ok:
-                if self.is_file or (index > 0 and not isinstance(self.target, int)):
+                if self.is_file or (index > 0 and not self.is_device):
                     return  # the end of a file or of a stream
                 raise SourceReadError(
                     f"{self.description} stopped delivering frames after {index} frames"
@@ -154,7 +157,7 @@ class VideoCaptureSource(FrameSource):
 
 
 def open_source(spec: str | int | Iterable[Any], fps: float | None = None) -> FrameSource:
-    """The frame source a user means: device index, URL, video file, image folder or iterable."""
+    """The frame source a user means: device index or node, URL, video, image, folder, iterable."""
     if isinstance(spec, int):
         return VideoCaptureSource(spec, fps)
     if not isinstance(spec, str):
@@ -170,6 +173,8 @@ def open_source(spec: str | int | Iterable[Any], fps: float | None = None) -> Fr
     if path.is_file():
         if path.suffix.lower() in IMAGE_SUFFIXES:
             return ImageFileSource(path)
+        return VideoCaptureSource(str(path), fps)
+    if path.exists():  # a device node such as /dev/video0
         return VideoCaptureSource(str(path), fps)
     raise SourceOpenError(f"no such camera, video file or image folder: {text}")
 

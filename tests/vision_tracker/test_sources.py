@@ -77,6 +77,8 @@ def test_a_bad_iterator_item_names_its_position(item, message):
 def test_a_camera_that_cannot_be_opened_is_one_clear_error():
     with pytest.raises(SourceOpenError, match="^cannot open camera 57$"):
         open_source("57")
+    with pytest.raises(SourceOpenError, match="^cannot open camera /dev/null$"):
+        open_source("/dev/null")  # a device node that is no camera
 
 
 def test_a_missing_file_or_empty_folder_is_one_clear_error(tmp_path):
