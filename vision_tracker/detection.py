@@ -47,6 +47,7 @@ class DetectorConfig(BaseModel):
     pixels_per_cell: int = Field(8, ge=2, le=32)
     cell_margin: float = Field(0.3, ge=0, lt=0.5)
     error_correction_rate: float = Field(0.6, ge=0, le=1)
+    polygon_accuracy_rate: float = Field(0.05, gt=0, lt=0.5)
     region_side_px: int = Field(64, ge=16)
     # regions are searched first with one window (fast), then missed ones with all windows
     region_threshold_window_px: tuple[int, ...] = (7,)
@@ -151,6 +152,7 @@ class TagDetector:
         p.perspectiveRemovePixelPerCell = c.pixels_per_cell
         p.perspectiveRemoveIgnoredMarginPerCell = c.cell_margin
         p.errorCorrectionRate = c.error_correction_rate
+        p.polygonalApproxAccuracyRate = c.polygon_accuracy_rate
         if c.corner_refinement == "apriltag":
             p.aprilTagQuadDecimate = 2.0
             p.aprilTagQuadSigma = 0.8
