@@ -188,38 +188,54 @@ class TagDetector:
         if len(points) == 0:
             return Detections.empty()
         side = int(side_px or self.config.region_side_px)
-        gutter = 8
-        h, w = gray.shape
-        origin = np.round(points - side / 2).astype(np.int64)
-        origin[:, 0] = np.clip(origin[:, 0], 0, max(w - side, 0))
-        origin[:, 1] = np.clip(origin[:, 1], 0, max(h - side, 0))
-        steps = np.arange(side)
-        rows = np.clip(origin[:, 1, None] + steps, 0, h - 1)
-        cols = np.clip(origin[:, 0, None] + steps, 0, w - 1)
-        patches = gray[rows[:, :, None], cols[:, None, :]]  # (M, side, side)
-        m = len(points)
-        per_row = int(np.ceil(np.sqrt(m)))
-        n_rows = int(np.ceil(m / per_row))
-        cell = side + gutter
-        mosaic = np.full((n_rows * cell + gutter, per_row * cell + gutter), 255, np.uint8)
-        tiles = mosaic[gutter:, gutter:].reshape(n_rows, cell, per_row, cell)
-        padded = np.full((n_rows * per_row, side, side), 255, np.uint8)
-        padded[:m] = patches
-        tiles[:, :side, :, :side] = padded.reshape(n_rows, per_row, side, side).transpose(
-            0, 2, 1, 3
-        )
+        patches, origin = _cut_regions(gray, points, side)
+        mosaic, per_row = _tile(patches)
         found = self.detect(mosaic, windows)
-        if len(found) == 0:
-            return found
-        centre = found.centres - gutter
-        tile_col = np.floor(centre[:, 0] / cell).astype(np.int64)
-        tile_row = np.floor(centre[:, 1] / cell).astype(np.int64)
-        tile = tile_row * per_row + tile_col
-        inside = (tile >= 0) & (tile < m)
-        tile = np.where(inside, tile, 0)
-        offset = origin[tile] - (np.stack([tile_col, tile_row], -1) * cell + gutter)
-        corners = found.corners + offset[:, None, :]
-        return _unique(Detections(found.ids[inside], corners[inside]))
+        return _unique(_back_to_frame(found, origin, per_row, side))
+
+
+GUTTER_PX = 8  # white space between the regions of a mosaic
+
+
+def _cut_regions(gray: np.ndarray, points: np.ndarray, side: int):
+    """Square patches (M, side, side) centred on points, kept inside the frame, and their origins."""
+    h, w = gray.shape
+    origin = np.round(points - side / 2).astype(np.int64)
+    origin[:, 0] = np.clip(origin[:, 0], 0, max(w - side, 0))
+    origin[:, 1] = np.clip(origin[:, 1], 0, max(h - side, 0))
+    steps = np.arange(side)
+    rows = np.clip(origin[:, 1, None] + steps, 0, h - 1)
+    cols = np.clip(origin[:, 0, None] + steps, 0, w - 1)
+    return gray[rows[:, :, None], cols[:, None, :]], origin
+
+
+def _tile(patches: np.ndarray) -> tuple[np.ndarray, int]:
+    """The patches laid out row by row on white, GUTTER_PX apart; returns it and tiles per row."""
+    m, side, _ = patches.shape
+    per_row = int(np.ceil(np.sqrt(m)))
+    n_rows = int(np.ceil(m / per_row))
+    cell = side + GUTTER_PX
+    mosaic = np.full((n_rows * cell + GUTTER_PX, per_row * cell + GUTTER_PX), 255, np.uint8)
+    tiles = mosaic[GUTTER_PX:, GUTTER_PX:].reshape(n_rows, cell, per_row, cell)
+    padded = np.full((n_rows * per_row, side, side), 255, np.uint8)
+    padded[:m] = patches
+    tiles[:, :side, :, :side] = padded.reshape(n_rows, per_row, side, side).transpose(0, 2, 1, 3)
+    return mosaic, per_row
+
+
+def _back_to_frame(found: Detections, origin: np.ndarray, per_row: int, side: int) -> Detections:
+    """Mosaic detections moved back to frame pixels, by the tile each tag's centre lies in."""
+    if len(found) == 0:
+        return found
+    cell = side + GUTTER_PX
+    centre = found.centres - GUTTER_PX
+    tile_xy = np.floor(centre / cell).astype(np.int64)
+    tile = tile_xy[:, 1] * per_row + tile_xy[:, 0]
+    inside = (tile >= 0) & (tile < len(origin)) & (tile_xy[:, 0] < per_row)
+    tile = np.where(inside, tile, 0)
+    offset = origin[tile] - (tile_xy * cell + GUTTER_PX)
+    corners = found.corners + offset[:, None, :]
+    return Detections(found.ids[inside], corners[inside])
 
 
 def merge(first: Detections, second: Detections) -> Detections:
