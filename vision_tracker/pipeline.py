@@ -18,6 +18,7 @@ import numpy as np
 
 from vision_tracker.arena import ArenaCalibration
 from vision_tracker.detection import Detections, DetectorConfig, TagDetector, merge
+from vision_tracker.errors import ArenaCalibrationError
 from vision_tracker.frames import Frame, as_frame
 from vision_tracker.roster import Roster
 from vision_tracker.tracker import (
@@ -106,6 +107,13 @@ class TrackingPipeline:
         """Detect, identify, map and track the robots of one frame."""
         if self._t0 is None:
             self._t0 = frame.t_s
+        height, width = frame.image.shape
+        if (width, height) != tuple(self.calibration.image_size):
+            w, h = self.calibration.image_size
+            raise ArenaCalibrationError(
+                f"frame {frame.index} is {width}x{height} px but the arena calibration is for "
+                f"{w}x{h} px images; calibrate this camera setting again"
+            )
         detections, full = self._detect(frame)
         self._count += 1
         lookup = self.roster.lookup(detections.ids)
