@@ -18,6 +18,8 @@ from vision_tracker.arena import (
 )
 from vision_tracker.detection import DetectorConfig, TagDetector
 from vision_tracker.errors import ArenaCalibrationError
+from vision_tracker.pipeline import TrackingPipeline
+from vision_tracker.roster import Roster
 
 
 @pytest.fixture(scope="module")
@@ -123,3 +125,12 @@ def test_layout_file(tmp_path):
     path.write_text("[corner_tags]\n10 = [0, 0]\n")
     with pytest.raises(ArenaCalibrationError, match="layout.toml: .*at least 4 corner tags"):
         load_layout(path)
+
+
+def test_a_frame_of_another_size_than_the_calibration_is_refused(calibration):
+    pipeline = TrackingPipeline(calibration, Roster.from_tags([1]))
+    with pytest.raises(
+        ArenaCalibrationError,
+        match="frame 0 is 1280x720 px but the arena calibration is for 1920x1080",
+    ):
+        pipeline.process_image(np.zeros((720, 1280), np.uint8), 0.0)

@@ -109,16 +109,3 @@ def test_two_tags_with_one_id_are_flagged_once(camera, calibration):
     assert len(flagged) == 1 and flagged[0].tag == 5
     # never tracked before the twin appeared, so neither copy is trusted
     assert all(len(r.poses) == 0 for r in results)
-
-
-def test_a_frame_of_another_size_than_the_calibration_is_refused(calibration):
-    import numpy as np
-
-    from vision_tracker.errors import ArenaCalibrationError
-
-    pipeline = TrackingPipeline(calibration, Roster.from_tags([1]))
-    with pytest.raises(
-        ArenaCalibrationError,
-        match="frame 0 is 1280x720 px but the arena calibration is for 1920x1080",
-    ):
-        pipeline.process_image(np.zeros((720, 1280), np.uint8), 0.0)
