@@ -18,7 +18,7 @@ import numpy as np
 
 from vision_tracker.arena import ArenaCalibration
 from vision_tracker.detection import Detections, DetectorConfig, TagDetector, merge
-from vision_tracker.errors import ArenaCalibrationError
+from vision_tracker.errors import ArenaCalibrationError, RosterError
 from vision_tracker.frames import Frame, as_frame
 from vision_tracker.roster import Roster
 from vision_tracker.tracker import (
@@ -69,12 +69,23 @@ class TrackingPipeline:
         self.tracker = Tracker(roster.uids, roster.tags, tracker)
         self.full_scan_every = max(int(full_scan_every), 1)
         self._corner_ids = np.array(sorted(calibration.layout.corner_tags), dtype=np.int64)
+        self._check_roster()
         self._reported_unknown: set[int] = set()
         self._reported_duplicate: set[int] = set()
         self.rejected_jumps: dict[int, int] = {}
         self._count = 0
         self._t0: float | None = None
         self._region_side_px = self.detector.config.region_side_px
+
+    def _check_roster(self) -> None:
+        """Every roster tag must exist in the family and must not be a corner tag."""
+        family = self.detector.config.family
+        count = len(self.detector.dictionary.bytesList)
+        where = self.roster.source
+        for tag in self.roster.tags[self.roster.tags >= count][:1]:
+            raise RosterError(f"{where}: tag {tag} is not a {family} id (0 to {count - 1})")
+        for tag in self.roster.tags[np.isin(self.roster.tags, self._corner_ids)][:1]:
+            raise RosterError(f"{where}: tag {tag} is a corner tag of the arena calibration")
 
     def _detect(self, frame: Frame) -> tuple[Detections, bool]:
         """Search the whole frame, or only regions around the tracked robots' predictions."""

@@ -109,3 +109,10 @@ def test_two_tags_with_one_id_are_flagged_once(camera, calibration):
     assert len(flagged) == 1 and flagged[0].tag == 5
     # never tracked before the twin appeared, so neither copy is trusted
     assert all(len(r.poses) == 0 for r in results)
+
+
+def test_roster_tags_outside_the_family_or_on_the_corners_are_refused(calibration):
+    with pytest.raises(RosterError, match="tag 600 is not a DICT_APRILTAG_36h11 id"):
+        TrackingPipeline(calibration, Roster.from_tags([1, 600]))
+    with pytest.raises(RosterError, match="tag 584 is a corner tag"):
+        TrackingPipeline(calibration, Roster.from_tags([584]))
