@@ -82,10 +82,12 @@ class TrackingPipeline:
         family = self.detector.config.family
         count = len(self.detector.dictionary.bytesList)
         where = self.roster.source
-        for tag in self.roster.tags[self.roster.tags >= count][:1]:
-            raise RosterError(f"{where}: tag {tag} is not a {family} id (0 to {count - 1})")
-        for tag in self.roster.tags[np.isin(self.roster.tags, self._corner_ids)][:1]:
-            raise RosterError(f"{where}: tag {tag} is a corner tag of the arena calibration")
+        foreign = self.roster.tags[self.roster.tags >= count]
+        if len(foreign):
+            raise RosterError(f"{where}: tag {foreign[0]} is not a {family} id (0 to {count - 1})")
+        corners = self.roster.tags[np.isin(self.roster.tags, self._corner_ids)]
+        if len(corners):
+            raise RosterError(f"{where}: tag {corners[0]} is a corner tag of the arena calibration")
 
     def _detect(self, frame: Frame) -> tuple[Detections, bool]:
         """Search the whole frame, or only regions around the tracked robots' predictions."""
