@@ -25,7 +25,6 @@ ARENA_WIDTH_MM = 1113.0
 ARENA_HEIGHT_MM = 889.0
 # The four highest ids of AprilTag 36h11 mark the corners, so robots may use 0..582.
 CORNER_TAG_IDS = (583, 584, 585, 586)
-TAG_CELLS = {"DICT_APRILTAG_16h5": 6, "DICT_APRILTAG_25h9": 7, "DICT_APRILTAG_36h10": 8}
 SUPERSAMPLE = 4  # sub-pixel rendering factor for tag edges
 
 

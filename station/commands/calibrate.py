@@ -64,6 +64,9 @@ def register_arena(group: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--frame", type=int, default=0, help="which frame of the source to use (default 0)"
     )
+    parser.add_argument(
+        "--family", default="DICT_APRILTAG_36h11", help="tag family of the corner tags"
+    )
     parser.set_defaults(handler=run_arena)
 
 
@@ -116,7 +119,8 @@ def run_arena(args: argparse.Namespace) -> int:
         frame = next((f for f in source if f.index >= args.frame), None)
     if frame is None:
         raise StationError(f"{args.camera} has no frame {args.frame}")
-    detector = TagDetector(DetectorConfig(corner_refinement="subpix", max_tag_side_px=600))
+    config = DetectorConfig(family=args.family, corner_refinement="subpix", max_tag_side_px=600)
+    detector = TagDetector(config)
     detections = detector.detect(frame.image)
     height, width = frame.image.shape
     calibration = calibrate_arena(

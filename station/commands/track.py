@@ -38,6 +38,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--run", type=int, default=0, help="run number written to every row (default 0)"
     )
     parser.add_argument(
+        "--family", default="DICT_APRILTAG_36h11", help="tag family of the robots' tags"
+    )
+    parser.add_argument(
         "--fps",
         type=float,
         default=None,
@@ -66,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
     """Track until the source ends, Ctrl-C, or --max-frames; always write what was tracked."""
     from station.recording import Trails
     from vision_tracker.arena import ArenaCalibration
+    from vision_tracker.detection import DetectorConfig
     from vision_tracker.pipeline import TrackingPipeline, TrajectoryTable
     from vision_tracker.roster import Roster
     from vision_tracker.sources import open_source
@@ -80,8 +84,9 @@ def run(args: argparse.Namespace) -> int:
     calibration = ArenaCalibration.load(args.calibration)
     roster = Roster.load(args.roster)
     config = TrackerConfig(max_speed_mm_s=args.max_speed_mm_s, lost_after_s=args.lost_after_s)
+    detector = DetectorConfig(family=args.family)
     pipeline = TrackingPipeline(
-        calibration, roster, tracker=config, full_scan_every=args.full_scan_every
+        calibration, roster, detector, tracker=config, full_scan_every=args.full_scan_every
     )
     table = TrajectoryTable(run=args.run)
     trails = Trails(roster.uids)

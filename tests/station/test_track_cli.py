@@ -305,3 +305,79 @@ def test_an_unreadable_frame_mid_run_keeps_the_frames_before(lab, tmp_path, caps
     )
     assert pd.read_parquet(out / "trajectory.parquet").t_s.nunique() == 3
     assert read_entities(out / "tracking.rrd")["/arena/robots"].num_rows == 3
+
+
+def test_another_tag_family_end_to_end(tmp_path, capsys):
+    """AprilTag 25h9 robots (ids 0-2) and corner tags 31-34 given by a layout file."""
+    from sim_backend.virtual_lab.camera import ArenaScene
+
+    scene = ArenaScene(family="DICT_APRILTAG_25h9", corner_tag_ids=(31, 32, 33, 34))
+    camera = VirtualCamera(scene=scene, seed=2)
+    (tmp_path / "empty.png").write_bytes(cv2.imencode(".png", camera.render(empty_state()))[1])
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    state = grid_state(3, seed=1)
+    for k in range(2):
+        cv2.imwrite(str(frames / f"{k}.png"), camera.render(state, k))
+    corners = "\n".join(f"{i} = [{x}, {y}]" for i, (x, y) in scene.corner_tag_positions().items())
+    (tmp_path / "layout.toml").write_text(f"corner_tag_size_mm = 60\n[corner_tags]\n{corners}\n")
+    (tmp_path / "roster.toml").write_text(
+        "".join(f"[[robot]]\ntag = {t}\nuid = {t}\n" for t in range(3))
+    )
+    family = ["--family", "DICT_APRILTAG_25h9"]
+    assert (
+        main(
+            [
+                "calibrate",
+                "arena",
+                "--camera",
+                str(tmp_path / "empty.png"),
+                "--out",
+                str(tmp_path / "a.json"),
+                "--layout",
+                str(tmp_path / "layout.toml"),
+                "--camera-height-mm",
+                "1500",
+                "--tag-height-mm",
+                "34",
+                *family,
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "track",
+                "--camera",
+                str(frames),
+                "--calibration",
+                str(tmp_path / "a.json"),
+                "--roster",
+                str(tmp_path / "roster.toml"),
+                "--out",
+                str(tmp_path / "run"),
+                *family,
+            ]
+        )
+        == 0
+    )
+    table = pd.read_parquet(tmp_path / "run" / "trajectory.parquet").sort_values(["t_s", "uid"])
+    assert len(table) == 6
+    assert np.abs(table.x_mm.to_numpy()[:3] - state.x_mm).max() < 1.0
+    status = main(
+        [
+            "track",
+            "--camera",
+            str(frames),
+            "--calibration",
+            str(tmp_path / "a.json"),
+            "--roster",
+            str(tmp_path / "roster.toml"),
+            "--out",
+            str(tmp_path / "x"),
+            "--family",
+            "DICT_APRILTAG_25H9",
+        ]
+    )
+    assert status == 2 and "did you mean 'DICT_APRILTAG_25h9'" in capsys.readouterr().err
