@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim_backend.virtual_lab.camera import CameraModel, Imaging, VirtualCamera, WorldState
 from tests.vision_tracker.scenes import DEGRADED, calibrated, grid_state, pose_errors, rms
@@ -62,3 +64,28 @@ def test_touching_robots_and_robots_at_the_arena_edge():
     assert len(error_mm) == len(x)
     assert error_mm.max() < 1.0
     assert np.degrees(np.abs(error_rad)).max() < 2.0
+
+
+@pytest.fixture(scope="module")
+def clean_pipeline_parts():
+    camera = VirtualCamera(seed=11)
+    return camera, calibrated(camera)
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    st.floats(-440, 440),
+    st.floats(-320, 320),
+    st.floats(-np.pi, np.pi),
+    st.integers(0, 582),
+)
+def test_any_single_pose_is_recovered(clean_pipeline_parts, x, y, theta, tag):
+    """Anywhere clear of the corner tags, at any heading, with any robot tag id."""
+    camera, calibration = clean_pipeline_parts
+    state = WorldState(np.array([x]), np.array([y]), np.array([theta]), np.array([tag]))
+    pipeline = TrackingPipeline(calibration, Roster.from_tags([tag]))
+    error_mm, error_rad = pose_errors(
+        pipeline.process_image(camera.render(state), 0.0).poses, state
+    )
+    assert len(error_mm) == 1
+    assert error_mm[0] < 1.0 and np.degrees(abs(error_rad[0])) < 2.0
