@@ -20,6 +20,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "station.commands.pso_study",
     "station.commands.ohc",
     "station.commands.virtual_lab",
+    "station.commands.track",
+    "station.commands.calibrate",
 )
 
 # Root errors a user can cause, one per package; the CLI prints them as a single line.
