@@ -63,6 +63,8 @@ def test_sending_without_pacing_loses_pages(tmp_path):
     program = hex_program(tmp_path / "prog.hex", pages=4)
     with VirtualOHC(robots=5, ir_loss=0.0, seed=2) as lab, OHCLink(lab.port) as link:
         upload(link, program, UploadConfig(packet_gap_s=0.0, passes=1, bootload_s=0.2))
+        written = link.packets_sent * 132
+        assert lab.wait_until(lambda lab: lab.status()["ohc"]["bytes_received"] >= written, 2.0)
         assert lab.wait_until(lambda lab: lab.status()["ohc"]["broadcast"] is None, 2.0)
         assert lab.status()["ohc"]["bytes_lost"] > 0
         assert not any(holds(robot, program) for robot in lab.robots)
