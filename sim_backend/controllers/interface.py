@@ -1,0 +1,96 @@
+"""The controller interface: what a robot program for the simulated Kilobot world implements.
+
+A controller drives every robot of every Monte-Carlo run at once. Arrays are shaped
+(runs, robots, ...). Like kilolib's ``loop()``, ``step`` runs once per kilo_tick (31 per
+second); it sees only what a Kilobot can sense, never positions:
+
+``reset(robots)``
+    called once before tick 0 with a ``Robots`` description: each robot's ``uid`` and its
+    motor ``calibration`` (turn_left, turn_right, straight_left, straight_right, 0..255),
+    and one numpy Generator per run for the program's own random choices. A controller keeps
+    its state in arrays of its own, shaped (runs, robots, ...).
+
+``step(tick, sensing) -> Action``
+    ``sensing.light``: get_ambientlight(), int16 0..1023 per robot, sensed at the start of
+    the tick; ``sensing.inbox_*``: the messages each robot received this tick (CRC already
+    checked, as kilolib does): ``inbox_count`` (runs, robots), ``inbox_data`` (runs, robots,
+    K, 9) uint8, ``inbox_type`` (runs, robots, K) uint8, ``inbox_distance`` (runs, robots, K)
+    int16 = estimate_distance() in mm. The returned ``Action`` holds the motor values
+    (runs, robots, 2) uint8 (left, right), the outgoing message (9 data bytes and a type) that
+    the world offers on the robot's next transmit slot when ``transmit`` is set, and a small
+    integer ``state`` per robot for displays and trajectories (its search state).
+
+A controller may also provide ``fused_runner()`` returning a compiled multi-tick runner (the
+built-in controllers do, for speed); the world falls back to calling ``step`` every tick,
+and the two paths must give identical results.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+MSG_BYTES = 9
+MSG_TYPE_NORMAL = 0
+
+
+@dataclass(frozen=True)
+class Robots:
+    """What a program knows about its robots before it starts."""
+
+    uid: np.ndarray  # (runs, robots) int32
+    calibration: (
+        np.ndarray
+    )  # (runs, robots, 4) uint8: turn_left, turn_right, straight_left, straight_right
+    rngs: tuple[np.random.Generator, ...]  # one per run, for the program's own choices
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(runs, robots)."""
+        return self.uid.shape
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """What every robot senses at the start of one tick."""
+
+    light: np.ndarray  # (runs, robots) int16
+    inbox_count: np.ndarray  # (runs, robots) int16
+    inbox_data: np.ndarray  # (runs, robots, K, 9) uint8
+    inbox_type: np.ndarray  # (runs, robots, K) uint8
+    inbox_distance: np.ndarray  # (runs, robots, K) int16, mm
+
+
+@dataclass(frozen=True)
+class Action:
+    """What every robot does in one tick."""
+
+    motors: np.ndarray  # (runs, robots, 2) uint8: left, right
+    message: np.ndarray  # (runs, robots, 9) uint8
+    message_type: np.ndarray  # (runs, robots) uint8
+    transmit: np.ndarray  # (runs, robots) bool: offer the message on the next slot
+    state: np.ndarray  # (runs, robots) int8: search state for displays
+
+
+class Controller(ABC):
+    """A vectorised robot program; see the module docstring for the contract."""
+
+    name: str = "controller"
+
+    @abstractmethod
+    def reset(self, robots: Robots) -> None:
+        """Set every robot's program state before tick 0."""
+
+    @abstractmethod
+    def step(self, tick: int, sensing: Sensing) -> Action:
+        """One kilo_tick of every robot: sensing in, motor values and messages out."""
+
+    def fused_runner(self):
+        """A compiled multi-tick runner, or None to be stepped tick by tick."""
+        return None
+
+    def success(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Declared success per robot and its tick (-1 if none), if the program declares it."""
+        return None

@@ -1,0 +1,134 @@
+"""World configuration: pydantic models (extra keys forbidden), loadable from TOML.
+
+Units: millimetres, seconds at the interface, kilo_ticks (31 per second) inside the world.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from sim_backend.errors import SimError
+
+TICKS_PER_SECOND = 31
+BODY_DIAMETER_MM = 33.0
+
+
+class ConfigError(SimError):
+    """A world configuration file or value is wrong (the message names the file and key)."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ArenaConfig(_Strict):
+    """The walled arena, centred at the origin (the thesis whiteboard by default)."""
+
+    width_mm: float = Field(1113.0, gt=0)
+    height_mm: float = Field(889.0, gt=0)
+
+
+class FormationConfig(_Strict):
+    """Initial poses: uniform random without overlap, or a grid, line, pile or circle."""
+
+    kind: Literal["random", "grid", "line", "pile", "circle"] = "random"
+    spacing_mm: float = Field(40.0, gt=0, description="centre spacing for grid and line")
+    radius_mm: float | None = Field(None, gt=0, description="circle radius (default: fits)")
+
+
+class MotionConfig(_Strict):
+    """Motor response curves: the preset's nominal figures with per-robot spread.
+
+    A motor value v has effect e = (v - offset) / slope and moves the robot only while
+    band_low <= e <= band_high; at e = 1 a pivot turns at ``turn_deg_s`` and a straight pair
+    drives at ``speed_mm_s``. Unset fields take the preset's values.
+    """
+
+    preset: Literal["thesis", "kilobot"] = "thesis"
+    speed_mm_s: float | None = Field(None, ge=0)
+    turn_deg_s: float | None = Field(None, ge=0)
+    speed_spread: float | None = Field(None, ge=0, description="relative sd of speed per robot")
+    turn_spread: float | None = Field(None, ge=0, description="relative sd of pivot rates")
+    offset_spread: float | None = Field(None, ge=0, description="sd of the motor offset (units)")
+    slope_spread: float | None = Field(None, ge=0, description="relative sd of the motor slope")
+    drift_deg_s: float | None = Field(
+        None, ge=0, description="sd of the heading drift going straight"
+    )
+    pivot_radius_mm: float = Field(16.5, ge=0, description="distance centre to the pivot leg")
+    leg_angle_deg: float = Field(125.5, ge=0, le=180, description="heading to rear leg angle")
+
+
+class LightConfig(_Strict):
+    """The light field and how a robot reads it."""
+
+    field: Literal["parabolic", "rastrigin", "image"] = "parabolic"
+    image_path: str | None = None
+    image_scale: float = Field(1023.0 / 255.0, gt=0, description="light units per grey level")
+    sensor_offset_mm: float = Field(0.0, description="sensor ahead of the centre")
+    noise_sd: float = Field(0.0, ge=0, description="Gaussian sensor noise, light units")
+
+
+class CommsConfig(_Strict):
+    """Infrared messages: range, per-reception loss, distance measurement noise."""
+
+    radius_mm: float = Field(70.0, gt=0)
+    msg_success: float = Field(1.0, ge=0, le=1)
+    distance_noise_mm: float = Field(0.0, ge=0)
+    distance_coefficient: float = Field(1.0, gt=0)
+    period_ticks: int = Field(16, ge=1)
+    inbox_size: int = Field(8, ge=1, le=64, description="messages a robot can take per tick")
+
+
+class ContactConfig(_Strict):
+    """Body contacts: overlaps are resolved every tick."""
+
+    push_displacement: float = Field(
+        1.0, ge=0, description="share of a stopped robot relative to a moving one in a contact"
+    )
+    iterations: int = Field(8, ge=1, le=100)
+
+
+class WorldConfig(_Strict):
+    """Everything that defines a Kilobot world but the controller."""
+
+    robots: int = Field(30, ge=1, le=10_000)
+    arena: ArenaConfig = ArenaConfig()
+    formation: FormationConfig = FormationConfig()
+    motion: MotionConfig = MotionConfig()
+    light: LightConfig = LightConfig()
+    comms: CommsConfig = CommsConfig()
+    contacts: ContactConfig = ContactConfig()
+    seed: int = 0
+
+
+def load_toml(path: str | Path) -> dict:
+    """A TOML file as a dict; a syntax error names the file."""
+    path = Path(path)
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle)
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"{path}: not valid TOML: {error}") from None
+
+
+def validation_message(source: str, error: ValidationError) -> str:
+    """One line naming the source and every wrong key."""
+    parts = []
+    for item in error.errors():
+        key = ".".join(str(part) for part in item["loc"])
+        parts.append(f"{key}: {item['msg']}")
+    return f"{source}: " + "; ".join(parts)
+
+
+def load_world_config(path: str | Path) -> WorldConfig:
+    """A WorldConfig from a TOML file (its keys at top level or under [world])."""
+    data = load_toml(path)
+    data = data.get("world", data)
+    try:
+        return WorldConfig.model_validate(data)
+    except ValidationError as error:
+        raise ConfigError(validation_message(str(path), error)) from None

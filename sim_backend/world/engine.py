@@ -1,0 +1,275 @@
+"""The compiled per-tick kernels of the world: sense (light, messages), then act (motion, contacts).
+
+A tick of run r: ``sense_run`` builds the spatial grid from the poses at the start of the
+tick, reads every robot's light sensor and delivers the messages offered this tick; the
+controller decides; ``act_run`` moves every robot by its motor values and resolves contacts
+and walls. ``run_fused`` loops both around a compiled per-robot controller kernel for many
+ticks; ``sense_all`` / ``act_all`` serve controllers stepped from Python. Both paths consume
+each run's random stream in the same order, so they give identical results.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from sim_backend.world.comms import deliver_messages
+from sim_backend.world.contacts import resolve_contacts
+from sim_backend.world.grid import build_grid
+from sim_backend.world.light import CALLABLE, field_at, quantise
+from sim_backend.world.motion import advance_pose
+from sim_backend.world.rng import normal
+
+# Float parameters (wp) and integer parameters (ip) of a world, packed for the kernels.
+(
+    W_HALF_W,
+    W_HALF_H,
+    W_DIAMETER,
+    W_PUSH,
+    W_RADIUS,
+    W_P_SUCCESS,
+    W_DIST_NOISE,
+    W_DIST_COEFF,
+    W_LIGHT_NOISE,
+    W_SENSOR_OFFSET,
+    W_CELL,
+    W_PIVOT,
+    W_LEG,
+) = range(13)
+N_WP = 13
+I_PERIOD, I_PASSES, I_USE_GRID, I_COLS, I_ROWS, I_FIELD = range(6)
+N_IP = 6
+TWO_PI = 2.0 * math.pi
+
+
+@numba.njit(cache=True)
+def sense_run(
+    r,
+    tick,
+    x,
+    y,
+    th,
+    light_true,
+    image,
+    wp,
+    ip,
+    rng,
+    phase,
+    offers,
+    out_msg,
+    out_type,
+    light,
+    inbox_count,
+    inbox_data,
+    inbox_type,
+    inbox_dist,
+    inbox_crc,
+    cell_of,
+    start,
+    order,
+):
+    """Run r at the start of a tick: grid, light readings, message deliveries."""
+    xr, yr = x[r], y[r]
+    n = xr.size
+    use_grid = ip[I_USE_GRID] != 0
+    if use_grid:
+        build_grid(
+            xr,
+            yr,
+            wp[W_HALF_W],
+            wp[W_HALF_H],
+            wp[W_CELL],
+            ip[I_COLS],
+            ip[I_ROWS],
+            cell_of[r],
+            start[r],
+            order[r],
+        )
+    code = ip[I_FIELD]
+    width = 2.0 * wp[W_HALF_W]
+    height = 2.0 * wp[W_HALF_H]
+    off = wp[W_SENSOR_OFFSET]
+    noise = wp[W_LIGHT_NOISE]
+    for i in range(n):
+        if code == CALLABLE:
+            value = light_true[r, i]
+        else:
+            sx = xr[i] + off * math.cos(th[r, i]) if off != 0.0 else xr[i]
+            sy = yr[i] + off * math.sin(th[r, i]) if off != 0.0 else yr[i]
+            value = field_at(code, image, width, height, sx, sy)
+        if noise > 0.0:
+            value += noise * normal(rng, r)
+        light[r, i] = quantise(value)
+    deliver_messages(
+        tick, r, xr, yr, phase[r], ip[I_PERIOD], offers[r], out_msg[r], out_type[r],
+        wp[W_RADIUS], wp[W_P_SUCCESS], wp[W_DIST_NOISE], wp[W_DIST_COEFF], rng,
+        inbox_count[r], inbox_data[r], inbox_type[r], inbox_dist[r], inbox_crc[r],
+        use_grid, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r], order[r],
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def act_run(r, x, y, th, motors, profiles, wp, ip, moving, cell_of, start, order):
+    """Run r at the end of a tick: move every robot by its motors, then contacts and walls."""
+    n = x.shape[1]
+    for i in range(n):
+        nx, ny, nth, mv = advance_pose(
+            x[r, i],
+            y[r, i],
+            th[r, i],
+            motors[r, i, 0],
+            motors[r, i, 1],
+            profiles,
+            r,
+            i,
+            wp[W_PIVOT],
+            wp[W_LEG],
+        )
+        if nth > math.pi:
+            nth -= TWO_PI
+        elif nth <= -math.pi:
+            nth += TWO_PI
+        x[r, i], y[r, i], th[r, i] = nx, ny, nth
+        moving[r, i] = mv
+    resolve_contacts(
+        x[r], y[r], moving[r], wp[W_DIAMETER], wp[W_PUSH], wp[W_HALF_W], wp[W_HALF_H],
+        ip[I_PASSES], ip[I_USE_GRID] != 0, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r], order[r],
+    )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def sense_all(
+    tick,
+    x,
+    y,
+    th,
+    light_true,
+    image,
+    wp,
+    ip,
+    rng,
+    phase,
+    offers,
+    out_msg,
+    out_type,
+    light,
+    inbox_count,
+    inbox_data,
+    inbox_type,
+    inbox_dist,
+    inbox_crc,
+    cell_of,
+    start,
+    order,
+):
+    """sense_run for every run."""
+    for r in range(x.shape[0]):
+        sense_run(
+            r,
+            tick,
+            x,
+            y,
+            th,
+            light_true,
+            image,
+            wp,
+            ip,
+            rng,
+            phase,
+            offers,
+            out_msg,
+            out_type,
+            light,
+            inbox_count,
+            inbox_data,
+            inbox_type,
+            inbox_dist,
+            inbox_crc,
+            cell_of,
+            start,
+            order,
+        )
+
+
+@numba.njit(cache=True)
+def act_all(x, y, th, motors, profiles, wp, ip, moving, cell_of, start, order):
+    """act_run for every run."""
+    for r in range(x.shape[0]):
+        act_run(r, x, y, th, motors, profiles, wp, ip, moving, cell_of, start, order)
+
+
+@numba.njit(cache=True, parallel=True)
+def run_fused(
+    kernel,
+    tick0,
+    ticks,
+    x,
+    y,
+    th,
+    image,
+    wp,
+    ip,
+    rng,
+    phase,
+    offers,
+    out_msg,
+    out_type,
+    light,
+    inbox_count,
+    inbox_data,
+    inbox_type,
+    inbox_dist,
+    inbox_crc,
+    cell_of,
+    start,
+    order,
+    motors,
+    profiles,
+    moving,
+    disp,
+    uid,
+    calibration,
+    cstate,
+    cparams,
+):
+    """``ticks`` ticks of every run with a compiled per-robot controller ``kernel``."""
+    runs, n = x.shape
+    dummy = np.zeros((1, 1))
+    for r in numba.prange(runs):  # runs are independent: own arrays and random stream
+        for tick in range(tick0, tick0 + ticks):
+            sense_run(
+                r,
+                tick,
+                x,
+                y,
+                th,
+                dummy,
+                image,
+                wp,
+                ip,
+                rng,
+                phase,
+                offers,
+                out_msg,
+                out_type,
+                light,
+                inbox_count,
+                inbox_data,
+                inbox_type,
+                inbox_dist,
+                inbox_crc,
+                cell_of,
+                start,
+                order,
+            )
+            for i in range(n):
+                tx, st, mt = kernel(
+                    tick, r, i, light, inbox_count, inbox_data, inbox_type, inbox_dist,
+                    cstate, cparams, uid, calibration, motors, out_msg,
+                )  # fmt: skip
+                offers[r, i] = tx
+                disp[r, i] = st
+                out_type[r, i] = mt
+            act_run(r, x, y, th, motors, profiles, wp, ip, moving, cell_of, start, order)

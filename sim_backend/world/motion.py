@@ -1,0 +1,146 @@
+"""Motor response curves per robot and the pose update they cause (pivots about a rear leg).
+
+Both motors active: the robot drives forward (with its own speed and heading drift). One
+motor active: it pivots about a rear leg; the left motor alone turns it left (CCW, about the
+left leg), the right alone turns it right. A motor value v has effect e = (v - offset) / slope
+and is active only inside the band [0.5, 2] (Kilombo's); rates scale with e.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from sim_backend.world.config import TICKS_PER_SECOND, MotionConfig
+
+BAND_LOW, BAND_HIGH = 0.5, 2.0
+# Profile columns (per robot): motor offsets and slopes, pivot rates (rad/tick at e = 1),
+# straight speed (mm/tick at e = 1) and heading drift while straight (rad/tick at e = 1).
+OFF_L, OFF_R, SLOPE_L, SLOPE_R, TURN_L, TURN_R, SPEED, DRIFT = range(8)
+N_PROFILE = 8
+# Calibration columns: the values a robot's program uses for its motions.
+CAL_TURN_LEFT, CAL_TURN_RIGHT, CAL_STRAIGHT_LEFT, CAL_STRAIGHT_RIGHT = range(4)
+
+PRESETS: dict[str, dict[str, float]] = {
+    # Kilombo as the thesis ran it: 7 mm/s, 180 degrees in 256 ticks at motor value 75.
+    "thesis": dict(
+        speed_mm_s=7.0,
+        turn_deg_s=180.0 * TICKS_PER_SECOND / 256.0,
+        speed_spread=0.0,
+        turn_spread=0.0,
+        offset_spread=0.0,
+        slope_spread=0.0,
+        drift_deg_s=0.0,
+        offset=60.0,
+        slope=15.0,
+    ),
+    # The real robot's nominal figures with robot-to-robot spread and drift.
+    "kilobot": dict(
+        speed_mm_s=10.0,
+        turn_deg_s=45.0,
+        speed_spread=0.15,
+        turn_spread=0.15,
+        offset_spread=2.0,
+        slope_spread=0.1,
+        drift_deg_s=2.0,
+        offset=55.0,
+        slope=15.0,
+    ),
+}
+
+
+@dataclass(frozen=True)
+class MotorProfiles:
+    """Per-robot response curves, (runs, robots, 8) floats, and calibration values (…, 4) uint8."""
+
+    table: np.ndarray
+    calibration: np.ndarray
+    pivot_radius_mm: float
+    leg_angle_rad: float
+
+
+def motion_figures(config: MotionConfig) -> dict[str, float]:
+    """The preset's figures with the configuration's explicit overrides."""
+    figures = dict(PRESETS[config.preset])
+    for key in ("speed_mm_s", "turn_deg_s", "speed_spread", "turn_spread", "offset_spread"):
+        value = getattr(config, key)
+        if value is not None:
+            figures[key] = value
+    for key in ("slope_spread", "drift_deg_s"):
+        value = getattr(config, key)
+        if value is not None:
+            figures[key] = value
+    return figures
+
+
+def sample_profiles(
+    config: MotionConfig, rngs: list[np.random.Generator], robots: int
+) -> MotorProfiles:
+    """Draw every robot's response curves; run r uses ``rngs[r]`` (its set-up generator)."""
+    f = motion_figures(config)
+    draws = np.stack([rng.standard_normal((robots, 7)) for rng in rngs])
+    table = np.empty((len(rngs), robots, N_PROFILE))
+    table[..., OFF_L] = f["offset"] + f["offset_spread"] * draws[..., 0]
+    table[..., OFF_R] = f["offset"] + f["offset_spread"] * draws[..., 1]
+    table[..., SLOPE_L] = f["slope"] * np.maximum(0.2, 1.0 + f["slope_spread"] * draws[..., 2])
+    table[..., SLOPE_R] = f["slope"] * np.maximum(0.2, 1.0 + f["slope_spread"] * draws[..., 3])
+    turn = math.radians(f["turn_deg_s"]) / TICKS_PER_SECOND
+    table[..., TURN_L] = turn * np.maximum(0.0, 1.0 + f["turn_spread"] * draws[..., 4])
+    table[..., TURN_R] = turn * np.maximum(0.0, 1.0 + f["turn_spread"] * draws[..., 5])
+    speed = f["speed_mm_s"] / TICKS_PER_SECOND
+    table[..., SPEED] = speed * np.maximum(0.0, 1.0 + f["speed_spread"] * draws[..., 6])
+    drift_sd = math.radians(f["drift_deg_s"]) / TICKS_PER_SECOND
+    drift = np.stack([rng.standard_normal(robots) for rng in rngs]) * drift_sd
+    table[..., DRIFT] = drift
+    calibration = np.empty((len(rngs), robots, 4), dtype=np.uint8)
+    unit_left = np.clip(np.rint(table[..., OFF_L] + table[..., SLOPE_L]), 0, 255)
+    unit_right = np.clip(np.rint(table[..., OFF_R] + table[..., SLOPE_R]), 0, 255)
+    calibration[..., CAL_TURN_LEFT] = unit_left
+    calibration[..., CAL_TURN_RIGHT] = unit_right
+    calibration[..., CAL_STRAIGHT_LEFT] = unit_left
+    calibration[..., CAL_STRAIGHT_RIGHT] = unit_right
+    return MotorProfiles(
+        table=table,
+        calibration=calibration,
+        pivot_radius_mm=config.pivot_radius_mm,
+        leg_angle_rad=math.radians(config.leg_angle_deg),
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def motor_effect(value, offset, slope):
+    """A motor's effect (0 when outside the active band)."""
+    e = (value - offset) / slope
+    if e < BAND_LOW or e > BAND_HIGH:
+        return 0.0
+    return e
+
+
+@numba.njit(cache=True)
+def advance_pose(x, y, th, left, right, prof, r, i, pivot_radius, leg_angle):
+    """Robot i of run r after one tick with motors (left, right); returns (x, y, th, moving)."""
+    el = motor_effect(left, prof[r, i, OFF_L], prof[r, i, SLOPE_L]) if left > 0 else 0.0
+    er = motor_effect(right, prof[r, i, OFF_R], prof[r, i, SLOPE_R]) if right > 0 else 0.0
+    if el > 0.0 and er > 0.0:
+        e = 0.5 * (el + er)
+        step = prof[r, i, SPEED] * e
+        x += step * math.cos(th)
+        y += step * math.sin(th)
+        th += prof[r, i, DRIFT] * e
+        return x, y, th, True
+    if el > 0.0:
+        dth = prof[r, i, TURN_L] * el
+        leg = th + leg_angle
+    elif er > 0.0:
+        dth = -prof[r, i, TURN_R] * er
+        leg = th - leg_angle
+    else:
+        return x, y, th, False
+    px = x + pivot_radius * math.cos(leg)
+    py = y + pivot_radius * math.sin(leg)
+    c, s = math.cos(dth), math.sin(dth)
+    dx, dy = x - px, y - py
+    return px + c * dx - s * dy, py + s * dx + c * dy, th + dth, True

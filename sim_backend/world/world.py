@@ -1,0 +1,259 @@
+"""The Kilobot world: state arrays over (runs, robots), a step function and a multi-tick runner.
+
+``World(config, runs)`` draws every run's poses, motor profiles and message phases from the
+run's own generator (seeded by config.seed and the global run index, so chunks of runs are
+independent); ``World(config, poses=...)`` starts from explicit poses (e.g. the camera's).
+``attach(controller)`` resets the program; ``step()`` advances one tick, ``run(ticks)`` many
+(compiled end to end for the built-in controllers). ``state()`` is a frozen snapshot.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sim_backend.controllers.interface import MSG_BYTES, Action, Controller, Robots, Sensing
+from sim_backend.world import engine
+from sim_backend.world.config import BODY_DIAMETER_MM, TICKS_PER_SECOND, WorldConfig
+from sim_backend.world.errors import WorldRunError
+from sim_backend.world.formation import check_poses, initial_poses
+from sim_backend.world.grid import ALL_PAIRS_BELOW, GridShape
+from sim_backend.world.light import CALLABLE, LightField, image_field
+from sim_backend.world.motion import sample_profiles
+from sim_backend.world.rng import kernel_states, setup_generator
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """A snapshot: poses per run and robot in arena mm, heading in rad CCW from +x, the tick."""
+
+    tick: int
+    x_mm: np.ndarray
+    y_mm: np.ndarray
+    theta_rad: np.ndarray
+    light: np.ndarray  # last reading per robot (int16)
+    state: np.ndarray  # controller's search state per robot (int8)
+    motors: np.ndarray  # (runs, robots, 2) uint8
+
+    @property
+    def t_s(self) -> float:
+        """The snapshot's time in seconds."""
+        return self.tick / TICKS_PER_SECOND
+
+
+def load_light_field(config: WorldConfig, function: Callable | None = None) -> LightField:
+    """The configured light field (an image is read with OpenCV as grey scale)."""
+    arena = (config.arena.width_mm, config.arena.height_mm)
+    if function is not None:
+        return LightField(kind="parabolic", function=function, arena_mm=arena)
+    if config.light.field == "image":
+        import cv2
+
+        if not config.light.image_path:
+            raise WorldRunError("light.field = 'image' needs light.image_path")
+        image = cv2.imread(str(Path(config.light.image_path)), cv2.IMREAD_GRAYSCALE)
+        if image is None:
+            raise WorldRunError(
+                f"light.image_path: cannot read an image from {config.light.image_path}"
+            )
+        return image_field(image, arena, config.light.image_scale)
+    return LightField(kind=config.light.field, arena_mm=arena)
+
+
+class World:
+    """A vectorised Kilobot world of ``runs`` independent runs of ``config.robots`` robots."""
+
+    def __init__(
+        self,
+        config: WorldConfig,
+        runs: int = 1,
+        *,
+        first_run: int = 0,
+        poses: np.ndarray | None = None,
+        field: LightField | None = None,
+    ) -> None:
+        self.config = config
+        n = config.robots
+        self.runs, self.robots, self.first_run = runs, n, first_run
+        self.field = field if field is not None else load_light_field(config)
+        self.diameter = BODY_DIAMETER_MM
+        rngs = [setup_generator(config.seed, first_run + r) for r in range(runs)]
+        if poses is None:
+            start = np.stack(
+                [initial_poses(g, n, config.arena, config.formation, self.diameter) for g in rngs]
+            )
+        else:
+            start = np.broadcast_to(np.asarray(poses, dtype=float), (runs, n, 3)).copy()
+            for r in range(runs):
+                check_poses(start[r], config.arena, self.diameter, "explicit poses")
+        self.x = np.ascontiguousarray(start[..., 0])
+        self.y = np.ascontiguousarray(start[..., 1])
+        self.th = np.ascontiguousarray(start[..., 2])
+        profiles = sample_profiles(config.motion, rngs, n)
+        self.profiles = profiles.table
+        self.calibration = profiles.calibration
+        period = config.comms.period_ticks
+        self.phase = np.stack([g.integers(0, period, n) for g in rngs]).astype(np.int64)
+        self.program_rngs = tuple(rngs)
+        self.rng = kernel_states(config.seed, first_run, runs)
+        self.uid = np.broadcast_to(np.arange(n, dtype=np.int32), (runs, n)).copy()
+        self.tick = 0
+        self._allocate(profiles.pivot_radius_mm, profiles.leg_angle_rad)
+        self.controller: Controller | None = None
+
+    def _allocate(self, pivot_radius: float, leg_angle: float) -> None:
+        """Scratch and output arrays, and the packed kernel parameters."""
+        c = self.config
+        runs, n, k = self.runs, self.robots, c.comms.inbox_size
+        reach = max(c.comms.radius_mm, self.diameter) + 2.0
+        shape = GridShape.for_arena(c.arena.width_mm, c.arena.height_mm, reach)
+        use_grid = n >= ALL_PAIRS_BELOW
+        cells = shape.cols * shape.rows if use_grid else 0
+        self.cell_of = np.zeros((runs, n), np.int64)
+        self.start = np.zeros((runs, cells + 1), np.int64)
+        self.order = np.broadcast_to(np.arange(n, dtype=np.int64), (runs, n)).copy()
+        self.light = np.zeros((runs, n), np.int16)
+        self.inbox_count = np.zeros((runs, n), np.int16)
+        self.inbox_data = np.zeros((runs, n, k, MSG_BYTES), np.uint8)
+        self.inbox_type = np.zeros((runs, n, k), np.uint8)
+        self.inbox_dist = np.zeros((runs, n, k), np.int16)
+        self.inbox_crc = np.zeros((runs, n, k), np.int64)
+        self.motors = np.zeros((runs, n, 2), np.uint8)
+        self.offers = np.zeros((runs, n), np.bool_)
+        self.out_msg = np.zeros((runs, n, MSG_BYTES), np.uint8)
+        self.out_type = np.zeros((runs, n), np.uint8)
+        self.moving = np.zeros((runs, n), np.bool_)
+        self.disp = np.zeros((runs, n), np.int8)
+        wp = np.zeros(engine.N_WP)
+        wp[engine.W_HALF_W] = c.arena.width_mm / 2
+        wp[engine.W_HALF_H] = c.arena.height_mm / 2
+        wp[engine.W_DIAMETER] = self.diameter
+        wp[engine.W_PUSH] = c.contacts.push_displacement
+        wp[engine.W_RADIUS] = c.comms.radius_mm
+        wp[engine.W_P_SUCCESS] = c.comms.msg_success
+        wp[engine.W_DIST_NOISE] = c.comms.distance_noise_mm
+        wp[engine.W_DIST_COEFF] = c.comms.distance_coefficient
+        wp[engine.W_LIGHT_NOISE] = c.light.noise_sd
+        wp[engine.W_SENSOR_OFFSET] = c.light.sensor_offset_mm
+        wp[engine.W_CELL] = shape.cell_mm
+        wp[engine.W_PIVOT] = pivot_radius
+        wp[engine.W_LEG] = leg_angle
+        ip = np.zeros(engine.N_IP, np.int64)
+        ip[engine.I_PERIOD] = c.comms.period_ticks
+        ip[engine.I_PASSES] = c.contacts.iterations
+        ip[engine.I_USE_GRID] = int(use_grid)
+        ip[engine.I_COLS] = shape.cols
+        ip[engine.I_ROWS] = shape.rows
+        ip[engine.I_FIELD] = self.field.code
+        self.wp, self.ip = wp, ip
+        self.image = np.ascontiguousarray(self.field.image, dtype=float)
+
+    def attach(self, controller: Controller) -> None:
+        """Reset ``controller`` for these robots; it drives every later tick."""
+        controller.reset(
+            Robots(uid=self.uid.copy(), calibration=self.calibration.copy(), rngs=self.program_rngs)
+        )
+        self.controller = controller
+
+    def state(self) -> WorldState:
+        """A frozen copy of the world's state."""
+        return WorldState(
+            tick=self.tick,
+            x_mm=self.x.copy(),
+            y_mm=self.y.copy(),
+            theta_rad=self.th.copy(),
+            light=self.light.copy(),
+            state=self.disp.copy(),
+            motors=self.motors.copy(),
+        )
+
+    def true_light(self) -> np.ndarray:
+        """The real-valued field at every robot's centre (for metrics, not for controllers)."""
+        return self.field.values(self.x, self.y)
+
+    def _sensor_truth(self) -> np.ndarray:
+        """The callable field at the sensors (only evaluated for a Python light field)."""
+        if self.field.code != CALLABLE:
+            return np.zeros((1, 1))
+        off = self.config.light.sensor_offset_mm
+        return self.field.values(self.x + off * np.cos(self.th), self.y + off * np.sin(self.th))
+
+    def step(self) -> None:
+        """One tick through the controller's Python ``step`` (any controller)."""
+        controller = self._require_controller()
+        engine.sense_all(
+            self.tick, self.x, self.y, self.th, self._sensor_truth(), self.image, self.wp, self.ip,
+            self.rng, self.phase, self.offers, self.out_msg, self.out_type, self.light,
+            self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
+            self.cell_of, self.start, self.order,
+        )  # fmt: skip
+        sensing = Sensing(
+            light=self.light.copy(),
+            inbox_count=self.inbox_count.copy(),
+            inbox_data=self.inbox_data.copy(),
+            inbox_type=self.inbox_type.copy(),
+            inbox_distance=self.inbox_dist.copy(),
+        )
+        self._apply(controller.step(self.tick, sensing))
+        engine.act_all(
+            self.x,
+            self.y,
+            self.th,
+            self.motors,
+            self.profiles,
+            self.wp,
+            self.ip,
+            self.moving,
+            self.cell_of,
+            self.start,
+            self.order,
+        )
+        self.tick += 1
+
+    def _apply(self, action: Action) -> None:
+        """Copy a controller's outputs into the world, refusing wrong shapes."""
+        runs, n = self.runs, self.robots
+        expected = {
+            "motors": (runs, n, 2),
+            "message": (runs, n, MSG_BYTES),
+            "message_type": (runs, n),
+            "transmit": (runs, n),
+            "state": (runs, n),
+        }
+        for name, shape in expected.items():
+            got = np.shape(getattr(action, name))
+            if got != shape:
+                raise WorldRunError(
+                    f"controller {self.controller.name!r}: Action.{name} has shape {got}, expected {shape}"
+                )
+        self.motors[:] = action.motors
+        self.out_msg[:] = action.message
+        self.out_type[:] = action.message_type
+        self.offers[:] = action.transmit
+        self.disp[:] = action.state
+
+    def run(self, ticks: int, *, fused: bool = True) -> None:
+        """Advance ``ticks`` ticks, compiled end to end when the controller allows it."""
+        controller = self._require_controller()
+        runner = controller.fused_runner() if fused and self.field.code != CALLABLE else None
+        if runner is None:
+            for _ in range(ticks):
+                self.step()
+            return
+        kernel, cstate, cparams = runner
+        engine.run_fused(
+            kernel, self.tick, ticks, self.x, self.y, self.th, self.image, self.wp, self.ip,
+            self.rng, self.phase, self.offers, self.out_msg, self.out_type, self.light,
+            self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
+            self.cell_of, self.start, self.order, self.motors, self.profiles, self.moving,
+            self.disp, self.uid, self.calibration, cstate, cparams,
+        )  # fmt: skip
+        self.tick += ticks
+
+    def _require_controller(self) -> Controller:
+        if self.controller is None:
+            raise WorldRunError("no controller attached: call World.attach(controller) first")
+        return self.controller
