@@ -15,7 +15,10 @@ from collections.abc import Sequence
 from station import __version__
 
 # Subcommand modules, in the order ``--help`` lists them.
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = (
+    "station.commands.swarm_study",
+    "station.commands.sim",
+)
 
 # Root errors a user can cause, one per package; the CLI prints them as a single line.
 USER_ERROR_ROOTS = (

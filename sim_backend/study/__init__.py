@@ -1,0 +1,1 @@
+"""The robot-level study: the four controllers under communication and distance noise."""

@@ -1,0 +1,60 @@
+"""Configuration of the swarm study: algorithms, conditions, sizes, duration, field, seed."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from sim_backend.controllers.pvm import ALGORITHMS
+
+FIELD_DURATION_S = {"parabolic": 500.0, "rastrigin": 1500.0}
+NEAR_MIN_MM = 66.0  # two body diameters
+
+
+class Condition(BaseModel):
+    """One communication condition: distance noise (mm sd) and per-reception success."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    distance_noise: float = Field(ge=0)
+    msg_success: float = Field(ge=0, le=1)
+
+    @property
+    def label(self) -> str:
+        """A short label, e.g. ``noise 10 mm, success 0.8``."""
+        return f"noise {self.distance_noise:g} mm, success {self.msg_success:g}"
+
+
+HEADLINE_CONDITIONS = (
+    Condition(distance_noise=0, msg_success=1.0),
+    Condition(distance_noise=10, msg_success=1.0),
+    Condition(distance_noise=0, msg_success=0.8),
+    Condition(distance_noise=10, msg_success=0.8),
+)
+
+
+class StudyConfig(BaseModel):
+    """The thesis's robot-level study (defaults: 4 algorithms x 4 conditions x 100 runs)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    algorithms: tuple[Literal["pvm", "cpvm", "s-cpvm", "cs-cpvm"], ...] = ALGORITHMS  # type: ignore[assignment]
+    conditions: tuple[Condition, ...] = HEADLINE_CONDITIONS
+    field: Literal["parabolic", "rastrigin"] = "parabolic"
+    robots: int = Field(30, ge=1, le=10_000)
+    runs: int = Field(100, ge=1)
+    duration_s: float | None = Field(
+        None, gt=0, description="default: 500 s parabolic, 1500 s Rastrigin"
+    )
+    samples: int = Field(101, ge=2)
+    seed: int = 0
+    preset: Literal["thesis", "kilobot"] = "thesis"
+    transmitters: Literal["all", "uid0"] = "all"
+    classify: Literal["tick", "step"] = "tick"
+    chunk_runs: int = Field(25, ge=1, description="runs per chunk (results do not depend on it)")
+
+    @property
+    def duration(self) -> float:
+        """The duration in seconds."""
+        return self.duration_s if self.duration_s is not None else FIELD_DURATION_S[self.field]

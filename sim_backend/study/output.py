@@ -1,0 +1,38 @@
+"""Writing the study's results: Parquet, summary CSV and Markdown, figures, the configuration."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from sim_backend.study.config import StudyConfig
+from sim_backend.study.figures import convergence_figure, minima_figure
+from sim_backend.study.runner import StudyResult
+from sim_backend.study.summary import markdown_table, summarise
+
+
+def write_outputs(result: StudyResult, config: StudyConfig, out: Path) -> list[Path]:
+    """Every output file of the study under ``out``; returns the paths written."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    runs_path = out / "runs.parquet"
+    result.runs.to_parquet(runs_path, index=False)
+    samples_path = out / "samples.parquet"
+    result.samples.to_parquet(samples_path, index=False)
+    summary = summarise(result.runs)
+    csv_path = out / "summary.csv"
+    summary.to_csv(csv_path, index=False)
+    md_path = out / "summary.md"
+    title = f"# Swarm study: {config.field} field, {config.duration:g} s\n\n"
+    note = "" if result.complete else "Interrupted: only the finished runs are counted.\n\n"
+    md_path.write_text(title + note + markdown_table(summary))
+    config_path = out / "study.json"
+    config_path.write_text(config.model_dump_json(indent=2) + "\n")
+    written += [runs_path, samples_path, csv_path, md_path, config_path]
+    figure = out / "figures" / f"convergence_{config.field}.png"
+    convergence_figure(result.samples, figure, config.field)
+    written.append(figure)
+    if config.field == "rastrigin":
+        minima = out / "figures" / "minima_rastrigin.png"
+        minima_figure(result.runs, minima)
+        written.append(minima)
+    return written

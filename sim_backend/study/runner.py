@@ -1,0 +1,190 @@
+"""Running the study: each algorithm x condition in chunks of runs, sampled 101 times.
+
+Every run is seeded by (seed, global run index), so the same runs come out whatever the
+chunk size, and the same initial swarm meets every algorithm and condition. A finished
+chunk is kept when the study is interrupted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from sim_backend.controllers.pvm import PVMConfig, PVMController
+from sim_backend.study.config import NEAR_MIN_MM, Condition, StudyConfig
+from sim_backend.world.config import (
+    TICKS_PER_SECOND,
+    CommsConfig,
+    LightConfig,
+    MotionConfig,
+    WorldConfig,
+)
+from sim_backend.world.light import rastrigin_minima
+from sim_backend.world.world import World
+
+
+def world_config(study: StudyConfig, condition: Condition) -> WorldConfig:
+    """The world of one condition of the study."""
+    return WorldConfig(
+        robots=study.robots,
+        motion=MotionConfig(preset=study.preset),
+        light=LightConfig(field=study.field),
+        comms=CommsConfig(
+            msg_success=condition.msg_success, distance_noise_mm=condition.distance_noise
+        ),
+        seed=study.seed,
+    )
+
+
+def sample_ticks(study: StudyConfig) -> np.ndarray:
+    """The ticks at which the swarm is sampled: the start, then evenly to the end."""
+    total = int(round(study.duration * TICKS_PER_SECOND))
+    return np.rint(np.linspace(0, total, study.samples)).astype(np.int64)
+
+
+def field_minima(field: str) -> np.ndarray:
+    """The field's minima (mm), global first."""
+    return rastrigin_minima() if field == "rastrigin" else np.zeros((1, 2))
+
+
+@dataclass(frozen=True)
+class ChunkResult:
+    """Per-robot final results and per-run samples of one chunk of runs."""
+
+    runs: pd.DataFrame
+    samples: pd.DataFrame
+
+
+def run_chunk(
+    study: StudyConfig,
+    algorithm: str,
+    condition: Condition,
+    first_run: int,
+    runs: int,
+    progress: Callable[[int], None] | None = None,
+) -> ChunkResult:
+    """Runs first_run .. first_run+runs-1 of one algorithm and condition."""
+    world = World(world_config(study, condition), runs=runs, first_run=first_run)
+    controller = PVMController(
+        PVMConfig(algorithm=algorithm, transmitters=study.transmitters, classify=study.classify)
+    )
+    world.attach(controller)
+    ticks = sample_ticks(study)
+    best = np.empty((runs, ticks.size))
+    mean = np.empty((runs, ticks.size))
+    succeeded = np.empty((runs, ticks.size), np.int64)
+    for k, tick in enumerate(ticks):
+        if tick > world.tick:
+            world.run(int(tick - world.tick))
+            if progress is not None:
+                progress(runs * world.robots * int(ticks[k] - ticks[k - 1]))
+        truth = world.true_light()
+        best[:, k] = truth.min(axis=1)
+        mean[:, k] = truth.mean(axis=1)
+        succeeded[:, k] = controller.success()[0].sum(axis=1)
+    return ChunkResult(
+        runs=_final_rows(study, algorithm, condition, world, controller, first_run),
+        samples=_sample_rows(algorithm, condition, first_run, ticks, best, mean, succeeded),
+    )
+
+
+def _labels(frame: pd.DataFrame, algorithm: str, condition: Condition) -> pd.DataFrame:
+    frame.insert(0, "msg_success", condition.msg_success)
+    frame.insert(0, "distance_noise", condition.distance_noise)
+    frame.insert(0, "algorithm", algorithm)
+    return frame
+
+
+def _final_rows(study, algorithm, condition, world, controller, first_run) -> pd.DataFrame:
+    """One row per run and robot: final pose, declared success and when, nearest minimum."""
+    runs, n = world.runs, world.robots
+    success, success_tick = controller.success()
+    minima = field_minima(study.field)
+    dx = world.x[..., None] - minima[:, 0]
+    dy = world.y[..., None] - minima[:, 1]
+    dist = np.hypot(dx, dy)
+    nearest = dist.argmin(axis=-1)
+    nearest_dist = np.take_along_axis(dist, nearest[..., None], axis=-1)[..., 0]
+    frame = pd.DataFrame(
+        {
+            "run": np.repeat(np.arange(first_run, first_run + runs), n),
+            "uid": world.uid.ravel(),
+            "x_mm": world.x.ravel(),
+            "y_mm": world.y.ravel(),
+            "theta_rad": world.th.ravel(),
+            "true_light": world.true_light().ravel(),
+            "success": success.ravel(),
+            "success_t_s": np.where(success, success_tick / TICKS_PER_SECOND, np.nan).ravel(),
+            "nearest_min": nearest.ravel(),
+            "nearest_min_mm": nearest_dist.ravel(),
+            "global_min_mm": dist[..., 0].ravel(),
+            "near_nearest_min": (nearest_dist <= NEAR_MIN_MM).ravel(),
+        }
+    )
+    return _labels(frame, algorithm, condition)
+
+
+def _sample_rows(algorithm, condition, first_run, ticks, best, mean, succeeded) -> pd.DataFrame:
+    """One row per run and sample: the swarm's best and mean true field, successes so far."""
+    runs, samples = best.shape
+    frame = pd.DataFrame(
+        {
+            "run": np.repeat(np.arange(first_run, first_run + runs), samples),
+            "sample": np.tile(np.arange(samples), runs),
+            "tick": np.tile(ticks, runs),
+            "t_s": np.tile(ticks / TICKS_PER_SECOND, runs),
+            "best": best.ravel(),
+            "mean": mean.ravel(),
+            "successes": succeeded.ravel(),
+        }
+    )
+    return _labels(frame, algorithm, condition)
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """Everything the study produced (possibly partial when interrupted)."""
+
+    runs: pd.DataFrame
+    samples: pd.DataFrame
+    complete: bool
+
+
+def run_study(study: StudyConfig, progress: Callable[[int], None] | None = None) -> StudyResult:
+    """Every algorithm x condition, in chunks; an interruption keeps the finished chunks."""
+    finals: list[pd.DataFrame] = []
+    samples: list[pd.DataFrame] = []
+    complete = True
+    try:
+        for algorithm in study.algorithms:
+            for condition in study.conditions:
+                for first in range(0, study.runs, study.chunk_runs):
+                    size = min(study.chunk_runs, study.runs - first)
+                    chunk = run_chunk(study, algorithm, condition, first, size, progress)
+                    finals.append(chunk.runs)
+                    samples.append(chunk.samples)
+    except KeyboardInterrupt:
+        complete = False
+    if not finals:
+        if not complete:
+            raise KeyboardInterrupt
+        raise RuntimeError("the study has no runs")
+    return StudyResult(
+        runs=pd.concat(finals, ignore_index=True),
+        samples=pd.concat(samples, ignore_index=True),
+        complete=complete,
+    )
+
+
+def total_robot_ticks(study: StudyConfig) -> int:
+    """The study's size in robot-ticks (for progress bars)."""
+    return (
+        len(study.algorithms)
+        * len(study.conditions)
+        * study.runs
+        * study.robots
+        * int(sample_ticks(study)[-1])
+    )
