@@ -85,11 +85,8 @@ def minima_figure(runs: pd.DataFrame, path: Path) -> None:
         1, len(algorithms), figsize=(4.2 * len(algorithms), 3.6), sharey=True, squeeze=False
     )
     for ax, algorithm in zip(axes[0], algorithms, strict=True):
-        part = (
-            counts[counts["algorithm"] == algorithm]
-            .set_index("nearest_min")
-            .reindex(range(9), fill_value=0)
-        )
+        part = counts.loc[counts["algorithm"] == algorithm, ["nearest_min", "near", "far", "none"]]
+        part = part.set_index("nearest_min").reindex(range(9), fill_value=0)
         index = np.arange(9)
         bottom = np.zeros(9)
         for column, colour, label in (

@@ -89,7 +89,7 @@ class ContactConfig(_Strict):
     push_displacement: float = Field(
         1.0, ge=0, description="share of a stopped robot relative to a moving one in a contact"
     )
-    iterations: int = Field(8, ge=1, le=100)
+    iterations: int = Field(50, ge=1, le=500)
 
 
 class WorldConfig(_Strict):

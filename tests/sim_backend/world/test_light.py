@@ -1,0 +1,78 @@
+"""Light: fields, integer readings, clamping, sensor noise, image light maps."""
+
+import numpy as np
+import pytest
+
+from sim_backend.world.config import ArenaConfig, LightConfig, WorldConfig
+from sim_backend.world.light import (
+    LightField,
+    image_field,
+    quantise_array,
+    rastrigin,
+    rastrigin_minima,
+)
+from sim_backend.world.world import World
+from tests.sim_backend.world.helpers import Scripted
+
+
+def readings(poses, field=None, arena=(2000.0, 2000.0), **light):
+    config = WorldConfig(
+        robots=len(poses),
+        arena=ArenaConfig(width_mm=arena[0], height_mm=arena[1]),
+        light=LightConfig(**light),
+    )
+    world = World(config, poses=np.asarray(poses, float), field=field)
+    world.attach(Scripted([0, 0]))
+    world.step()
+    return world.light[0]
+
+
+def test_parabolic_readings_are_truncated_integers():
+    got = readings([[100, 0, 0], [31.6, 0, 0], [300, 400, 0], [-60, -80, 0]])
+    assert got.tolist() == [10, 0, 250, 10]  # 10.0, 0.9986, 250.0, 10.0
+
+
+def test_readings_clamp_at_1023():
+    got = readings([[900, 900, 0], [0, 0, 0]])  # (900^2 + 900^2) / 1000 = 1620
+    assert got.tolist() == [1023, 0]
+    assert quantise_array(np.array([-3.2, 0.2, 1022.9, 5000.0])).tolist() == [0, 0, 1022, 1023]
+
+
+def test_sensor_offset_reads_ahead_of_the_centre():
+    assert readings([[100, 0, 0]], sensor_offset_mm=10.0).tolist() == [12]  # 110^2 / 1000 = 12.1
+
+
+def test_sensor_noise_is_gaussian_around_the_field():
+    poses = np.column_stack([np.arange(-10, 10) * 40.0, np.full(20, 300.0), np.zeros(20)])
+    config = WorldConfig(
+        robots=20, arena=ArenaConfig(width_mm=2000, height_mm=2000), light=LightConfig(noise_sd=5.0)
+    )
+    world = World(config, runs=50, poses=poses)
+    world.attach(Scripted([0, 0]))
+    world.step()
+    error = world.light - np.trunc(world.true_light())
+    assert abs(error.mean()) < 0.5 and error.std() == pytest.approx(5.0, rel=0.1)
+
+
+def test_rastrigin_has_nine_minima_global_at_the_centre():
+    minima = rastrigin_minima()
+    values = rastrigin(minima[:, 0], minima[:, 1])
+    assert values[0] == pytest.approx(0.0)
+    assert np.allclose(values[1:5], values[1]) and np.allclose(values[5:], values[5])
+    assert values[0] < values[1] < values[5]
+    for x, y in minima:  # each is a local minimum
+        around = rastrigin(x + np.array([3, -3, 0, 0]), y + np.array([0, 0, 3, -3]))
+        assert (around > rastrigin(x, y)).all()
+
+
+def test_a_python_callable_field():
+    field = LightField(function=lambda x, y: 500 + x, arena_mm=(2000.0, 2000.0))
+    assert readings([[100, 0, 0], [-600, 0, 0]], field=field).tolist() == [600, 0]
+
+
+def test_an_image_light_map_stretched_over_the_arena():
+    image = np.zeros((2, 2), np.uint8)
+    image[0, 1] = 255  # top-right quadrant bright
+    field = image_field(image, (2000.0, 2000.0))
+    got = readings([[500, 500, 0], [-500, 500, 0], [500, -500, 0]], field=field)
+    assert got.tolist() == [1023, 0, 0]

@@ -1,0 +1,76 @@
+"""Motion: straight runs cover the preset's distance, pivots turn at the preset's rate."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sim_backend.world.config import ArenaConfig, MotionConfig, WorldConfig
+from sim_backend.world.world import World
+from tests.sim_backend.world.helpers import Scripted
+
+BIG = ArenaConfig(width_mm=4000, height_mm=4000)
+
+
+def one_robot(preset="thesis", runs=1, robots=1, heading=0.0):
+    config = WorldConfig(robots=robots, arena=BIG, motion=MotionConfig(preset=preset))
+    poses = np.column_stack(
+        [
+            np.arange(robots) * 100.0 - 50.0 * (robots - 1),
+            np.zeros(robots),
+            np.full(robots, heading),
+        ]
+    )
+    return World(config, runs=runs, poses=poses)
+
+
+def test_forward_covers_7_mm_per_second_in_the_thesis_preset():
+    world = one_robot(heading=math.pi / 2)
+    world.attach(Scripted([75, 75]))
+    world.run(31 * 10)
+    assert world.x[0, 0] == pytest.approx(0.0, abs=1e-9)
+    assert world.y[0, 0] == pytest.approx(70.0, rel=1e-9)
+    assert world.th[0, 0] == pytest.approx(math.pi / 2)
+
+
+def test_pivot_of_256_ticks_turns_180_degrees_in_the_thesis_preset():
+    world = one_robot()
+    world.attach(Scripted([75, 0]))  # left motor alone: counter-clockwise
+    world.run(256)
+    assert abs(world.th[0, 0]) == pytest.approx(math.pi, abs=1e-9)
+    world = one_robot()
+    world.attach(Scripted([0, 75]))  # right motor alone: clockwise
+    world.run(128)
+    assert world.th[0, 0] == pytest.approx(-math.pi / 2, abs=1e-9)
+
+
+def test_a_pivot_turns_about_a_rear_leg_not_the_centre():
+    world = one_robot()
+    world.attach(Scripted([75, 0]))
+    world.run(256)
+    moved = math.hypot(world.x[0, 0], world.y[0, 0])
+    leg = 16.5
+    # half a turn about a point 16.5 mm from the centre moves the centre by 2 * 16.5 mm
+    assert moved == pytest.approx(2 * leg, rel=1e-6)
+
+
+def test_motor_values_outside_the_band_do_not_move():
+    for value in (60, 67, 91, 255):  # effects 0, 0.47, 2.07, 13: outside [0.5, 2]
+        world = one_robot()
+        world.attach(Scripted([value, value]))
+        world.run(31)
+        assert (world.x[0, 0], world.y[0, 0], world.th[0, 0]) == (0.0, 0.0, 0.0)
+
+
+def test_kilobot_preset_has_spread_around_10_mm_per_second():
+    world = one_robot(preset="kilobot", runs=4, robots=20, heading=math.pi / 2)
+    cal = world.calibration
+    motors = np.stack([cal[..., 2], cal[..., 3]], axis=-1)
+    world.attach(Scripted(motors))
+    world.run(31)
+    step = np.hypot(
+        world.x - world.x.mean(axis=1, keepdims=True) * 0 - (np.arange(20) * 100.0 - 950.0), world.y
+    )
+    assert 8.0 < step.mean() < 12.0
+    assert step.std() > 0.5  # every robot has its own speed
+    assert np.abs(world.th - math.pi / 2).max() > 1e-4  # and its own drift

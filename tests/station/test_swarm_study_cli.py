@@ -1,0 +1,218 @@
+"""kilostation swarm-study and sim run, end to end through the CLI."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sim_backend.study.config import StudyConfig
+from sim_backend.study.runner import run_study
+from sim_backend.study.summary import SUMMARY_COLUMNS
+from station.cli import main
+from station.recording import read_entities, recording_ids
+
+QUICK_SMALL = ["--robots", "12", "--runs", "2", "--duration", "20"]
+
+
+def test_swarm_study_quick_writes_every_output(tmp_path, capsys):
+    out = tmp_path / "study"
+    assert main(["swarm-study", "--out", str(out), "--quick", "--robots", "15"]) == 0
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary.columns) == SUMMARY_COLUMNS
+    assert len(summary) == 16  # 4 algorithms x 4 headline conditions
+    assert set(summary["algorithm"]) == {"pvm", "cpvm", "s-cpvm", "cs-cpvm"}
+    assert (summary["runs"] == 4).all() and (summary["robots"] == 15).all()
+    runs = pd.read_parquet(out / "runs.parquet")
+    assert len(runs) == 16 * 4 * 15
+    assert {"x_mm", "y_mm", "theta_rad", "success", "success_t_s", "nearest_min"} <= set(
+        runs.columns
+    )
+    samples = pd.read_parquet(out / "samples.parquet")
+    assert (
+        samples.groupby(["algorithm", "distance_noise", "msg_success", "run"]).size().eq(101).all()
+    )
+    assert (
+        summary["successes"]
+        == runs.groupby(["algorithm", "distance_noise", "msg_success"], sort=False)["success"]
+        .sum()
+        .to_numpy()
+    ).all()
+    assert "| algorithm |" in (out / "summary.md").read_text()
+    assert (out / "figures" / "convergence_parabolic.png").stat().st_size > 10_000
+    assert not (out / "figures" / "minima_rastrigin.png").exists()
+
+
+def test_swarm_study_rastrigin_draws_the_minima_chart(tmp_path):
+    out = tmp_path / "r"
+    args = [
+        "swarm-study",
+        "--out",
+        str(out),
+        "--field",
+        "rastrigin",
+        "--algorithms",
+        "s-cpvm",
+        "--conditions",
+        "0:1",
+        *QUICK_SMALL,
+    ]
+    assert main(args) == 0
+    runs = pd.read_parquet(out / "runs.parquet")
+    assert runs["nearest_min"].between(0, 8).all()
+    assert (out / "figures" / "minima_rastrigin.png").exists() and (
+        out / "figures" / "convergence_rastrigin.png"
+    ).exists()
+
+
+def test_swarm_study_bad_options_are_one_line_errors(tmp_path, capsys):
+    assert main(["swarm-study", "--out", str(tmp_path), "--algorithms", "scpvm"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert (
+        err
+        == "kilostation swarm-study: error: --algorithms: unknown algorithm 'scpvm' (did you mean 's-cpvm'?)"
+    )
+    assert main(["swarm-study", "--out", str(tmp_path), "--conditions", "10-0.8"]) == 2
+    assert "--conditions: '10-0.8' is not NOISE_MM:MSG_SUCCESS" in capsys.readouterr().err
+    assert main(["swarm-study", "--out", str(tmp_path), "--conditions", "0:1.5"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_an_interrupted_study_keeps_the_finished_chunks():
+    study = StudyConfig(algorithms=("cpvm", "pvm"), runs=4, robots=8, duration_s=5, chunk_runs=2)
+    calls = []
+
+    def progress(n):
+        calls.append(n)
+        if len(calls) == 150:  # within the second chunk
+            raise KeyboardInterrupt
+
+    result = run_study(study, progress)
+    assert not result.complete
+    assert result.runs["run"].nunique() == 2 and set(result.runs["algorithm"]) == {"cpvm"}
+
+
+def test_sim_run_writes_trajectory_and_recording(tmp_path):
+    out = tmp_path / "trial"
+    assert (
+        main(
+            [
+                "sim",
+                "run",
+                "--out",
+                str(out),
+                "--robots",
+                "10",
+                "--duration",
+                "10",
+                "--sample-every",
+                "31",
+                "--seed",
+                "3",
+            ]
+        )
+        == 0
+    )
+    trajectory = pd.read_parquet(out / "trajectory.parquet")
+    assert list(trajectory.columns) == [
+        "run",
+        "t_s",
+        "tick",
+        "uid",
+        "x_mm",
+        "y_mm",
+        "theta_rad",
+        "state",
+        "light",
+    ]
+    assert sorted(trajectory["tick"].unique()) == list(range(0, 311, 31))
+    assert trajectory.groupby("tick").size().eq(10).all()
+    entities = read_entities(out / "trial.rrd", content="/sim/**")
+    assert {
+        "/sim/arena",
+        "/sim/arena/field",
+        "/sim/arena/robots",
+        "/sim/arena/trails",
+        "/sim/best_light",
+    } <= set(entities)
+    robots = entities["/sim/arena/robots"]
+    assert robots.num_rows == 11
+    last = np.array(robots.column("Points2D:positions").to_pylist()[-1])
+    final = trajectory[trajectory["tick"] == 310].sort_values("uid")
+    assert np.allclose(last, np.column_stack([final["x_mm"], -final["y_mm"]]), atol=1e-3)
+    labels = robots.column("Points2D:labels").to_pylist()[-1]
+    assert labels == [str(u) for u in range(10)]
+    classes = robots.column("Points2D:class_ids").to_pylist()[-1]
+    assert classes == final["state"].tolist()
+    best = entities["/sim/best_light"].column("Scalars:scalars").to_pylist()
+    assert np.allclose(np.ravel(best), trajectory.groupby("tick")["light"].min().to_numpy())
+    image = entities["/sim/arena/field"]
+    assert "Image:buffer" in image.column_names
+    assert recording_ids(out / "trial.rrd") == [("kilostation", "sim-s-cpvm-seed3")]
+
+
+def test_sim_run_from_a_kilombo_file_and_errors(tmp_path, capsys):
+    path = tmp_path / "kilombo.json"
+    path.write_text('{"nBots": 6, "simulationTime": 2, "GUI": 0}')
+    assert main(["sim", "run", "--out", str(tmp_path / "k"), "--kilombo", str(path)]) == 0
+    trajectory = pd.read_parquet(tmp_path / "k" / "trajectory.parquet")
+    assert trajectory["uid"].nunique() == 6 and trajectory["tick"].max() == 62
+    path.write_text('{"nBots": 6, "speeed": 2}')
+    assert main(["sim", "run", "--out", str(tmp_path / "k2"), "--kilombo", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert (
+        err.startswith("kilostation sim: error: ")
+        and "unknown key 'speeed' (did you mean 'speed'?)" in err
+    )
+    assert (
+        main(
+            [
+                "sim",
+                "run",
+                "--out",
+                str(tmp_path / "k3"),
+                "--kilombo",
+                str(tmp_path / "absent.json"),
+            ]
+        )
+        == 2
+    )
+    assert "absent.json" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_console_script_runs_sim_run(tmp_path):
+    script = Path(sys.executable).with_name("kilostation")
+    out = tmp_path / "cli"
+    done = subprocess.run(
+        [
+            str(script),
+            "sim",
+            "run",
+            "--out",
+            str(out),
+            "--robots",
+            "5",
+            "--duration",
+            "3",
+            "--algorithm",
+            "cpvm",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "sim run: cpvm, 5 robots" in done.stdout
+    assert (out / "trajectory.parquet").exists() and (out / "trial.rrd").exists()
+    bad = subprocess.run(
+        [str(script), "sim", "run", "--out", str(out), "--robots", "0"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert (
+        bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "robots" in bad.stderr
+    )
