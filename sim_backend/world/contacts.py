@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 OVERLAP_TOLERANCE_MM = 1e-6
 
@@ -44,17 +45,17 @@ def _separate(i, j, x, y, moving, diameter, push):
 
 
 @numba.njit(cache=True, inline="always")
-def _walls(x, y, half_w, half_h, radius):
-    """Clamp every centre inside the walls."""
+def _walls(x, y, half_w, half_h, radius, touched):
+    """Clamp every centre inside the walls; marks clamped robots and returns how many."""
+    clamped = 0
     for i in range(x.size):
-        if x[i] < -half_w + radius:
-            x[i] = -half_w + radius
-        elif x[i] > half_w - radius:
-            x[i] = half_w - radius
-        if y[i] < -half_h + radius:
-            y[i] = -half_h + radius
-        elif y[i] > half_h - radius:
-            y[i] = half_h - radius
+        cx = min(max(x[i], -half_w + radius), half_w - radius)
+        cy = min(max(y[i], -half_h + radius), half_h - radius)
+        if cx != x[i] or cy != y[i]:
+            x[i], y[i] = cx, cy
+            touched[i] = True
+            clamped += 1
+    return clamped
 
 
 @numba.njit(cache=True, inline="always")
@@ -90,22 +91,13 @@ def resolve_contacts(
     """Resolve overlaps and walls in place: grid cells from ``build_grid``, or (few robots) a
     sweep along x over ``order``, a permutation of the robots kept sorted from tick to tick."""
     n = x.size
-    for _ in range(passes):
-        worst = 0.0
-        if use_grid:
-            for i in range(n):
-                c = cell_of[i]
-                cx = c % cols
-                cy = c // cols
-                for ny in range(max(cy - 1, 0), min(cy + 2, rows)):
-                    for nx in range(max(cx - 1, 0), min(cx + 2, cols)):
-                        nc = ny * cols + nx
-                        for k in range(start[nc], start[nc + 1]):
-                            j = order[k]
-                            if j > i:
-                                worst = max(worst, _separate(i, j, x, y, moving, diameter, push))
-        else:
+    active = np.ones(n, np.bool_)
+    touched = np.zeros(n, np.bool_)
+    _walls(x, y, half_w, half_h, 0.5 * diameter, touched)
+    if not use_grid:
+        for _ in range(passes):
             sort_by_x(x, order)
+            worst = 0.0
             for a in range(n):
                 i = order[a]
                 for b in range(a + 1, n):
@@ -113,9 +105,38 @@ def resolve_contacts(
                     if x[j] - x[i] >= diameter:
                         break
                     worst = max(worst, _separate(i, j, x, y, moving, diameter, push))
-        _walls(x, y, half_w, half_h, 0.5 * diameter)
-        if worst <= OVERLAP_TOLERANCE_MM:
-            break
+            clamped = _walls(x, y, half_w, half_h, 0.5 * diameter, touched)
+            if worst <= OVERLAP_TOLERANCE_MM and clamped == 0:
+                return
+        return
+    # Grid: after the first pass only robots moved by a contact or a wall (against all their
+    # neighbours) are checked again.
+    touched[:] = False
+    for _ in range(passes):
+        worst = 0.0
+        for i in range(n):
+            if not active[i]:
+                continue
+            c = cell_of[i]
+            cx = c % cols
+            cy = c // cols
+            for ny in range(max(cy - 1, 0), min(cy + 2, rows)):
+                for nx in range(max(cx - 1, 0), min(cx + 2, cols)):
+                    nc = ny * cols + nx
+                    for k in range(start[nc], start[nc + 1]):
+                        j = order[k]
+                        if j == i or (active[j] and j < i):
+                            continue
+                        overlap = _separate(i, j, x, y, moving, diameter, push)
+                        if overlap > 0.0:
+                            touched[i] = True
+                            touched[j] = True
+                            worst = max(worst, overlap)
+        clamped = _walls(x, y, half_w, half_h, 0.5 * diameter, touched)
+        if worst <= OVERLAP_TOLERANCE_MM and clamped == 0:
+            return
+        active[:] = touched
+        touched[:] = False
 
 
 @numba.njit(cache=True)

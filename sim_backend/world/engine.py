@@ -36,9 +36,10 @@ from sim_backend.world.rng import normal
     W_SENSOR_OFFSET,
     W_CELL,
     W_PIVOT,
-    W_LEG,
-) = range(13)
-N_WP = 13
+    W_COS_LEG,
+    W_SIN_LEG,
+) = range(14)
+N_WP = 14
 I_PERIOD, I_PASSES, I_USE_GRID, I_COLS, I_ROWS, I_FIELD = range(6)
 N_IP = 6
 TWO_PI = 2.0 * math.pi
@@ -51,6 +52,8 @@ def sense_run(
     x,
     y,
     th,
+    ct,
+    st,
     light_true,
     image,
     wp,
@@ -96,8 +99,8 @@ def sense_run(
         if code == CALLABLE:
             value = light_true[r, i]
         else:
-            sx = xr[i] + off * math.cos(th[r, i]) if off != 0.0 else xr[i]
-            sy = yr[i] + off * math.sin(th[r, i]) if off != 0.0 else yr[i]
+            sx = xr[i] + off * ct[r, i]
+            sy = yr[i] + off * st[r, i]
             value = field_at(code, image, width, height, sx, sy)
         if noise > 0.0:
             value += noise * normal(rng, r)
@@ -111,27 +114,19 @@ def sense_run(
 
 
 @numba.njit(cache=True)
-def act_run(r, x, y, th, motors, profiles, wp, ip, moving, cell_of, start, order):
+def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order):
     """Run r at the end of a tick: move every robot by its motors, then contacts and walls."""
     n = x.shape[1]
     for i in range(n):
-        nx, ny, nth, mv = advance_pose(
-            x[r, i],
-            y[r, i],
-            th[r, i],
-            motors[r, i, 0],
-            motors[r, i, 1],
-            profiles,
-            r,
-            i,
-            wp[W_PIVOT],
-            wp[W_LEG],
-        )
+        nx, ny, nth, nc, ns, mv = advance_pose(
+            x[r, i], y[r, i], th[r, i], ct[r, i], st[r, i], motors[r, i, 0], motors[r, i, 1],
+            profiles, r, i, wp[W_PIVOT], wp[W_COS_LEG], wp[W_SIN_LEG],
+        )  # fmt: skip
         if nth > math.pi:
             nth -= TWO_PI
         elif nth <= -math.pi:
             nth += TWO_PI
-        x[r, i], y[r, i], th[r, i] = nx, ny, nth
+        x[r, i], y[r, i], th[r, i], ct[r, i], st[r, i] = nx, ny, nth, nc, ns
         moving[r, i] = mv
     resolve_contacts(
         x[r], y[r], moving[r], wp[W_DIAMETER], wp[W_PUSH], wp[W_HALF_W], wp[W_HALF_H],
@@ -140,136 +135,33 @@ def act_run(r, x, y, th, motors, profiles, wp, ip, moving, cell_of, start, order
 
 
 @numba.njit(cache=True)
-def sense_all(
-    tick,
-    x,
-    y,
-    th,
-    light_true,
-    image,
-    wp,
-    ip,
-    rng,
-    phase,
-    offers,
-    out_msg,
-    out_type,
-    light,
-    inbox_count,
-    inbox_data,
-    inbox_type,
-    inbox_dist,
-    inbox_crc,
-    cell_of,
-    start,
-    order,
-):
+def sense_all(tick, x, y, th, ct, st, light_true, image, wp, ip, rng, phase, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
     """sense_run for every run."""
     for r in range(x.shape[0]):
-        sense_run(
-            r,
-            tick,
-            x,
-            y,
-            th,
-            light_true,
-            image,
-            wp,
-            ip,
-            rng,
-            phase,
-            offers,
-            out_msg,
-            out_type,
-            light,
-            inbox_count,
-            inbox_data,
-            inbox_type,
-            inbox_dist,
-            inbox_crc,
-            cell_of,
-            start,
-            order,
-        )
+        sense_run(r, tick, x, y, th, ct, st, light_true, image, wp, ip, rng, phase, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
 
 
 @numba.njit(cache=True)
-def act_all(x, y, th, motors, profiles, wp, ip, moving, cell_of, start, order):
+def act_all(x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order):
     """act_run for every run."""
     for r in range(x.shape[0]):
-        act_run(r, x, y, th, motors, profiles, wp, ip, moving, cell_of, start, order)
+        act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order)
 
 
 @numba.njit(cache=True, parallel=True)
-def run_fused(
-    kernel,
-    tick0,
-    ticks,
-    x,
-    y,
-    th,
-    image,
-    wp,
-    ip,
-    rng,
-    phase,
-    offers,
-    out_msg,
-    out_type,
-    light,
-    inbox_count,
-    inbox_data,
-    inbox_type,
-    inbox_dist,
-    inbox_crc,
-    cell_of,
-    start,
-    order,
-    motors,
-    profiles,
-    moving,
-    disp,
-    uid,
-    calibration,
-    cstate,
-    cparams,
-):
+def run_fused(kernel, tick0, ticks, x, y, th, ct, st, image, wp, ip, rng, phase, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving, disp, uid, calibration, cstate, cparams):  # fmt: skip
     """``ticks`` ticks of every run with a compiled per-robot controller ``kernel``."""
     runs, n = x.shape
     dummy = np.zeros((1, 1))
     for r in numba.prange(runs):  # runs are independent: own arrays and random stream
         for tick in range(tick0, tick0 + ticks):
-            sense_run(
-                r,
-                tick,
-                x,
-                y,
-                th,
-                dummy,
-                image,
-                wp,
-                ip,
-                rng,
-                phase,
-                offers,
-                out_msg,
-                out_type,
-                light,
-                inbox_count,
-                inbox_data,
-                inbox_type,
-                inbox_dist,
-                inbox_crc,
-                cell_of,
-                start,
-                order,
-            )
+            sense_run(r, tick, x, y, th, ct, st, dummy, image, wp, ip, rng, phase, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
             for i in range(n):
-                tx, st, mt = kernel(
+                tx, state, mt = kernel(
                     tick, r, i, light, inbox_count, inbox_data, inbox_type, inbox_dist,
                     cstate, cparams, uid, calibration, motors, out_msg,
                 )  # fmt: skip
                 offers[r, i] = tx
-                disp[r, i] = st
+                disp[r, i] = state
                 out_type[r, i] = mt
-            act_run(r, x, y, th, motors, profiles, wp, ip, moving, cell_of, start, order)
+            act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order)

@@ -119,28 +119,43 @@ def motor_effect(value, offset, slope):
     return e
 
 
+@numba.njit(cache=True, inline="always")
+def _rotate(c, s, angle):
+    """(cos, sin) of a heading turned by ``angle``."""
+    ca, sa = math.cos(angle), math.sin(angle)
+    return c * ca - s * sa, s * ca + c * sa
+
+
 @numba.njit(cache=True)
-def advance_pose(x, y, th, left, right, prof, r, i, pivot_radius, leg_angle):
-    """Robot i of run r after one tick with motors (left, right); returns (x, y, th, moving)."""
+def advance_pose(x, y, th, c, s, left, right, prof, r, i, pivot_radius, cos_leg, sin_leg):
+    """Robot i of run r after one tick with motors (left, right).
+
+    ``c, s`` are the cosine and sine of the heading ``th`` (kept alongside it so that driving
+    straight needs no trigonometry). Returns (x, y, th, c, s, moving).
+    """
     el = motor_effect(left, prof[r, i, OFF_L], prof[r, i, SLOPE_L]) if left > 0 else 0.0
     er = motor_effect(right, prof[r, i, OFF_R], prof[r, i, SLOPE_R]) if right > 0 else 0.0
     if el > 0.0 and er > 0.0:
         e = 0.5 * (el + er)
         step = prof[r, i, SPEED] * e
-        x += step * math.cos(th)
-        y += step * math.sin(th)
-        th += prof[r, i, DRIFT] * e
-        return x, y, th, True
+        x += step * c
+        y += step * s
+        drift = prof[r, i, DRIFT] * e
+        if drift != 0.0:
+            th += drift
+            c, s = _rotate(c, s, drift)
+        return x, y, th, c, s, True
     if el > 0.0:
         dth = prof[r, i, TURN_L] * el
-        leg = th + leg_angle
+        lx, ly = c * cos_leg - s * sin_leg, s * cos_leg + c * sin_leg  # the left rear leg
     elif er > 0.0:
         dth = -prof[r, i, TURN_R] * er
-        leg = th - leg_angle
+        lx, ly = c * cos_leg + s * sin_leg, s * cos_leg - c * sin_leg  # the right rear leg
     else:
-        return x, y, th, False
-    px = x + pivot_radius * math.cos(leg)
-    py = y + pivot_radius * math.sin(leg)
-    c, s = math.cos(dth), math.sin(dth)
+        return x, y, th, c, s, False
+    px = x + pivot_radius * lx
+    py = y + pivot_radius * ly
+    cd, sd = math.cos(dth), math.sin(dth)
     dx, dy = x - px, y - py
-    return px + c * dx - s * dy, py + s * dx + c * dy, th + dth, True
+    nc, ns = c * cd - s * sd, s * cd + c * sd
+    return px + cd * dx - sd * dy, py + sd * dx + cd * dy, th + dth, nc, ns, True

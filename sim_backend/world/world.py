@@ -92,6 +92,7 @@ class World:
         self.x = np.ascontiguousarray(start[..., 0])
         self.y = np.ascontiguousarray(start[..., 1])
         self.th = np.ascontiguousarray(start[..., 2])
+        self.ct, self.st = np.cos(self.th), np.sin(self.th)
         profiles = sample_profiles(config.motion, rngs, n)
         self.profiles = profiles.table
         self.calibration = profiles.calibration
@@ -140,7 +141,8 @@ class World:
         wp[engine.W_SENSOR_OFFSET] = c.light.sensor_offset_mm
         wp[engine.W_CELL] = shape.cell_mm
         wp[engine.W_PIVOT] = pivot_radius
-        wp[engine.W_LEG] = leg_angle
+        wp[engine.W_COS_LEG] = np.cos(leg_angle)
+        wp[engine.W_SIN_LEG] = np.sin(leg_angle)
         ip = np.zeros(engine.N_IP, np.int64)
         ip[engine.I_PERIOD] = c.comms.period_ticks
         ip[engine.I_PASSES] = c.contacts.iterations
@@ -185,7 +187,7 @@ class World:
         """One tick through the controller's Python ``step`` (any controller)."""
         controller = self._require_controller()
         engine.sense_all(
-            self.tick, self.x, self.y, self.th, self._sensor_truth(), self.image, self.wp, self.ip,
+            self.tick, self.x, self.y, self.th, self.ct, self.st, self._sensor_truth(), self.image, self.wp, self.ip,
             self.rng, self.phase, self.offers, self.out_msg, self.out_type, self.light,
             self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
             self.cell_of, self.start, self.order,
@@ -202,6 +204,8 @@ class World:
             self.x,
             self.y,
             self.th,
+            self.ct,
+            self.st,
             self.motors,
             self.profiles,
             self.wp,
@@ -245,7 +249,7 @@ class World:
             return
         kernel, cstate, cparams = runner
         engine.run_fused(
-            kernel, self.tick, ticks, self.x, self.y, self.th, self.image, self.wp, self.ip,
+            kernel, self.tick, ticks, self.x, self.y, self.th, self.ct, self.st, self.image, self.wp, self.ip,
             self.rng, self.phase, self.offers, self.out_msg, self.out_type, self.light,
             self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
             self.cell_of, self.start, self.order, self.motors, self.profiles, self.moving,

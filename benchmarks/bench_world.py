@@ -1,0 +1,106 @@
+"""Speed of the Kilobot world in robot-ticks per second (a figure to read, not a test).
+
+Cases: the thesis study batched (100 runs x 30 robots, S-CPVM, 10 mm distance noise and
+0.8 message success), one run of 1,000 robots and one of 10,000 (same program, the
+thesis's robot density), and the whole headline table (4 algorithms x 4 conditions x 100
+runs x 15,500 ticks on the parabolic well). Compilation is done before timing. Anchors
+(Kilombo, single thread, this class of machine): 3.9 M robot-steps/s at 1,000 robots,
+1.4 M at 10,000. Ends with one JSON line per case. ``--quick`` runs short versions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+
+from sim_backend.controllers.pvm import PVMConfig, PVMController
+from sim_backend.study.config import HEADLINE_CONDITIONS, StudyConfig
+from sim_backend.study.runner import run_study
+from sim_backend.world.config import ArenaConfig, CommsConfig, WorldConfig
+from sim_backend.world.world import World
+
+THESIS_ARENA = (1113.0, 889.0)
+THESIS_ROBOTS = 30
+
+
+def world_config(robots: int) -> WorldConfig:
+    """The S-CPVM world with messages and noise on, the arena scaled to the thesis density."""
+    scale = math.sqrt(robots / THESIS_ROBOTS)
+    arena = ArenaConfig(width_mm=THESIS_ARENA[0] * scale, height_mm=THESIS_ARENA[1] * scale)
+    return WorldConfig(
+        robots=robots, arena=arena, comms=CommsConfig(distance_noise_mm=10, msg_success=0.8), seed=1
+    )
+
+
+def time_world(robots: int, runs: int, ticks: int) -> float:
+    """Robot-ticks per second of ``ticks`` ticks (after a compile warm-up)."""
+    warm = World(world_config(robots), runs=min(runs, 2))
+    warm.attach(PVMController(PVMConfig(algorithm="s-cpvm")))
+    warm.run(5)
+    world = World(world_config(robots), runs=runs)
+    world.attach(PVMController(PVMConfig(algorithm="s-cpvm")))
+    start = time.perf_counter()
+    world.run(ticks)
+    return robots * runs * ticks / (time.perf_counter() - start)
+
+
+def time_headline(runs: int, duration_s: float) -> tuple[float, float]:
+    """(seconds, robot-ticks per second) of the headline table."""
+    study = StudyConfig(runs=runs, duration_s=duration_s, conditions=HEADLINE_CONDITIONS)
+    start = time.perf_counter()
+    run_study(study)
+    seconds = time.perf_counter() - start
+    total = 4 * len(HEADLINE_CONDITIONS) * runs * THESIS_ROBOTS * round(duration_s * 31)
+    return seconds, total / seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
+    args = parser.parse_args()
+    quick = args.quick
+    cases = [
+        ("thesis_batched", 30, 100, 1550 if quick else 15500),
+        ("one_run_1000", 1000, 1, 310 if quick else 3100),
+        ("one_run_10000", 10000, 1, 31 if quick else 620),
+    ]
+    lines = []
+    threads = os.environ.get("NUMBA_NUM_THREADS", str(os.cpu_count()))
+    for name, robots, runs, ticks in cases:
+        rate = time_world(robots, runs, ticks)
+        print(
+            f"{name:16s} {robots:6d} robots x {runs:3d} runs x {ticks:6d} ticks: {rate / 1e6:6.2f} M robot-ticks/s"
+        )
+        lines.append(
+            {
+                "bench": name,
+                "robots": robots,
+                "runs": runs,
+                "robot_ticks_per_s": round(rate),
+                "threads": threads,
+            }
+        )
+    runs, duration = (10, 50.0) if quick else (100, 500.0)
+    seconds, rate = time_headline(runs, duration)
+    print(
+        f"headline table   4 x 4 x {runs} runs x {duration:g} s: {seconds:.1f} s ({rate / 1e6:.2f} M robot-ticks/s)"
+    )
+    lines.append(
+        {
+            "bench": "headline_table",
+            "robots": THESIS_ROBOTS,
+            "runs": runs,
+            "robot_ticks_per_s": round(rate),
+            "seconds": round(seconds, 1),
+            "threads": threads,
+        }
+    )
+    for line in lines:
+        print(json.dumps(line))
+
+
+if __name__ == "__main__":
+    main()
