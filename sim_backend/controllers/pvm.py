@@ -108,7 +108,7 @@ class PVMConfig(BaseModel):
         return p
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _set_motors(motion, cal, motors, r, i):
     """Motor values of a motion with robot i's calibration values."""
     if motion == FORWARD:
@@ -121,7 +121,7 @@ def _set_motors(motion, cal, motors, r, i):
         motors[r, i, 0], motors[r, i, 1] = 0, 0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _write_message(msg, r, i, reading, uid, wait, success):
     """The search message: reading and uid (u16, low byte first), collision-wait, success."""
     msg[r, i, 0] = reading & 0xFF
@@ -135,7 +135,7 @@ def _write_message(msg, r, i, reading, uid, wait, success):
     msg[r, i, 8] = 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def pvm_kernel(
     tick, r, i, light_a, count_a, data_a, type_a, dist_a, state_a, p, uid_a, cal_a, motors_a, msg_a
 ):
@@ -271,7 +271,7 @@ def pvm_kernel(
     return transmit, state, MSG_TYPE_NORMAL
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def pvm_step_all(
     tick,
     light,

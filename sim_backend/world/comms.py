@@ -22,7 +22,7 @@ MSG_BYTES = 9
 MIN_DISTANCE_MM = 33
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def message_crc_kernel(data, msg_type):
     """The kilolib CRC of one message (9 data bytes then the type byte)."""
     crc = INITIAL_VALUE
@@ -32,7 +32,7 @@ def message_crc_kernel(data, msg_type):
     return crc & 0xFFFF
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _receive(
     j,
     i,
@@ -71,7 +71,7 @@ def _receive(
     inbox_count[i] = k + 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def deliver_messages(
     tick,
     r,

@@ -13,10 +13,10 @@ import math
 import numba
 import numpy as np
 
-OVERLAP_TOLERANCE_MM = 1e-6
+OVERLAP_TOLERANCE_MM = 1e-4
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _separate(i, j, x, y, moving, diameter, push):
     """Push robots i and j apart if they overlap; returns the overlap found (mm)."""
     dx = x[j] - x[i]
@@ -44,7 +44,7 @@ def _separate(i, j, x, y, moving, diameter, push):
     return overlap
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _walls(x, y, half_w, half_h, radius, touched):
     """Clamp every centre inside the walls; marks clamped robots and returns how many."""
     clamped = 0
@@ -58,7 +58,7 @@ def _walls(x, y, half_w, half_h, radius, touched):
     return clamped
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def sort_by_x(x, order):
     """Insertion sort of ``order`` by x (nearly sorted from the previous tick: about linear)."""
     for a in range(1, order.size):
@@ -71,7 +71,7 @@ def sort_by_x(x, order):
         order[b + 1] = k
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def resolve_contacts(
     x,
     y,
@@ -139,7 +139,7 @@ def resolve_contacts(
         touched[:] = False
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def max_overlap(x, y, diameter):
     """The largest overlap (mm) between any two robots of one run (all pairs; for checks)."""
     worst = 0.0

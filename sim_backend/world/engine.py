@@ -45,7 +45,7 @@ N_IP = 6
 TWO_PI = 2.0 * math.pi
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def sense_run(
     r,
     tick,
@@ -113,7 +113,7 @@ def sense_run(
     )  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order):
     """Run r at the end of a tick: move every robot by its motors, then contacts and walls."""
     n = x.shape[1]
@@ -134,21 +134,21 @@ def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, star
     )  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def sense_all(tick, x, y, th, ct, st, light_true, image, wp, ip, rng, phase, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
     """sense_run for every run."""
     for r in range(x.shape[0]):
         sense_run(r, tick, x, y, th, ct, st, light_true, image, wp, ip, rng, phase, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def act_all(x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order):
     """act_run for every run."""
     for r in range(x.shape[0]):
         act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def run_fused(kernel, tick0, ticks, x, y, th, ct, st, image, wp, ip, rng, phase, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving, disp, uid, calibration, cstate, cparams):  # fmt: skip
     """``ticks`` ticks of every run with a compiled per-robot controller ``kernel``."""
     runs, n = x.shape

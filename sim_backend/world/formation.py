@@ -19,7 +19,7 @@ from sim_backend.world.grid import GridShape, build_grid
 MAX_REDRAWS = 2000
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _overlaps_earlier(x, y, diameter, half_w, half_h, cell, cols, rows, cell_of, start, order, out):
     """Mark robots that overlap a robot of lower index (grid search)."""
     build_grid(x, y, half_w, half_h, cell, cols, rows, cell_of, start, order)

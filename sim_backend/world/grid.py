@@ -35,7 +35,7 @@ class GridShape:
         )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def build_grid(x, y, half_w, half_h, cell, cols, rows, cell_of, start, order):
     """Sort robots into cells: ``order[start[c]:start[c+1]]`` are the robots of cell c."""
     n = x.size

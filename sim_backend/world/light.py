@@ -95,7 +95,7 @@ def image_field(
     return LightField(kind="image", image=np.ascontiguousarray(data * scale), arena_mm=arena_mm)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def field_at(code, image, width, height, x, y):
     """The field value at one point; ``code`` selects parabolic, Rastrigin or image."""
     if code == PARABOLIC:
@@ -118,14 +118,14 @@ def field_at(code, image, width, height, x, y):
     return image[row, col]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _field_many(code, image, width, height, xs, ys, out):
     """field_at over flat arrays."""
     for i in range(xs.size):
         out[i] = field_at(code, image, width, height, xs[i], ys[i])
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def quantise(value):
     """get_ambientlight(): truncate to an integer and clamp to 0..1023."""
     if value <= 0.0:

@@ -110,7 +110,7 @@ def sample_profiles(
     )
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def motor_effect(value, offset, slope):
     """A motor's effect (0 when outside the active band)."""
     e = (value - offset) / slope
@@ -119,14 +119,14 @@ def motor_effect(value, offset, slope):
     return e
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _rotate(c, s, angle):
     """(cos, sin) of a heading turned by ``angle``."""
     ca, sa = math.cos(angle), math.sin(angle)
     return c * ca - s * sa, s * ca + c * sa
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def advance_pose(x, y, th, c, s, left, right, prof, r, i, pivot_radius, cos_leg, sin_leg):
     """Robot i of run r after one tick with motors (left, right).
 

@@ -42,7 +42,7 @@ def kernel_states(seed: int, first_run: int, runs: int) -> np.ndarray:
     )
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def next_u64(states, r):
     """Advance run r's stream and return the next 64-bit output."""
     z = states[r] + _GAMMA
@@ -52,13 +52,13 @@ def next_u64(states, r):
     return z ^ (z >> _S31)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def uniform(states, r):
     """A uniform float in [0, 1) from run r's stream."""
     return float(next_u64(states, r) >> _S11) * _INV53
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def normal(states, r):
     """A standard normal variate from run r's stream (Box-Muller, one of the pair)."""
     u1 = 1.0 - uniform(states, r)
