@@ -153,9 +153,9 @@ class TrialLogger:
         x_mm: np.ndarray,
         y_mm: np.ndarray,
         state: np.ndarray,
-        best_light: float,
+        best_light: float | None,
     ) -> None:
-        """One sample of the swarm (one run): robots, trails, best light value."""
+        """One sample of the swarm (one run): robots, trails, best light value (None: unknown)."""
         set_time(self.stream, tick=tick, seconds=seconds)
         view = np.column_stack([x_mm, -np.asarray(y_mm)])
         self.stream.log(
@@ -176,7 +176,8 @@ class TrialLogger:
                 f"{self.root}/arena/trails",
                 rr.LineStrips2D(strips, radii=1.0, class_ids=np.asarray(state, dtype=np.uint16)),
             )
-        self.stream.log(f"{self.root}/best_light", rr.Scalars(float(best_light)))
+        if best_light is not None:
+            self.stream.log(f"{self.root}/best_light", rr.Scalars(float(best_light)))
 
 
 def _state_palette(count: int) -> list[tuple[int, int, int]]:

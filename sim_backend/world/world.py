@@ -34,7 +34,9 @@ class WorldState:
     x_mm: np.ndarray
     y_mm: np.ndarray
     theta_rad: np.ndarray
-    light: np.ndarray  # last reading per robot (int16)
+    light: (
+        np.ndarray
+    )  # last reading per robot (int16), sensed at the start of the previous tick; -1 before
     state: np.ndarray  # controller's search state per robot (int8)
     motors: np.ndarray  # (runs, robots, 2) uint8
 
@@ -116,7 +118,7 @@ class World:
         self.cell_of = np.zeros((runs, n), np.int64)
         self.start = np.zeros((runs, cells + 1), np.int64)
         self.order = np.broadcast_to(np.arange(n, dtype=np.int64), (runs, n)).copy()
-        self.light = np.zeros((runs, n), np.int16)
+        self.light = np.full((runs, n), -1, np.int16)  # -1: nothing read yet (as kilolib)
         self.inbox_count = np.zeros((runs, n), np.int16)
         self.inbox_data = np.zeros((runs, n, k, MSG_BYTES), np.uint8)
         self.inbox_type = np.zeros((runs, n, k), np.uint8)

@@ -151,6 +151,7 @@ def run(args: argparse.Namespace) -> int:
             try:
                 for state in iter_samples(world, total, args.sample_every):
                     rows.append(trajectory_rows(state, world.uid))
+                    read = state.light[0][state.light[0] >= 0]
                     logger.log_sample(
                         state.tick,
                         state.t_s,
@@ -158,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
                         state.x_mm[0],
                         state.y_mm[0],
                         state.state[0],
-                        float(state.light[0].min()),
+                        float(read.min()) if read.size else None,
                     )
                     bar.update(1)
             except KeyboardInterrupt:

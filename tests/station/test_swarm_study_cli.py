@@ -138,7 +138,7 @@ def test_sim_run_writes_trajectory_and_recording(tmp_path):
         "/sim/best_light",
     } <= set(entities)
     robots = entities["/sim/arena/robots"]
-    assert robots.num_rows == 11
+    assert robots.num_rows == 11 and entities["/sim/best_light"].num_rows == 10
     last = np.array(robots.column("Points2D:positions").to_pylist()[-1])
     final = trajectory[trajectory["tick"] == 310].sort_values("uid")
     assert np.allclose(last, np.column_stack([final["x_mm"], -final["y_mm"]]), atol=1e-3)
@@ -147,7 +147,9 @@ def test_sim_run_writes_trajectory_and_recording(tmp_path):
     classes = robots.column("Points2D:class_ids").to_pylist()[-1]
     assert classes == final["state"].tolist()
     best = entities["/sim/best_light"].column("Scalars:scalars").to_pylist()
-    assert np.allclose(np.ravel(best), trajectory.groupby("tick")["light"].min().to_numpy())
+    assert np.allclose(
+        np.ravel(best), trajectory[trajectory["tick"] > 0].groupby("tick")["light"].min().to_numpy()
+    )
     image = entities["/sim/arena/field"]
     assert "Image:buffer" in image.column_names
     assert recording_ids(out / "trial.rrd") == [("kilostation", "sim-s-cpvm-seed3")]
@@ -216,3 +218,43 @@ def test_console_script_runs_sim_run(tmp_path):
     assert (
         bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and "robots" in bad.stderr
     )
+
+
+def test_sim_run_with_a_world_file_and_an_image_light_map(tmp_path):
+    import cv2
+
+    light_map = np.zeros((89, 111), np.uint8)
+    light_map[:, 55:] = 200  # the right half bright
+    cv2.imwrite(str(tmp_path / "map.png"), light_map)
+    world = tmp_path / "world.toml"
+    world.write_text(
+        'robots = 8\nseed = 2\n[light]\nfield = "image"\nimage_path = "'
+        + str(tmp_path / "map.png")
+        + '"\n'
+    )
+    out = tmp_path / "img"
+    assert (
+        main(
+            [
+                "sim",
+                "run",
+                "--out",
+                str(out),
+                "--world",
+                str(world),
+                "--duration",
+                "1",
+                "--sample-every",
+                "31",
+            ]
+        )
+        == 0
+    )
+    trajectory = pd.read_parquet(out / "trajectory.parquet")
+    assert (
+        trajectory.query("tick == 0")["light"] == -1
+    ).all()  # nothing read before the first tick
+    first = trajectory.query("tick == 31")
+    expected = np.where(first["x_mm"] > 2, int(200 * 1023 / 255), 0)
+    near_edge = np.abs(first["x_mm"]) < 12
+    assert (first["light"].to_numpy()[~near_edge] == expected[~near_edge]).all()
