@@ -80,7 +80,6 @@ def main() -> None:
                 "robots": robots,
                 "runs": runs,
                 "robot_ticks_per_s": round(rate),
-                "threads": threads,
             }
         )
     runs, duration = (10, 50.0) if quick else (100, 500.0)
@@ -95,9 +94,9 @@ def main() -> None:
             "runs": runs,
             "robot_ticks_per_s": round(rate),
             "seconds": round(seconds, 1),
-            "threads": threads,
         }
     )
+    print(f"threads: {threads} (NUMBA_NUM_THREADS; the runs of a batch run in parallel)")
     for line in lines:
         print(json.dumps(line))
 

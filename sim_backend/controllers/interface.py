@@ -20,9 +20,26 @@ second); it sees only what a Kilobot can sense, never positions:
     the world offers on the robot's next transmit slot when ``transmit`` is set, and a small
     integer ``state`` per robot for displays and trajectories (its search state).
 
-A controller may also provide ``fused_runner()`` returning a compiled multi-tick runner (the
-built-in controllers do, for speed); the world falls back to calling ``step`` every tick,
-and the two paths must give identical results.
+A controller may also provide ``fused_runner()`` returning ``(kernel, state, params)`` for
+the world's compiled multi-tick loop (the built-in controllers do, for speed): ``kernel`` is
+a numba function ``kernel(tick, r, i, light, inbox_count, inbox_data, inbox_type,
+inbox_distance, state, params, uid, calibration, motors, message) -> (transmit, state_code,
+message_type)`` that updates robot i of run r in place (its motors and message rows). The
+world falls back to calling ``step`` every tick; the two paths must give identical results.
+
+A minimal program, every robot driving straight and saying its uid::
+
+    class Straight(Controller):
+        def reset(self, robots):
+            self.robots = robots
+        def step(self, tick, sensing):
+            runs, n = sensing.light.shape
+            cal = self.robots.calibration
+            message = np.zeros((runs, n, 9), np.uint8)
+            message[..., 0] = self.robots.uid & 255
+            return Action(motors=cal[..., 2:4], message=message,
+                          message_type=np.zeros((runs, n), np.uint8),
+                          transmit=np.ones((runs, n), bool), state=np.zeros((runs, n), np.int8))
 """
 
 from __future__ import annotations

@@ -24,7 +24,12 @@ def write_outputs(result: StudyResult, config: StudyConfig, out: Path) -> list[P
     md_path = out / "summary.md"
     title = f"# Swarm study: {config.field} field, {config.duration:g} s\n\n"
     note = "" if result.complete else "Interrupted: only the finished runs are counted.\n\n"
-    md_path.write_text(title + note + markdown_table(summary))
+    legend = (
+        "Successes are robots that declared success by the end, out of robots x runs; "
+        "successes_near_min are those within 66 mm of the global minimum. Times are means over "
+        "the runs in which the first robot, and half the swarm, declared success.\n\n"
+    )
+    md_path.write_text(title + note + legend + markdown_table(summary))
     config_path = out / "study.json"
     config_path.write_text(config.model_dump_json(indent=2) + "\n")
     written += [runs_path, samples_path, csv_path, md_path, config_path]
