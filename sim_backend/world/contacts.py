@@ -11,14 +11,23 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
-OVERLAP_TOLERANCE_MM = 1e-4
+OVERLAP_TOLERANCE_MM = 1e-3
+# Pairs are pushed apart by a little more than their overlap (leaving a gap of a fifth of
+# it, under 0.1 mm), which makes jams of several robots settle in far fewer passes.
+OVER_RELAXATION = 1.2
+
+
+MOVING, ACTIVE, TOUCHED = 1, 2, 4  # bits of a robot's contact flags
+SWEEP_MARGIN_MM = 2.0  # slack for robots moved since the sort along x
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _separate(i, j, x, y, moving, diameter, push):
-    """Push robots i and j apart if they overlap; returns the overlap found (mm)."""
+def _separate(i, j, x, y, flags, diameter, push, half_w, half_h):
+    """Push robots i and j apart if they overlap; returns the overlap found (mm).
+
+    A robot that the push would drive through a wall stays put and the other takes the whole
+    separation (a robot pinned against a wall cannot give way)."""
     dx = x[j] - x[i]
     dy = y[j] - y[i]
     d2 = dx * dx + dy * dy
@@ -29,33 +38,44 @@ def _separate(i, j, x, y, moving, diameter, push):
         ux, uy = dx / d, dy / d
     else:
         ux, uy = (1.0, 0.0) if i < j else (-1.0, 0.0)
-    wi = 1.0 if moving[i] else push
-    wj = 1.0 if moving[j] else push
+    wi = 1.0 if flags[i] & MOVING else push
+    wj = 1.0 if flags[j] & MOVING else push
     total = wi + wj
     if total <= 0.0:
         wi = wj = total = 1.0
     overlap = diameter - d
-    si = overlap * wi / total
-    sj = overlap * wj / total
+    push_apart = overlap * OVER_RELAXATION
+    si = push_apart * wi / total
+    sj = push_apart * wj / total
+    lim_x = half_w - 0.5 * diameter
+    lim_y = half_h - 0.5 * diameter
+    pinned_i = abs(x[i] - si * ux) > lim_x or abs(y[i] - si * uy) > lim_y
+    pinned_j = abs(x[j] + sj * ux) > lim_x or abs(y[j] + sj * uy) > lim_y
+    if pinned_i and not pinned_j:
+        si, sj = 0.0, push_apart
+    elif pinned_j and not pinned_i:
+        si, sj = push_apart, 0.0
     x[i] -= si * ux
     y[i] -= si * uy
     x[j] += sj * ux
     y[j] += sj * uy
+    flags[i] |= TOUCHED
+    flags[j] |= TOUCHED
     return overlap
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _walls(x, y, half_w, half_h, radius, touched):
-    """Clamp every centre inside the walls; marks clamped robots and returns how many."""
-    clamped = 0
+def _walls(x, y, half_w, half_h, radius, flags):
+    """Clamp every centre inside the walls; marks clamped robots, returns the largest clamp (mm)."""
+    largest = 0.0
     for i in range(x.size):
         cx = min(max(x[i], -half_w + radius), half_w - radius)
         cy = min(max(y[i], -half_h + radius), half_h - radius)
         if cx != x[i] or cy != y[i]:
+            largest = max(largest, abs(cx - x[i]) + abs(cy - y[i]))
             x[i], y[i] = cx, cy
-            touched[i] = True
-            clamped += 1
-    return clamped
+            flags[i] |= TOUCHED
+    return largest
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -71,72 +91,73 @@ def sort_by_x(x, order):
         order[b + 1] = k
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _next_pass(flags):
+    """Robots touched in this pass become the active ones of the next."""
+    for i in range(flags.size):
+        f = flags[i] & MOVING
+        if flags[i] & TOUCHED:
+            f |= ACTIVE
+        flags[i] = f
+
+
 @numba.njit(cache=True, error_model="numpy")
-def resolve_contacts(
-    x,
-    y,
-    moving,
-    diameter,
-    push,
-    half_w,
-    half_h,
-    passes,
-    use_grid,
-    cols,
-    rows,
-    cell_of,
-    start,
-    order,
-):
-    """Resolve overlaps and walls in place: grid cells from ``build_grid``, or (few robots) a
-    sweep along x over ``order``, a permutation of the robots kept sorted from tick to tick."""
+def resolve_contacts(x, y, flags, diameter, push, half_w, half_h, passes, use_grid, cols, rows, cell_of, start, order):  # fmt: skip
+    """Resolve overlaps and walls in place, pass after pass until none is left.
+
+    Neighbours come from the grid cells of ``build_grid`` or, for few robots, from a sweep
+    along x over ``order`` (a permutation kept sorted from tick to tick; ``cell_of`` then
+    holds each robot's rank). After the first pass only robots moved by a contact or a wall
+    are checked again. ``flags`` holds the MOVING bit of each robot (and scratch bits).
+    """
     n = x.size
-    active = np.ones(n, np.bool_)
-    touched = np.zeros(n, np.bool_)
-    _walls(x, y, half_w, half_h, 0.5 * diameter, touched)
+    for i in range(n):
+        flags[i] = (flags[i] & MOVING) | ACTIVE
+    _walls(x, y, half_w, half_h, 0.5 * diameter, flags)
     if not use_grid:
-        for _ in range(passes):
-            sort_by_x(x, order)
-            worst = 0.0
-            for a in range(n):
-                i = order[a]
-                for b in range(a + 1, n):
-                    j = order[b]
-                    if x[j] - x[i] >= diameter:
-                        break
-                    worst = max(worst, _separate(i, j, x, y, moving, diameter, push))
-            clamped = _walls(x, y, half_w, half_h, 0.5 * diameter, touched)
-            if worst <= OVERLAP_TOLERANCE_MM and clamped == 0:
-                return
-        return
-    # Grid: after the first pass only robots moved by a contact or a wall (against all their
-    # neighbours) are checked again.
-    touched[:] = False
+        sort_by_x(x, order)
+        for a in range(n):
+            cell_of[order[a]] = a
+    reach = diameter + SWEEP_MARGIN_MM
     for _ in range(passes):
         worst = 0.0
         for i in range(n):
-            if not active[i]:
+            if not flags[i] & ACTIVE:
                 continue
-            c = cell_of[i]
-            cx = c % cols
-            cy = c // cols
-            for ny in range(max(cy - 1, 0), min(cy + 2, rows)):
-                for nx in range(max(cx - 1, 0), min(cx + 2, cols)):
-                    nc = ny * cols + nx
-                    for k in range(start[nc], start[nc + 1]):
-                        j = order[k]
-                        if j == i or (active[j] and j < i):
-                            continue
-                        overlap = _separate(i, j, x, y, moving, diameter, push)
-                        if overlap > 0.0:
-                            touched[i] = True
-                            touched[j] = True
-                            worst = max(worst, overlap)
-        clamped = _walls(x, y, half_w, half_h, 0.5 * diameter, touched)
-        if worst <= OVERLAP_TOLERANCE_MM and clamped == 0:
+            if use_grid:
+                c = cell_of[i]
+                cx = c % cols
+                cy = c // cols
+                for ny in range(max(cy - 1, 0), min(cy + 2, rows)):
+                    for nx in range(max(cx - 1, 0), min(cx + 2, cols)):
+                        nc = ny * cols + nx
+                        for k in range(start[nc], start[nc + 1]):
+                            j = order[k]
+                            if j == i or (flags[j] & ACTIVE and j < i):
+                                continue
+                            worst = max(
+                                worst, _separate(i, j, x, y, flags, diameter, push, half_w, half_h)
+                            )
+            else:
+                a = cell_of[i]
+                for b in range(a + 1, n):
+                    j = order[b]
+                    if x[j] - x[i] >= reach:
+                        break
+                    if flags[j] & ACTIVE and j < i:
+                        continue
+                    worst = max(worst, _separate(i, j, x, y, flags, diameter, push, half_w, half_h))
+                for b in range(a - 1, -1, -1):
+                    j = order[b]
+                    if x[i] - x[j] >= reach:
+                        break
+                    if flags[j] & ACTIVE and j < i:
+                        continue
+                    worst = max(worst, _separate(i, j, x, y, flags, diameter, push, half_w, half_h))
+        clamped = _walls(x, y, half_w, half_h, 0.5 * diameter, flags)
+        if worst <= OVERLAP_TOLERANCE_MM and clamped <= OVERLAP_TOLERANCE_MM:
             return
-        active[:] = touched
-        touched[:] = False
+        _next_pass(flags)
 
 
 @numba.njit(cache=True, error_model="numpy")

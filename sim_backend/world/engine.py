@@ -127,7 +127,7 @@ def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, star
         elif nth <= -math.pi:
             nth += TWO_PI
         x[r, i], y[r, i], th[r, i], ct[r, i], st[r, i] = nx, ny, nth, nc, ns
-        moving[r, i] = mv
+        moving[r, i] = 1 if mv else 0
     resolve_contacts(
         x[r], y[r], moving[r], wp[W_DIAMETER], wp[W_PUSH], wp[W_HALF_W], wp[W_HALF_H],
         ip[I_PASSES], ip[I_USE_GRID] != 0, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r], order[r],

@@ -94,7 +94,7 @@ def pile_positions(
     angle = rng.uniform(0, 2 * math.pi, robots)
     dist = radius * np.sqrt(rng.uniform(0, 1, robots))
     x, y = dist * np.cos(angle), dist * np.sin(angle)
-    moving = np.ones(robots, np.bool_)
+    moving = np.ones(robots, np.int8)
     shape = GridShape.for_arena(arena.width_mm, arena.height_mm, diameter * 1.5)
     cell_of = np.empty(robots, np.int64)
     start = np.empty(shape.cols * shape.rows + 1, np.int64)

@@ -128,7 +128,7 @@ class World:
         self.offers = np.zeros((runs, n), np.bool_)
         self.out_msg = np.zeros((runs, n, MSG_BYTES), np.uint8)
         self.out_type = np.zeros((runs, n), np.uint8)
-        self.moving = np.zeros((runs, n), np.bool_)
+        self.moving = np.zeros((runs, n), np.int8)  # contact flags: bit 0 = moved this tick
         self.disp = np.zeros((runs, n), np.int8)
         wp = np.zeros(engine.N_WP)
         wp[engine.W_HALF_W] = c.arena.width_mm / 2

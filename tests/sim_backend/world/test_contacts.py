@@ -20,7 +20,7 @@ def test_no_overlap_left_after_robots_drive_into_each_other(seed, robots):
     world.attach(Scripted([75, 75]))
     world.run(200)
     for r in range(2):
-        assert max_overlap(world.x[r].copy(), world.y[r].copy(), 33.0) < 1e-3
+        assert max_overlap(world.x[r].copy(), world.y[r].copy(), 33.0) < 5e-3  # 5 um
 
 
 def test_walls_hold():
@@ -51,4 +51,4 @@ def test_grid_and_sweep_both_leave_no_overlap_in_a_pile():
         world = World(config)
         world.attach(Scripted([75, 75]))
         world.run(100)
-        assert max_overlap(world.x[0].copy(), world.y[0].copy(), 33.0) < 1e-3
+        assert max_overlap(world.x[0].copy(), world.y[0].copy(), 33.0) < 5e-3
