@@ -87,3 +87,20 @@ def test_received_messages_are_kilolib_messages_with_valid_crc():
                 )
                 checked += 1
     assert checked >= 4  # each robot sends 2 or 3 times in 40 ticks
+
+
+@pytest.mark.parametrize("robots", [30, 150])  # all-pairs scan and spatial grid
+def test_every_robot_in_range_hears_every_transmitter_and_no_other(robots):
+    config = WorldConfig(robots=robots, arena=ArenaConfig(width_mm=700, height_mm=600), comms=CommsConfig(inbox_size=64), seed=5)
+    world = World(config)
+    controller = Scripted([0, 0])  # standing still: positions are fixed
+    world.attach(controller)
+    world.run(33)
+    x, y = world.x[0], world.y[0]
+    d = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :])
+    in_range = (d < 70.0) & ~np.eye(robots, dtype=bool)
+    for tick in range(1, 33):
+        sending = (tick - world.phase[0]) % 16 == 0
+        expected = (in_range & sending[None, :]).sum(axis=1)
+        assert controller.received[tick].inbox_count[0].tolist() == expected.tolist(), tick
+    assert in_range.any()
