@@ -125,9 +125,15 @@ def validation_message(source: str, error: ValidationError) -> str:
 
 
 def load_world_config(path: str | Path) -> WorldConfig:
-    """A WorldConfig from a TOML file (its keys at top level or under [world])."""
+    """A WorldConfig from a TOML file (its keys at top level or under [world]); a relative
+    light.image_path is taken relative to the file's folder."""
     data = load_toml(path)
     data = data.get("world", data)
+    light = data.get("light")
+    if isinstance(light, dict) and isinstance(light.get("image_path"), str):
+        image = Path(light["image_path"])
+        if not image.is_absolute():
+            data = {**data, "light": {**light, "image_path": str(Path(path).parent / image)}}
     try:
         return WorldConfig.model_validate(data)
     except ValidationError as error:

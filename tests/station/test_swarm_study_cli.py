@@ -227,11 +227,8 @@ def test_sim_run_with_a_world_file_and_an_image_light_map(tmp_path):
     light_map[:, 55:] = 200  # the right half bright
     cv2.imwrite(str(tmp_path / "map.png"), light_map)
     world = tmp_path / "world.toml"
-    world.write_text(
-        'robots = 8\nseed = 2\n[light]\nfield = "image"\nimage_path = "'
-        + str(tmp_path / "map.png")
-        + '"\n'
-    )
+    # a relative image path is taken relative to the world file's folder, not the working one
+    world.write_text('robots = 8\nseed = 2\n[light]\nfield = "image"\nimage_path = "map.png"\n')
     out = tmp_path / "img"
     assert (
         main(

@@ -91,7 +91,12 @@ def test_received_messages_are_kilolib_messages_with_valid_crc():
 
 @pytest.mark.parametrize("robots", [30, 150])  # all-pairs scan and spatial grid
 def test_every_robot_in_range_hears_every_transmitter_and_no_other(robots):
-    config = WorldConfig(robots=robots, arena=ArenaConfig(width_mm=700, height_mm=600), comms=CommsConfig(inbox_size=64), seed=5)
+    config = WorldConfig(
+        robots=robots,
+        arena=ArenaConfig(width_mm=700, height_mm=600),
+        comms=CommsConfig(inbox_size=64),
+        seed=5,
+    )
     world = World(config)
     controller = Scripted([0, 0])  # standing still: positions are fixed
     world.attach(controller)
