@@ -47,6 +47,12 @@ def register(subparsers) -> None:
     run_parser.add_argument("--distance-noise", type=float, default=None, help="mm")
     run_parser.add_argument("--msg-success", type=float, default=None, help="0..1")
     run_parser.add_argument("--transmitters", choices=["all", "uid0"], default="all")
+    run_parser.add_argument(
+        "--classify",
+        choices=["tick", "step"],
+        default="tick",
+        help="measurement classes every tick (the published code) or once per step",
+    )
     run_parser.add_argument("--world", default=None, help="world configuration (TOML)")
     run_parser.add_argument("--kilombo", default=None, help="import a kilombo.json as the world")
     run_parser.add_argument(
@@ -125,7 +131,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     world = World(config, runs=1)
-    controller = PVMController(PVMConfig(algorithm=args.algorithm, transmitters=args.transmitters))
+    controller = PVMController(
+        PVMConfig(algorithm=args.algorithm, transmitters=args.transmitters, classify=args.classify)
+    )
     world.attach(controller)
     total = int(round(duration * TICKS_PER_SECOND))
     rows = []
