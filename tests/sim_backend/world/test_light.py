@@ -76,3 +76,16 @@ def test_an_image_light_map_stretched_over_the_arena():
     field = image_field(image, (2000.0, 2000.0))
     got = readings([[500, 500, 0], [-500, 500, 0], [500, -500, 0]], field=field)
     assert got.tolist() == [1023, 0, 0]
+
+
+def test_a_callable_field_runs_the_built_in_controllers_stepwise():
+    from sim_backend.controllers.pvm import PVMConfig, PVMController
+
+    field = LightField(function=lambda x, y: np.hypot(x, y) / 2, arena_mm=(1113.0, 889.0))
+    world = World(WorldConfig(robots=6, seed=1), runs=2, field=field)
+    world.attach(PVMController(PVMConfig(algorithm="cpvm")))
+    world.run(40)  # no compiled path for a Python field: stepped tick by tick
+    assert world.tick == 40
+    expected = quantise_array(field.values(world.x, world.y))
+    # read at the start of the last tick; robots moved less than a light unit since
+    assert np.abs(world.light.astype(int) - expected).max() <= 1
