@@ -18,6 +18,8 @@ from station import __version__
 COMMAND_MODULES: tuple[str, ...] = (
     "station.commands.demo",
     "station.commands.pso_study",
+    "station.commands.swarm_study",
+    "station.commands.sim",
     "station.commands.ohc",
     "station.commands.virtual_lab",
     "station.commands.track",
