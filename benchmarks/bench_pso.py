@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from sim_backend.pso.blocks import default_threads
 from sim_backend.pso.canonical import run_pso
 from sim_backend.pso.config import StudyConfig
 from sim_backend.pso.functions import make_problem, rastrigin
@@ -24,18 +25,23 @@ from sim_backend.pso.params import SwarmParams
 from sim_backend.pso.study import iter_study
 
 
-def ours(algorithm, runs: int, iterations: int, sigma: float) -> tuple[float, int]:
-    """Wall time and evaluations of one batch of our runs."""
+def ours(
+    algorithm, runs: int, iterations: int, sigma: float, threads: int | None = None
+) -> tuple[float, int]:
+    """Best-of-three wall time and evaluations of one batch of our runs."""
     problem = make_problem("rastrigin", "standard")
     params = SwarmParams(iterations=iterations, sigma=sigma)
     algorithm(problem, params, 2, np.random.default_rng(1))  # compile / warm up
-    started = time.perf_counter()
-    trace = algorithm(problem, params, runs, np.random.default_rng(0))
-    return time.perf_counter() - started, trace.evaluations
+    times = []
+    for _ in range(3):
+        started = time.perf_counter()
+        trace = algorithm(problem, params, runs, np.random.default_rng(0), threads=threads)
+        times.append(time.perf_counter() - started)
+    return min(times), trace.evaluations
 
 
 def pyswarms_runs(kind: str, runs: int, iterations: int) -> tuple[float, int]:
-    """Wall time and evaluations of ``runs`` separate pyswarms optimisations of the same problem."""
+    """Best-of-two wall time and evaluations of ``runs`` separate pyswarms optimisations."""
     import pyswarms
 
     logging.getLogger("pyswarms").setLevel(logging.ERROR)
@@ -51,11 +57,16 @@ def pyswarms_runs(kind: str, runs: int, iterations: int) -> tuple[float, int]:
         return rastrigin(x)
 
     np.random.seed(0)  # noqa: NPY002 (pyswarms draws from the legacy global generator)
-    started = time.perf_counter()
-    for _ in range(runs):
-        optimizer = optimizer_class(n_particles=30, dimensions=2, options=options, bounds=bounds)
-        optimizer.optimize(objective, iters=iterations, verbose=False)
-    return time.perf_counter() - started, runs * iterations * 30
+    times = []
+    for _ in range(2):
+        started = time.perf_counter()
+        for _ in range(runs):
+            optimizer = optimizer_class(
+                n_particles=30, dimensions=2, options=options, bounds=bounds
+            )
+            optimizer.optimize(objective, iters=iterations, verbose=False)
+        times.append(time.perf_counter() - started)
+    return min(times), runs * iterations * 30
 
 
 def report(bench: str, ours_result: tuple[float, int], peer_result: tuple[float, int]) -> dict:
@@ -90,18 +101,24 @@ def main() -> None:
     args = parser.parse_args()
     runs = 10 if args.quick else 100
     iterations = 100
+    peer_global = pyswarms_runs("global", runs, iterations)
+    peer_local = pyswarms_runs("local", runs, iterations)
+    threads = default_threads()
     records = [
+        report("pso_vs_pyswarms_global", ours(run_pso, runs, iterations, 0.0), peer_global),
+        report("npso_vs_pyswarms_local", ours(run_npso, runs, iterations, 0.5), peer_local),
         report(
-            "pso_vs_pyswarms_global",
-            ours(run_pso, runs, iterations, 0.0),
-            pyswarms_runs("global", runs, iterations),
+            "pso_vs_pyswarms_global_1thread",
+            ours(run_pso, runs, iterations, 0.0, threads=1),
+            peer_global,
         ),
         report(
-            "npso_vs_pyswarms_local",
-            ours(run_npso, runs, iterations, 0.5),
-            pyswarms_runs("local", runs, iterations),
+            "npso_vs_pyswarms_local_1thread",
+            ours(run_npso, runs, iterations, 0.5, threads=1),
+            peer_local,
         ),
     ]
+    print(f"(ours on {threads} threads unless marked 1thread; pyswarms is single-threaded)")
     config = StudyConfig(runs=runs)
     seconds = full_study_seconds(config)
     scenario_count = sum(len(config.noise[f]) for f in config.functions) * len(config.algorithms)

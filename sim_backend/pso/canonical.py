@@ -5,38 +5,58 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from sim_backend.pso.blocks import run_blocks
 from sim_backend.pso.functions import Problem, fitness_point
-from sim_backend.pso.motion import inertia_weights, initial_swarm, move_particle
+from sim_backend.pso.motion import inertia_weights, initial_swarm, move_particle, random_pulls
 from sim_backend.pso.noise import noisy_reading
 from sim_backend.pso.params import SwarmParams, SwarmTrace
 
 
 def run_pso(
-    problem: Problem, params: SwarmParams, runs: int, rng: np.random.Generator
+    problem: Problem,
+    params: SwarmParams,
+    runs: int,
+    rng: np.random.Generator,
+    threads: int | None = None,
 ) -> SwarmTrace:
-    """Run ``runs`` independent global-best swarms; the reported best is g."""
-    x, v = initial_swarm(problem, runs, params.particles, rng)
-    g, progression = _pso_kernel(
-        problem.code,
-        problem.scale,
-        problem.phase,
-        problem.lower,
-        problem.upper,
-        x,
-        v,
-        inertia_weights(params),
-        params.cognitive,
-        params.social,
-        params.sigma,
-        params.memory == "reevaluate",
-        rng,
-    )
+    """Run ``runs`` independent global-best swarms; the reported best is g.
+
+    The runs go in fixed blocks with streams of their own (see ``blocks``); ``threads``
+    changes only the wall time.
+    """
+
+    def simulate(block_runs: int, block_rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        x, v = initial_swarm(problem, block_runs, params.particles, block_rng)
+        return _pso_kernel(
+            problem.code,
+            problem.scale,
+            problem.phase,
+            problem.lower,
+            problem.upper,
+            x,
+            v,
+            random_pulls(block_runs, params, problem.dims, block_rng),
+            inertia_weights(params),
+            params.cognitive,
+            params.social,
+            params.sigma,
+            params.memory == "reevaluate",
+            block_rng,
+        )
+
+    blocks = run_blocks(runs, rng, simulate, threads)
     evaluations = runs * params.particles * (params.iterations + 1)
-    return SwarmTrace(final_best=g, progression=progression, evaluations=evaluations)
+    return SwarmTrace(
+        final_best=np.concatenate([b[0] for b in blocks]),
+        progression=np.concatenate([b[1] for b in blocks]),
+        evaluations=evaluations,
+    )
 
 
-@numba.njit(cache=True)
-def _pso_kernel(code, scale, phase, lower, upper, x, v, inertia, c1, c2, sigma, reevaluate, rng):
+@numba.njit(cache=True, nogil=True)
+def _pso_kernel(
+    code, scale, phase, lower, upper, x, v, pulls, inertia, c1, c2, sigma, reevaluate, rng
+):
     """Every run's swarm from its initial positions x and velocities v (runs, particles, d).
 
     Each stored best keeps its true fitness (for the metrics) and the reading taken when it
@@ -61,7 +81,16 @@ def _pso_kernel(code, scale, phase, lower, upper, x, v, inertia, c1, c2, sigma, 
         for it in range(1, iterations + 1):
             for i in range(count):
                 move_particle(
-                    x[run, i], v[run, i], p[run, i], g, inertia[it], c1, c2, lower, upper, rng
+                    x[run, i],
+                    v[run, i],
+                    p[run, i],
+                    g,
+                    inertia[it],
+                    c1,
+                    c2,
+                    lower,
+                    upper,
+                    pulls[run, it - 1, i],
                 )
                 x_true = fitness_point(code, x[run, i], scale, phase)
                 x_read = noisy_reading(x_true, sigma, rng)

@@ -23,6 +23,11 @@ def initial_swarm(
     return positions, velocities
 
 
+def random_pulls(runs: int, params: SwarmParams, dims: int, rng: np.random.Generator) -> np.ndarray:
+    """r1 and r2 of every run, iteration, particle and dimension: (runs, T, particles, 2, d)."""
+    return rng.random((runs, params.iterations, params.particles, 2, dims))
+
+
 def inertia_weights(params: SwarmParams) -> np.ndarray:
     """The inertia weight of every iteration 1..iterations (index 0 unused)."""
     return np.array([0.0] + [params.inertia_at(i) for i in range(1, params.iterations + 1)])
@@ -39,16 +44,16 @@ def move_particle(
     social_weight: float,
     lower: np.ndarray,
     upper: np.ndarray,
-    rng: np.random.Generator,
+    pulls: np.ndarray,
 ) -> None:
     """One PSO step of one particle, in place.
 
-    v <- w v + C1 r1 (p - x) + C2 r2 (s - x) with r1, r2 uniform per dimension, then
-    x <- x + v clamped to the box per coordinate (the velocity is left as is).
+    v <- w v + C1 r1 (p - x) + C2 r2 (s - x) with r1 = pulls[0], r2 = pulls[1] uniform per
+    dimension, then x <- x + v clamped to the box per coordinate (velocity left as is).
     """
     for k in range(x.shape[0]):
-        r1 = rng.random()
-        r2 = rng.random()
+        r1 = pulls[0, k]
+        r2 = pulls[1, k]
         v[k] = (
             inertia * v[k]
             + cognitive * r1 * (personal[k] - x[k])

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from sim_backend.pso.blocks import run_blocks
 from sim_backend.pso.functions import Problem, fitness_point
-from sim_backend.pso.motion import inertia_weights, initial_swarm, move_particle
+from sim_backend.pso.motion import inertia_weights, initial_swarm, move_particle, random_pulls
 from sim_backend.pso.noise import noisy_reading
 from sim_backend.pso.params import SwarmParams, SwarmTrace
 from sim_backend.pso.sharing import sweep_run
@@ -19,28 +20,45 @@ def sweep_ascending(iteration: int) -> bool:
 
 
 def run_npso(
-    problem: Problem, params: SwarmParams, runs: int, rng: np.random.Generator
+    problem: Problem,
+    params: SwarmParams,
+    runs: int,
+    rng: np.random.Generator,
+    threads: int | None = None,
 ) -> SwarmTrace:
-    """Run ``runs`` independent NPSO swarms; the reported best is the best n_i by noisy reading."""
-    x, v = initial_swarm(problem, runs, params.particles, rng)
-    reported, progression = _npso_kernel(
-        problem.code,
-        problem.scale,
-        problem.phase,
-        problem.lower,
-        problem.upper,
-        problem.radius,
-        x,
-        v,
-        inertia_weights(params),
-        params.cognitive,
-        params.social,
-        params.sigma,
-        params.memory == "reevaluate",
-        rng,
-    )
+    """Run ``runs`` independent NPSO swarms; the reported best is the best n_i by noisy reading.
+
+    The runs go in fixed blocks with streams of their own (see ``blocks``); ``threads``
+    changes only the wall time.
+    """
+
+    def simulate(block_runs: int, block_rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        x, v = initial_swarm(problem, block_runs, params.particles, block_rng)
+        return _npso_kernel(
+            problem.code,
+            problem.scale,
+            problem.phase,
+            problem.lower,
+            problem.upper,
+            problem.radius,
+            x,
+            v,
+            random_pulls(block_runs, params, problem.dims, block_rng),
+            inertia_weights(params),
+            params.cognitive,
+            params.social,
+            params.sigma,
+            params.memory == "reevaluate",
+            block_rng,
+        )
+
+    blocks = run_blocks(runs, rng, simulate, threads)
     evaluations = runs * params.particles * (params.iterations + 1)
-    return SwarmTrace(final_best=reported, progression=progression, evaluations=evaluations)
+    return SwarmTrace(
+        final_best=np.concatenate([b[0] for b in blocks]),
+        progression=np.concatenate([b[1] for b in blocks]),
+        evaluations=evaluations,
+    )
 
 
 @numba.njit(cache=True)
@@ -54,9 +72,9 @@ def _reported_best(n_true, n_read, sigma, reevaluate, rng) -> int:
     return best
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _npso_kernel(
-    code, scale, phase, lower, upper, radius, x, v, inertia, c1, c2, sigma, reevaluate, rng
+    code, scale, phase, lower, upper, radius, x, v, pulls, inertia, c1, c2, sigma, reevaluate, rng
 ):
     """Every run's NPSO swarm from initial positions x and velocities v (runs, particles, d).
 
@@ -90,7 +108,7 @@ def _npso_kernel(
                     c2,
                     lower,
                     upper,
-                    rng,
+                    pulls[run, it - 1, i],
                 )
                 x_true = fitness_point(code, x[run, i], scale, phase)
                 x_read = noisy_reading(x_true, sigma, rng)

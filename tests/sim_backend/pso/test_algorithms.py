@@ -79,3 +79,14 @@ def test_evaluation_count():
         make_problem("sphere", "standard"), SwarmParams(iterations=10), 3, np.random.default_rng(0)
     )
     assert trace.evaluations == 3 * 30 * 11
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_threads_change_nothing_but_the_time(algorithm):
+    problem = make_problem("rastrigin", "arena")
+    params = SwarmParams(iterations=12, sigma=1.0)
+    one = algorithm(problem, params, 19, np.random.default_rng(4), threads=1)
+    two = algorithm(problem, params, 19, np.random.default_rng(4), threads=2)
+    assert np.array_equal(one.final_best, two.final_best)
+    assert np.array_equal(one.progression, two.progression)
+    assert one.final_best.shape == (19, 2)
