@@ -122,11 +122,11 @@ class VirtualOHC:
                     [self._pty.master], [], [], min(max(wait, 0.0), IDLE_POLL_S)
                 )
                 if ready:
+                    arrived = time.monotonic()  # before waiting for the lock: the arrival time
                     with self._lock:  # read and act as one step for observers
                         data = self._pty.read()
-                        now = time.monotonic()
-                        self._firmware.advance(now)
-                        self._take(data, now)
+                        self._firmware.advance(arrived)
+                        self._take(data, arrived)
         except BaseException as error:  # kept for the user's thread to raise
             if not self._stop.is_set():
                 self._error = error
