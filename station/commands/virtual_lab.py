@@ -87,9 +87,9 @@ def run(args: argparse.Namespace) -> int:
     )
     previous = signal.signal(signal.SIGTERM, _interrupt)  # `kill` stops it like Ctrl-C
     try:
-        print(f"virtual OHC with {args.robots} robots on {lab.port}", flush=True)
-        print("press Ctrl-C to stop", flush=True)
         try:
+            print(f"virtual OHC with {args.robots} robots on {lab.port}", flush=True)
+            print("press Ctrl-C to stop", flush=True)
             while True:
                 print(time.strftime("%H:%M:%S ") + format_status(lab.status()), flush=True)
                 time.sleep(args.refresh)
