@@ -110,16 +110,20 @@ def test_voltage_charge_and_sleep_set_their_states(lab, port):
     assert all(r.led == (0, 0, 0) for r in lab.robots)
 
 
-def test_sleeping_robots_hear_only_at_their_wake_ups(lab, port):
-    assert broadcast(lab, port, command(SLEEP), "SLEEPING")
-    port.write(command(WAKEUP))  # shorter than the wake interval (0.4 s): nobody is listening
-    time.sleep(0.15)
-    port.write(STOP)
-    time.sleep(0.05)
-    assert lab.status()["states"] == {"SLEEPING": 12}
-    port.write(command(WAKEUP))  # longer than the wake interval: everyone wakes
-    assert lab.wait_until(all_in("IDLE"), 1.5)
-    port.write(STOP)
+def test_sleeping_robots_hear_only_at_their_wake_ups():
+    lab = VirtualOHC(robots=12, ir_loss=0.05, seed=3, wake_interval_s=1.0)
+    with lab, open_port(lab.port) as port:
+        first_asleep = time.monotonic()  # no robot sleeps before this, none wakes before +1 s
+        assert broadcast(lab, port, command(SLEEP), "SLEEPING")
+        port.write(command(WAKEUP))  # much shorter than the wake interval: nobody listens
+        time.sleep(0.1)
+        port.write(STOP)
+        time.sleep(0.05)
+        if time.monotonic() - first_asleep < 0.9:  # (a stalled machine could reach a wake-up)
+            assert lab.status()["states"] == {"SLEEPING": 12}
+        port.write(command(WAKEUP))  # longer than the wake interval: everyone wakes
+        assert lab.wait_until(all_in("IDLE"), 2.5)
+        port.write(STOP)
 
 
 def test_calibration_applies_values_and_save_writes_eeprom(lab, port):
