@@ -83,10 +83,19 @@ def _concat(parts: list[pa.RecordBatch]) -> pa.Table:
     return pa.concat_tables(tables, promote_options="permissive")
 
 
+# ---- The arena as the viewer draws it ------------------------------------------------------
+# Arena millimetres have y up; a Spatial2DView draws y down. Every arena entity (tracked or
+# simulated) is logged at (x, -y), so the arena view looks like the overhead camera's image
+# and a light-field image (row 0 = the arena's top edge) lines up with the robots.
+
+
+def arena_view(x_mm: np.ndarray, y_mm: np.ndarray) -> np.ndarray:
+    """Arena positions (mm, y up) as the viewer's points (N, 2): x right, y down."""
+    return np.column_stack([np.asarray(x_mm, dtype=float), -np.asarray(y_mm, dtype=float)])
+
+
 # ---- Tracking: camera image, detections, robot poses and trails -------------------------
-# Camera things are logged in pixels under /camera, robots in arena millimetres under
-# /arena (x right, y up: the viewer draws y downward, so the arena appears mirrored top to
-# bottom relative to the camera image).
+# Camera things are logged in pixels under /camera, robots in arena millimetres under /arena.
 
 CAMERA_ENTITY = "/camera"
 ARENA_ENTITY = "/arena"
@@ -166,33 +175,33 @@ def log_tracked_frame(
             colors=np.where(known[:, None], [40, 180, 60], [220, 40, 40]).astype(np.uint8),
         ),
     )
-    positions = np.column_stack([poses.x_mm, poses.y_mm])
+    positions = arena_view(poses.x_mm, poses.y_mm)
     colors = STATE_COLORS[poses.state]
     labels = [str(u) for u in poses.uid]
     stream.log(
         f"{ARENA_ENTITY}/robots",
         rr.Points2D(positions, radii=16.5, colors=colors, labels=labels),
     )
-    headings = HEADING_LENGTH_MM * np.column_stack(
-        [np.cos(poses.theta_rad), np.sin(poses.theta_rad)]
-    )
+    headings = HEADING_LENGTH_MM * arena_view(np.cos(poses.theta_rad), np.sin(poses.theta_rad))
     stream.log(
         f"{ARENA_ENTITY}/headings", rr.Arrows2D(origins=positions, vectors=headings, colors=colors)
     )
     if trails is not None:
         trails.push(poses.uid, poses.x_mm, poses.y_mm)
         strips, uids = trails.strips()
-        stream.log(f"{ARENA_ENTITY}/trails", rr.LineStrips2D(strips, labels=[str(u) for u in uids]))
+        stream.log(
+            f"{ARENA_ENTITY}/trails",
+            rr.LineStrips2D(
+                [arena_view(s[:, 0], s[:, 1]) for s in strips], labels=[str(u) for u in uids]
+            ),
+        )
     stream.log("/tracking/robots_seen", rr.Scalars(float(np.sum(poses.state == 1))))
     for event in tracked.events:
         stream.log("/tracking/events", rr.TextLog(event.message, level=rr.TextLogLevel.WARN))
 
 
 # --- Trial logging: a swarm in the arena (sim runs under /sim, real runs under /real) -------
-#
-# Arena millimetres are logged with y flipped (screen convention, y down) so that the light
-# field image and the robots line up in a Spatial2DView: a robot at (x, y) mm is drawn at
-# (x, -y); the field image (row 0 = the arena's top edge) is placed by a transform from
+# Drawn as ``arena_view`` says; the field image is placed by a transform from
 # (-width/2, -height/2) at ``mm_per_px``.
 
 TRAIL_SAMPLES = 20
@@ -227,7 +236,7 @@ class TrialLogger:
         self.root = root.rstrip("/")
         self.trail_samples = trail_samples
         self.radius = body_radius_mm
-        self._trail: list[np.ndarray] = []
+        self._trails: Trails | None = None
         palette = _state_palette(len(state_names))
         stream.log(
             f"{self.root}/arena",
@@ -266,24 +275,33 @@ class TrialLogger:
     ) -> None:
         """One sample of the swarm (one run): robots, trails, best light value (None: unknown)."""
         set_time(self.stream, tick=tick, seconds=seconds)
-        view = np.column_stack([x_mm, -np.asarray(y_mm)])
+        view = arena_view(x_mm, y_mm)
+        classes = np.asarray(state, dtype=np.uint16)
         self.stream.log(
             f"{self.root}/arena/robots",
             rr.Points2D(
                 view,
                 radii=self.radius,
-                class_ids=np.asarray(state, dtype=np.uint16),
+                class_ids=classes,
                 labels=[str(int(u)) for u in uid],
                 show_labels=True,
             ),
         )
-        self._trail.append(view)
-        self._trail = self._trail[-self.trail_samples :]
-        if len(self._trail) >= 2:
-            strips = np.stack(self._trail, axis=1)  # (robots, samples, 2)
+        uid = np.asarray(uid, dtype=np.int64)
+        if self._trails is None:
+            self._trails = Trails(uid, length=self.trail_samples)
+        self._trails.push(uid, np.asarray(x_mm), np.asarray(y_mm))
+        strips, strip_uids = self._trails.strips()
+        if strips:
+            order = np.argsort(uid)
+            strip_classes = classes[order][np.searchsorted(uid[order], strip_uids)]
             self.stream.log(
                 f"{self.root}/arena/trails",
-                rr.LineStrips2D(strips, radii=1.0, class_ids=np.asarray(state, dtype=np.uint16)),
+                rr.LineStrips2D(
+                    [arena_view(s[:, 0], s[:, 1]) for s in strips],
+                    radii=1.0,
+                    class_ids=strip_classes,
+                ),
             )
         if best_light is not None:
             self.stream.log(f"{self.root}/best_light", rr.Scalars(float(best_light)))
