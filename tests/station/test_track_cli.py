@@ -101,7 +101,12 @@ def test_calibrate_then_track_writes_the_table_and_the_recording(lab, tmp_path, 
     )
     robots = entities["/arena/robots"]
     assert robots.num_rows == 8
-    assert len(robots.column("Points2D:positions").to_pylist()[-1]) == ROBOTS
+    drawn = np.array(robots.column("Points2D:positions").to_pylist()[-1])
+    labels = [int(u) for u in robots.column("Points2D:labels").to_pylist()[-1]]
+    assert len(drawn) == ROBOTS
+    # Drawn like the camera and like sim trials: x right, y down (arena y negated).
+    by_uid = last.set_index("uid").loc[labels]
+    assert np.allclose(drawn, np.column_stack([by_uid.x_mm, -by_uid.y_mm]), atol=1e-3)
     assert recording_ids(out / "tracking.rrd") == [("kilostation", "track-2")]
 
 
