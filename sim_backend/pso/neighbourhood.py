@@ -5,9 +5,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from sim_backend.pso.blocks import run_blocks
+from sim_backend.pso.driver import run_swarms
 from sim_backend.pso.functions import Problem, fitness_point
-from sim_backend.pso.motion import inertia_weights, initial_swarm, move_particle, random_pulls
+from sim_backend.pso.motion import move_particle
 from sim_backend.pso.noise import noisy_reading
 from sim_backend.pso.params import SwarmParams, SwarmTrace
 from sim_backend.pso.sharing import sweep_run
@@ -26,39 +26,9 @@ def run_npso(
     rng: np.random.Generator,
     threads: int | None = None,
 ) -> SwarmTrace:
-    """Run ``runs`` independent NPSO swarms; the reported best is the best n_i by noisy reading.
-
-    The runs go in fixed blocks with streams of their own (see ``blocks``); ``threads``
-    changes only the wall time.
-    """
-
-    def simulate(block_runs: int, block_rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        x, v = initial_swarm(problem, block_runs, params.particles, block_rng)
-        return _npso_kernel(
-            problem.code,
-            problem.scale,
-            problem.phase,
-            problem.lower,
-            problem.upper,
-            problem.radius,
-            x,
-            v,
-            random_pulls(block_runs, params, problem.dims, block_rng),
-            inertia_weights(params),
-            params.cognitive,
-            params.social,
-            params.sigma,
-            params.memory == "reevaluate",
-            block_rng,
-        )
-
-    blocks = run_blocks(runs, rng, simulate, threads)
-    evaluations = runs * params.particles * (params.iterations + 1)
-    return SwarmTrace(
-        final_best=np.concatenate([b[0] for b in blocks]),
-        progression=np.concatenate([b[1] for b in blocks]),
-        evaluations=evaluations,
-    )
+    """Run ``runs`` independent NPSO swarms; the reported best is the best n_i by noisy reading
+    (``threads``: wall time only)."""
+    return run_swarms(_npso_kernel, problem, params, runs, rng, threads)
 
 
 @numba.njit(cache=True)
