@@ -9,10 +9,11 @@ import numpy as np
 from sim_backend.pso.blocks import run_blocks
 from sim_backend.pso.functions import Problem
 from sim_backend.pso.motion import inertia_weights, initial_swarm, random_pulls
+from sim_backend.pso.noise import kernel_draws
 from sim_backend.pso.params import SwarmParams, SwarmTrace
 
 # kernel(code, scale, phase, lower, upper, radius, x, v, pulls, inertia, c1, c2, sigma,
-#        reevaluate, rng) -> (reported best (runs, d), progression (runs, T + 1))
+#        reevaluate, draws, rng) -> (reported best (runs, d), progression (runs, T + 1))
 SwarmKernel = Callable[..., tuple[np.ndarray, np.ndarray]]
 
 
@@ -26,14 +27,18 @@ def run_swarms(
 ) -> SwarmTrace:
     """``runs`` independent swarms of one kernel, in fixed blocks with streams of their own.
 
-    Each block draws its initial swarm and its r1/r2 pulls from its own stream, then runs
-    the compiled kernel (which releases the GIL); ``threads`` changes only the wall time.
+    Each block draws its initial swarm, its r1/r2 pulls and the normals of its fixed readings
+    from its own stream (the sharing sweep draws the rest as it goes), then runs the compiled
+    kernel, which releases the GIL; ``threads`` changes only the wall time.
     """
     inertia = inertia_weights(params)
 
     def simulate(block_runs: int, block_rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         x, v = initial_swarm(problem, block_runs, params.particles, block_rng)
         pulls = random_pulls(block_runs, params, problem.dims, block_rng)
+        draws = kernel_draws(
+            block_runs, params.iterations, params.particles, params.sigma, block_rng
+        )
         return kernel(
             problem.code,
             problem.scale,
@@ -49,6 +54,7 @@ def run_swarms(
             params.social,
             params.sigma,
             params.memory == "reevaluate",
+            draws,
             block_rng,
         )
 

@@ -28,33 +28,36 @@ COMMUNICATION_RADIUS_MM = 70.0
 FUNCTION_CODES: dict[str, int] = {name: code for code, name in enumerate(FUNCTION_NAMES)}
 
 
-@numba.njit(cache=True, inline="always")
-def fitness_point(code: int, x: np.ndarray, scale: np.ndarray, phase: float) -> float:
-    """f(x / scale) of one point for a function code (0 sphere, 1 rastrigin, 2 rosenbrock)."""
-    dims = x.shape[0]
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def fitness_point(code: int, points: np.ndarray, i: int, scale: np.ndarray, phase: float) -> float:
+    """f(points[i] / scale) for a function code (0 sphere, 1 rastrigin, 2 rosenbrock).
+
+    Takes the whole (n, d) array and a row index, so compiled loops need no row views.
+    """
+    dims = points.shape[1]
     total = 0.0
     if code == 0:
         for k in range(dims):
-            u = x[k] / scale[k]
+            u = points[i, k] / scale[k]
             total += u * u
     elif code == 1:
         total = 10.0 * dims
         for k in range(dims):
-            u = x[k] / scale[k]
+            u = points[i, k] / scale[k]
             total += u * u - 10.0 * np.cos(2.0 * np.pi * phase * u)
     else:
         for k in range(dims - 1):
-            u, u_next = x[k] / scale[k], x[k + 1] / scale[k + 1]
+            u, u_next = points[i, k] / scale[k], points[i, k + 1] / scale[k + 1]
             total += 100.0 * (u_next - u * u) ** 2 + (u - 1.0) ** 2
     return total
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _fitness_rows(code: int, x: np.ndarray, scale: np.ndarray, phase: float) -> np.ndarray:
     """fitness_point over the rows of an (n, d) array."""
     out = np.empty(x.shape[0])
     for row in range(x.shape[0]):
-        out[row] = fitness_point(code, x[row], scale, phase)
+        out[row] = fitness_point(code, x, row, scale, phase)
     return out
 
 

@@ -33,30 +33,35 @@ def inertia_weights(params: SwarmParams) -> np.ndarray:
     return np.array([0.0] + [params.inertia_at(i) for i in range(1, params.iterations + 1)])
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def move_particle(
     x: np.ndarray,
     v: np.ndarray,
+    i: int,
     personal: np.ndarray,
     social: np.ndarray,
+    social_row: int,
     inertia: float,
     cognitive: float,
     social_weight: float,
     lower: np.ndarray,
     upper: np.ndarray,
     pulls: np.ndarray,
+    iteration: int,
 ) -> None:
-    """One PSO step of one particle, in place.
+    """One PSO step of particle i, in place (x, v, personal: (particles, d) of one run).
 
-    v <- w v + C1 r1 (p - x) + C2 r2 (s - x) with r1 = pulls[0], r2 = pulls[1] uniform per
-    dimension, then x <- x + v clamped to the box per coordinate (velocity left as is).
+    v <- w v + C1 r1 (p - x) + C2 r2 (s - x), s = social[social_row] (g or n_i), with r1, r2
+    = pulls[iteration - 1, i] (uniform per dimension); then x <- x + v clamped to the box per
+    coordinate (velocity left as is).
     """
-    for k in range(x.shape[0]):
-        r1 = pulls[0, k]
-        r2 = pulls[1, k]
-        v[k] = (
-            inertia * v[k]
-            + cognitive * r1 * (personal[k] - x[k])
-            + social_weight * r2 * (social[k] - x[k])
+    for k in range(x.shape[1]):
+        r1 = pulls[iteration - 1, i, 0, k]
+        r2 = pulls[iteration - 1, i, 1, k]
+        velocity = (
+            inertia * v[i, k]
+            + cognitive * r1 * (personal[i, k] - x[i, k])
+            + social_weight * r2 * (social[social_row, k] - x[i, k])
         )
-        x[k] = min(max(x[k] + v[k], lower[k]), upper[k])
+        v[i, k] = velocity
+        x[i, k] = min(max(x[i, k] + velocity, lower[k]), upper[k])

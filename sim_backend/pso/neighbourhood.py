@@ -7,13 +7,14 @@ import numpy as np
 
 from sim_backend.pso.driver import run_swarms
 from sim_backend.pso.functions import Problem, fitness_point
+from sim_backend.pso.memory import keep_if_better, lowest_reading, read_swarm
 from sim_backend.pso.motion import move_particle
-from sim_backend.pso.noise import noisy_reading
+from sim_backend.pso.noise import LOW_SLOT, N_SLOT, P_SLOT, X_SLOT, noisy_reading
 from sim_backend.pso.params import SwarmParams, SwarmTrace
 from sim_backend.pso.sharing import sweep_run
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def sweep_ascending(iteration: int) -> bool:
     """The sweep runs in ascending index order on odd iterations, descending on even ones."""
     return iteration % 2 == 1
@@ -31,20 +32,24 @@ def run_npso(
     return run_swarms(_npso_kernel, problem, params, runs, rng, threads)
 
 
-@numba.njit(cache=True)
-def _reported_best(n_true, n_read, sigma, reevaluate, rng) -> int:
-    """Index of the neighbourhood best a robot would report (lowest noisy reading)."""
-    best, best_read = 0, np.inf
-    for i in range(n_true.shape[0]):
-        reading = noisy_reading(n_true[i], sigma, rng) if reevaluate else n_read[i]
-        if reading < best_read:
-            best, best_read = i, reading
-    return best
-
-
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _npso_kernel(
-    code, scale, phase, lower, upper, radius, x, v, pulls, inertia, c1, c2, sigma, reevaluate, rng
+    code,
+    scale,
+    phase,
+    lower,
+    upper,
+    radius,
+    x,
+    v,
+    pulls,
+    inertia,
+    c1,
+    c2,
+    sigma,
+    reevaluate,
+    draws,
+    rng,
 ):
     """Every run's NPSO swarm from initial positions x and velocities v (runs, particles, d).
 
@@ -60,40 +65,25 @@ def _npso_kernel(
     p_true, p_read = np.empty(count), np.empty(count)
     n_true, n_read = np.empty(count), np.empty(count)
     for run in range(runs):
-        for i in range(count):
-            p_true[i] = fitness_point(code, x[run, i], scale, phase)
-            p_read[i] = noisy_reading(p_true[i], sigma, rng)
-            n_true[i], n_read[i] = p_true[i], p_read[i]
-        reported = _reported_best(n_true, n_read, sigma, reevaluate, rng)
+        xr, vr, pr, nr, pulls_r = x[run], v[run], p[run], n[run], pulls[run]
+        read_swarm(code, xr, scale, phase, sigma, draws[run, 0, X_SLOT], p_true, p_read)
+        n_true[:], n_read[:] = p_true, p_read
+        reported, _ = lowest_reading(n_true, n_read, sigma, reevaluate, draws[run, 0, LOW_SLOT])
         progression[run, 0] = n_true[reported]
         for it in range(1, iterations + 1):
+            z = draws[run, it]
             for i in range(count):
-                move_particle(
-                    x[run, i],
-                    v[run, i],
-                    p[run, i],
-                    n[run, i],
-                    inertia[it],
-                    c1,
-                    c2,
-                    lower,
-                    upper,
-                    pulls[run, it - 1, i],
+                move_particle(xr, vr, i, pr, nr, i, inertia[it], c1, c2, lower, upper, pulls_r, it)
+                x_true = fitness_point(code, xr, i, scale, phase)
+                x_read = noisy_reading(x_true, sigma, z[X_SLOT, i])
+                keep_if_better(
+                    xr, i, x_true, x_read, pr, p_true, p_read, sigma, reevaluate, z[P_SLOT, i]
                 )
-                x_true = fitness_point(code, x[run, i], scale, phase)
-                x_read = noisy_reading(x_true, sigma, rng)
-                p_now = noisy_reading(p_true[i], sigma, rng) if reevaluate else p_read[i]
-                if x_read < p_now:
-                    p[run, i] = x[run, i]
-                    p_true[i], p_read[i] = x_true, x_read
-                n_now = noisy_reading(n_true[i], sigma, rng) if reevaluate else n_read[i]
-                if x_read < n_now:
-                    n[run, i] = x[run, i]
-                    n_true[i], n_read[i] = x_true, x_read
-            sweep_run(
-                x[run], n[run], n_true, n_read, radius, sigma, reevaluate, sweep_ascending(it), rng
-            )
-            reported = _reported_best(n_true, n_read, sigma, reevaluate, rng)
+                keep_if_better(
+                    xr, i, x_true, x_read, nr, n_true, n_read, sigma, reevaluate, z[N_SLOT, i]
+                )
+            sweep_run(xr, nr, n_true, n_read, radius, sigma, reevaluate, sweep_ascending(it), rng)
+            reported, _ = lowest_reading(n_true, n_read, sigma, reevaluate, z[LOW_SLOT])
             progression[run, it] = n_true[reported]
-        reported_out[run] = n[run, reported]
+        reported_out[run] = nr[reported]
     return reported_out, progression

@@ -13,7 +13,7 @@ import numpy as np
 from sim_backend.pso.noise import noisy_reading
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def _same_best(best: np.ndarray, best_true: np.ndarray, i: int, j: int) -> bool:
     """Whether two particles hold the same best already (comparing them could change nothing)."""
     if best_true[i] != best_true[j]:
@@ -24,7 +24,7 @@ def _same_best(best: np.ndarray, best_true: np.ndarray, i: int, j: int) -> bool:
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def neighbour_lists(positions: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """Each particle's neighbours within ``radius`` (self excluded), in ascending index order.
 
@@ -48,7 +48,7 @@ def neighbour_lists(positions: np.ndarray, radius: float) -> tuple[np.ndarray, n
     return counts, indices
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def sweep_run(
     positions: np.ndarray,
     best: np.ndarray,
@@ -77,8 +77,10 @@ def sweep_run(
             if _same_best(best, best_true, i, j):
                 continue
             if reevaluate:
-                read_i = noisy_reading(best_true[i], sigma, rng)
-                read_j = noisy_reading(best_true[j], sigma, rng)
+                z_i = rng.standard_normal() if sigma > 0.0 else 0.0
+                z_j = rng.standard_normal() if sigma > 0.0 else 0.0
+                read_i = noisy_reading(best_true[i], sigma, z_i)
+                read_j = noisy_reading(best_true[j], sigma, z_j)
             else:
                 read_i, read_j = best_read[i], best_read[j]
             if read_i < read_j:
@@ -92,7 +94,7 @@ def sweep_run(
             best_read[target] = best_read[source]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def sharing_sweep(positions, best, best_true, best_read, radius, sigma, reevaluate, ascending, rng):
     """``sweep_run`` over every run of (runs, particles, ...) arrays, in place."""
     for run in range(positions.shape[0]):

@@ -38,3 +38,13 @@ def test_readings_are_non_negative_and_fresh(f, sigma, seed):
     assert np.all(readings >= 0)
     if sigma > 0.01 and f < 1e4:
         assert len(set(readings.tolist())) > 1
+
+
+def test_compiled_reading_is_the_same_model_as_the_array_form():
+    from sim_backend.pso.noise import noisy_reading
+
+    f = np.array([0.0, 0.3, 4.0, 250.0])
+    z = np.random.default_rng(8).standard_normal(4)
+    expected = noisy_fitness(f, 0.7, np.random.default_rng(8))
+    assert np.allclose([noisy_reading(a, 0.7, b) for a, b in zip(f, z, strict=True)], expected)
+    assert noisy_reading(2.5, 0.0, 1.3) == 2.5
