@@ -7,6 +7,7 @@ types: ``0`` (a device index), ``rtsp://...`` (a stream URL), a video file or an
 
 from __future__ import annotations
 
+import abc
 import contextlib
 import time
 from collections.abc import Iterable, Iterator
@@ -22,7 +23,7 @@ from vision_tracker.frames import Frame, as_frame, to_gray
 IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".webp"})
 
 
-class FrameSource:
+class FrameSource(abc.ABC):
     """Base of all frame sources: iteration yields frames; ``close()`` may be called twice."""
 
     description = "frame source"
@@ -35,8 +36,9 @@ class FrameSource:
             raise SourceReadError(f"{self.description} is closed")
         return self._frames()
 
+    @abc.abstractmethod
     def _frames(self) -> Iterator[Frame]:
-        raise NotImplementedError
+        """The frames of this source, in order (each source says how it reads them)."""
 
     def close(self) -> None:
         """Release the device or file; harmless when already closed."""
@@ -44,7 +46,7 @@ class FrameSource:
             self._closed = True
             self._release()
 
-    def _release(self) -> None:
+    def _release(self) -> None:  # noqa: B027 (an optional hook, not abstract)
         """Free what the source holds (nothing by default)."""
 
     def __enter__(self) -> FrameSource:
@@ -152,7 +154,7 @@ class VideoCaptureSource(FrameSource):
             yield Frame(to_gray(np.ascontiguousarray(image)), t_s, index)
             index += 1
 
-    def _release(self) -> None:
+    def _release(self) -> None:  # noqa: B027 (an optional hook, not abstract)
         self._capture.release()
 
 
