@@ -37,10 +37,18 @@ from ohc_protocol.calibration_program import CALIBRATION_TYPE, ir_table_messages
 from ohc_protocol.debug_serial import DebugSerialReader
 from ohc_protocol.kilolib import TICKS_PER_SECOND
 from ohc_protocol.program import Program
-from ohc_protocol.survey_program import ModeChange, SurveyMode, SurveyReading, parse_survey_line
+from ohc_protocol.survey_program import (
+    ModeChange,
+    SurveyMode,
+    SurveyReading,
+    mode_line,
+    parse_survey_line,
+)
 from station.backend import Backend
 
 COUNTER_PERIOD = 1 << 16
+END_MARK = mode_line(ModeChange(False, 0)).rsplit(" ", 1)[0]  # "survey-mode 0"
+LINE_WAIT_S = 5.0  # wall seconds the station waits for the listener's last line
 TABLE_RANGE_MM = (33.0, 100.0)  # where the tables are judged
 
 
@@ -159,21 +167,23 @@ def _run_survey(backend, listener, port, uids, session, options, program) -> Sur
     backend.upload(program)
     backend.run(options.command_s)
     lines: list[str] = []
-    stop = threading.Event()
+    stop, ended = threading.Event(), threading.Event()
+
+    def read(reader: DebugSerialReader) -> None:
+        for line in reader.lines(cancel=stop.is_set):
+            lines.append(line.text)
+            if line.text.startswith(END_MARK):
+                ended.set()
+
     with DebugSerialReader(port) as reader:
-        thread = threading.Thread(
-            target=lambda: lines.extend(x.text for x in reader.lines(cancel=stop.is_set)),
-            name="survey-listener",
-            daemon=True,
-        )
+        thread = threading.Thread(target=read, args=(reader,), name="survey-listener", daemon=True)
         thread.start()
         try:
             start = _mode(backend, listener, True, options.command_s)
             tracks = tr.record(backend, options.survey_s, options.every_s, uids)
             session.advance(options.survey_s, "surveying")
             end = _mode(backend, listener, False, options.command_s)
-            for _ in backend.observe(2 * options.command_s, every_s=options.every_s):
-                pass  # let the last lines reach the port
+            ended.wait(LINE_WAIT_S)  # the serial line's own delay, in wall seconds
         finally:
             stop.set()
             thread.join(timeout=10.0)

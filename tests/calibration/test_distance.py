@@ -119,6 +119,10 @@ def test_through_the_virtual_labs_pty_camera_stream_and_debug_serial_pty(tmp_pat
         )
         row = [r.uid for r in backend.lab.robots].index(5)
         image = np.frombuffer(backend.lab.robots[row].eeprom, np.uint8)[None]
+        truths = backend.lab.truths
     assert result.survey.sender.size > 500
     assert list(ee.read_table(image, ee.IR_HIGH)[0]) == list(result.tables.high)
-    assert result.rms_error_mm < 2.0  # the new tables against the camera's distances
+    d = np.linspace(33.0, 100.0, 400)
+    low, high = truths.readings(d, np.full(d.size, row))
+    tables = [np.array(t, float) for t in (result.tables.low, result.tables.high)]
+    assert np.sqrt(np.mean((estimate_distance(low, high, *tables) - d) ** 2)) < 2.0
