@@ -17,6 +17,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ohc_protocol.calib import UID_BITS
+from station import options
 from station.errors import StationError
 
 BACKEND_NAMES = ("sim", "virtual", "real")
@@ -24,7 +26,9 @@ BACKEND_NAMES = ("sim", "virtual", "real")
 
 def add_backend_options(parser: argparse.ArgumentParser) -> None:
     """The options every swarm procedure takes: the lab folder and where the swarm is."""
-    parser.add_argument("lab_folder", type=Path, metavar="LAB", help="the lab's calibration folder")
+    parser.add_argument(
+        "lab_folder", metavar="LAB", help="the lab's calibration folder (made if missing)"
+    )
     parser.add_argument(
         "--backend", required=True, metavar="|".join(BACKEND_NAMES), help="where the swarm is"
     )
@@ -35,15 +39,23 @@ def add_backend_options(parser: argparse.ArgumentParser) -> None:
         "--calibration", type=Path, default=None, help="arena calibration file (real, virtual)"
     )
     parser.add_argument(
-        "--time-scale", type=float, default=None, help="lab seconds per wall second (virtual)"
+        "--time-scale",
+        type=options.time_scale,
+        default=None,
+        help="lab seconds per wall second (virtual)",
     )
     parser.add_argument(
-        "--robots", type=int, default=10, help="sim, or a virtual lab started here (10)"
+        "--robots",
+        type=options.integer(1, options.MAX_LAB_ROBOTS),
+        default=10,
+        help="sim, or a virtual lab started here (10)",
     )
-    parser.add_argument("--seed", type=int, default=1, help="sim, or a virtual lab started here")
+    parser.add_argument(
+        "--seed", type=options.seed, default=1, help="sim, or a virtual lab started here"
+    )
     parser.add_argument(
         "--spacing-mm",
-        type=float,
+        type=options.positive_mm,
         default=200.0,
         help="sim, or a virtual lab started here: robots on a grid this far apart",
     )
@@ -68,10 +80,17 @@ def register_roster(group: argparse._SubParsersAction) -> None:
         default=None,
         help="the robots' tag ids, e.g. 1-30,40 (default: the lab file's roster, or 1..robots)",
     )
-    parser.add_argument("--bits", type=int, default=16, help="uid bits to read (16)")
-    parser.add_argument("--bit-s", type=float, default=2.5, help="lab seconds per bit (2.5)")
     parser.add_argument(
-        "--straight-value", type=int, default=70, help="both motors in the drive (70)"
+        "--bits", type=options.integer(1, UID_BITS), default=16, help="uid bits to read (16)"
+    )
+    parser.add_argument(
+        "--bit-s", type=options.positive_seconds, default=2.5, help="lab seconds per bit (2.5)"
+    )
+    parser.add_argument(
+        "--straight-value",
+        type=options.integer(1, 255),
+        default=70,
+        help="both motors in the drive (70)",
     )
     parser.add_argument("--force", action="store_true", help="allow values above 90")
     parser.set_defaults(handler=run_roster)
@@ -82,13 +101,14 @@ def run_roster(args: argparse.Namespace) -> int:
     from calibration.roster import RosterOptions, read_roster
     from vision_tracker.roster import Roster
 
-    options = RosterOptions(
+    settings = RosterOptions(
         bits=args.bits, bit_s=args.bit_s, straight_value=args.straight_value, force=args.force
     )
-    tags = _tags(args)
-    backend = open_swarm(args, roster=Roster.from_tags(tags))
-    with progress_session(args, options.plan_s(), "roster") as session, backend:
-        result = guarded(lambda: read_roster(backend, tags, session, options), backend)
+    connection = _read_inputs(args)
+    tags = _tags(args, connection)
+    backend = open_swarm(args, connection, Roster.from_tags(tags))
+    with progress_session(args, settings.plan_s(), "roster") as session, backend:
+        result = guarded(lambda: read_roster(backend, tags, session, settings), backend)
     if result is None:
         return _interrupted()
     print(f"{'tag':>5} {'uid':>6} {'offset_deg':>10}  bits (0 first)")
@@ -122,9 +142,15 @@ def register_motors(group: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--roster", type=Path, default=None, help="roster TOML (default: LAB/roster.toml)"
     )
-    parser.add_argument("--turn-deg-s", type=float, default=45.0, help="pivot rate target (45)")
-    parser.add_argument("--speed-mm-s", type=float, default=10.0, help="speed target (10)")
-    parser.add_argument("--rounds", type=int, default=3, help="refining rounds (3)")
+    parser.add_argument(
+        "--turn-deg-s", type=options.positive_float, default=45.0, help="pivot rate target (45)"
+    )
+    parser.add_argument(
+        "--speed-mm-s", type=options.positive_float, default=10.0, help="speed target (10)"
+    )
+    parser.add_argument(
+        "--rounds", type=options.integer(1, 10), default=3, help="refining rounds (3)"
+    )
     parser.add_argument("--force", action="store_true", help="allow motor values above 90")
     parser.add_argument(
         "--stock",
@@ -133,7 +159,12 @@ def register_motors(group: argparse._SubParsersAction) -> None:
         "(the station says which robot to place alone under the OHC)",
     )
     parser.add_argument(
-        "--programs", action="append", default=[], metavar="PATH", help="program files to add"
+        "--programs",
+        action="append",
+        type=Path,
+        default=[],
+        metavar="PATH",
+        help="program files to add",
     )
     parser.set_defaults(handler=run_motors)
 
@@ -145,31 +176,31 @@ def run_motors(args: argparse.Namespace) -> int:
     from calibration.motors import MotorOptions, calibrate_motors
     from calibration.profiles import Provenance, now_iso
     from sim_backend.programs import load_registry
-    from vision_tracker.roster import Roster
 
     registry = load_registry(args.programs)
     program = registry.get("calibration").program
-    roster = Roster.load(args.roster or args.lab_folder / "roster.toml")
-    arena = _arena_mm(args)
-    options = MotorOptions(
+    connection = _read_inputs(args, roster=True)
+    roster = connection.roster
+    arena = _arena_mm(args, connection)
+    settings = MotorOptions(
         turn_deg_s=args.turn_deg_s,
         speed_mm_s=args.speed_mm_s,
         rounds=args.rounds,
         force=args.force,
         arena_mm=arena,
     )
-    backend = open_swarm(args, roster=roster)
+    backend = open_swarm(args, connection, roster)
     provenance = Provenance(
         measured_at=now_iso(),
         camera=str(getattr(backend, "camera", "the simulator's virtual camera")),
         arena_calibration=str(args.calibration or "made from the camera's first frame"),
         backend=args.backend,
     )
-    plan = options.plan_s(len(roster))
+    plan = settings.plan_s(len(roster))
     place = _placer(args, backend) if args.stock else None
     with progress_session(args, plan, "motors") as session, backend:
         result = guarded(
-            lambda: calibrate_motors(backend, program, session, options, provenance, place),
+            lambda: calibrate_motors(backend, program, session, settings, provenance, place),
             backend,
         )
     if result is None:
@@ -190,7 +221,7 @@ def run_motors(args: argparse.Namespace) -> int:
     print(
         f"motors: {int(within.sum())} of {len(result.uids)} robots within 5% and 1 deg/10 cm "
         f"in {result.lab_s:.0f} lab s (spread before {result.spread_before_pct:.0f}%); "
-        f"profiles in {args.lab_folder / 'profiles'}",
+        f"profiles in {Path(args.lab_folder) / 'profiles'}",
         file=sys.stderr,
     )
     return 0
@@ -217,17 +248,31 @@ def register_distance(group: argparse._SubParsersAction) -> None:
         "--roster", type=Path, default=None, help="roster TOML (default: LAB/roster.toml)"
     )
     parser.add_argument(
-        "--listener", type=int, required=True, metavar="UID", help="the wired robot"
+        "--listener",
+        type=options.integer(0, 0xFFFE),
+        required=True,
+        metavar="UID",
+        help="the wired robot",
     )
     parser.add_argument(
         "--debug-port",
         default=None,
         help="the listener's debug serial port (real, or a lab file's lab: virtual-lab --listener)",
     )
-    parser.add_argument("--survey-s", type=float, default=300.0, help="lab seconds of survey (300)")
+    parser.add_argument(
+        "--survey-s",
+        type=options.positive_seconds,
+        default=300.0,
+        help="lab seconds of survey (300)",
+    )
     parser.add_argument("--no-write", action="store_true", help="fit, but do not write the tables")
     parser.add_argument(
-        "--programs", action="append", default=[], metavar="PATH", help="program files to add"
+        "--programs",
+        action="append",
+        type=Path,
+        default=[],
+        metavar="PATH",
+        help="program files to add",
     )
     parser.set_defaults(handler=run_distance, spacing_mm=50.0)  # a survey needs robots in range
 
@@ -237,17 +282,16 @@ def run_distance(args: argparse.Namespace) -> int:
     from calibration.distance import DistanceOptions, calibrate_distance
     from calibration.profiles import Provenance, now_iso
     from sim_backend.programs import load_registry
-    from vision_tracker.roster import Roster
 
     registry = load_registry(args.programs)
     programs = {
         "survey_program": registry.get("survey").program,
         "calibration_program": registry.get("calibration").program,
     }
-    roster = Roster.load(args.roster or args.lab_folder / "roster.toml")
-    options = DistanceOptions(survey_s=args.survey_s, write=not args.no_write)
-    backend = open_swarm(args, roster=roster)
-    with progress_session(args, options.plan_s(), "distance") as session, backend:
+    connection = _read_inputs(args, roster=True)
+    settings = DistanceOptions(survey_s=args.survey_s, write=not args.no_write)
+    backend = open_swarm(args, connection, connection.roster)
+    with progress_session(args, settings.plan_s(), "distance") as session, backend:
         port = args.debug_port or _wire(backend, args.listener)
         provenance = Provenance(
             measured_at=now_iso(),
@@ -257,7 +301,7 @@ def run_distance(args: argparse.Namespace) -> int:
         )
         result = guarded(
             lambda: calibrate_distance(
-                backend, args.listener, port, session, options=options,
+                backend, args.listener, port, session, options=settings,
                 provenance=provenance, **programs,
             ),
             backend,
@@ -331,7 +375,7 @@ def register_show(group: argparse._SubParsersAction) -> None:
         help="print a lab's robot profiles as a table",
         description="Print every robot profile of a lab folder (LAB/profiles/<uid>.json).",
     )
-    parser.add_argument("lab_folder", type=Path, metavar="LAB", help="the lab's calibration folder")
+    parser.add_argument("lab_folder", metavar="LAB", help="the lab's calibration folder")
     parser.set_defaults(handler=run_show)
 
 
@@ -344,12 +388,10 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 # ----- shared by the procedures ------------------------------------------------------------
-def _arena_mm(args: argparse.Namespace) -> tuple[float, float] | None:
+def _arena_mm(args: argparse.Namespace, connection) -> tuple[float, float] | None:
     """The arena's size, where the station knows it (a lab file; the sim's world)."""
-    if args.lab is not None:
-        from sim_backend.virtual_lab.labfile import load_lab_file
-
-        arena = load_lab_file(args.lab).arena
+    if connection.lab is not None:
+        arena = connection.lab.arena
         return (arena.width_mm, arena.height_mm)
     if args.backend in ("sim", "virtual"):
         from sim_backend.world.config import ArenaConfig
@@ -375,53 +417,66 @@ def parse_tags(text: str) -> list[int]:
     return tags
 
 
-def _tags(args: argparse.Namespace) -> list[int]:
+def _tags(args: argparse.Namespace, connection) -> list[int]:
     if args.tags is not None:
         return parse_tags(args.tags)
-    if args.lab is not None:
-        from sim_backend.virtual_lab.labfile import load_lab_file
-
-        return [line.tag for line in load_lab_file(args.lab).roster]
+    if connection.lab is not None:
+        return [line.tag for line in connection.lab.roster]
     if args.backend == "real":
         raise StationError("--tags is needed: which tags are on the robots?")
     return list(range(1, args.robots + 1))
 
 
-def open_swarm(args: argparse.Namespace, *, roster) -> Any:
+def _read_inputs(args: argparse.Namespace, *, roster: bool = False):
+    """The files the user named (lab file, arena calibration and, with ``roster``, the roster:
+    ``--roster`` or LAB/roster.toml) read and checked, then the lab folder made: each fault
+    one error naming its file, before any work."""
+    from station.outputs import prepare_output_dir
+    from station.trials.backends import read_connection
+
+    roster_path = None
+    if roster:
+        roster_path = args.roster or Path(args.lab_folder) / "roster.toml"
+        if args.roster is None and not roster_path.is_file():
+            raise StationError(
+                f"{roster_path}: no roster (run calibrate roster first, or give --roster)"
+            )
+    connection = read_connection(args.lab, args.calibration, roster_path)
+    prepare_output_dir(args.lab_folder, "LAB")
+    return connection
+
+
+def open_swarm(args: argparse.Namespace, connection, roster) -> Any:
     """The backend the user named, tracking the robots by ``roster``."""
     from station.backend import backend_class
 
     name = args.backend
     if name not in BACKEND_NAMES:
         backend_class(name)  # says which name was meant
-    if args.robots < 1:
-        raise StationError(f"--robots must be at least 1, got {args.robots}")
     if name == "sim":
         return _sim_swarm(args, roster)
     if name == "virtual":
         from station.real_backend import VirtualBackend
 
         if args.lab is not None:
-            return VirtualBackend(args.lab, roster=roster, calibration=args.calibration)
+            return VirtualBackend(args.lab, roster=roster, calibration=connection.calibration)
         lab = {"robots": args.robots, "seed": args.seed, "time_scale": args.time_scale or 1.0}
         lab["world"] = {"formation": {"kind": "grid", "spacing_mm": args.spacing_mm}}
         return VirtualBackend(lab_options=lab, roster=roster)
     from station.real_backend import RealBackend, lab_connection
 
-    if args.lab is not None:
-        from sim_backend.virtual_lab.labfile import load_lab_file
-
-        connection = lab_connection(load_lab_file(args.lab)) | {"roster": roster}
+    if connection.lab is not None:
+        link = lab_connection(connection.lab) | {"roster": roster}
         if args.time_scale is not None:
-            connection["time_scale"] = args.time_scale
-        return RealBackend(**connection, calibration=args.calibration)
+            link["time_scale"] = args.time_scale
+        return RealBackend(**link, calibration=connection.calibration)
     if args.camera is None:
         raise StationError("the real backend needs --camera (or --lab)")
     return RealBackend(
         args.port,
         args.camera,
         roster=roster,
-        calibration=args.calibration,
+        calibration=connection.calibration,
         time_scale=args.time_scale or 1.0,
     )
 
@@ -477,7 +532,7 @@ def progress_session(args: argparse.Namespace, plan_s: float, what: str):
         def notify(text: str) -> None:
             bar.write(f"calibrate {what}: {text}", file=sys.stderr)
 
-        yield Session(args.lab_folder, progress=progress, cancel=stop, notify=notify)
+        yield Session(Path(args.lab_folder), progress=progress, cancel=stop, notify=notify)
 
 
 def guarded(work, backend):

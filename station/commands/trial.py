@@ -70,7 +70,6 @@ def register(subparsers) -> None:
     )
     run_parser.add_argument(
         "--profiles",
-        type=Path,
         default=None,
         metavar="LAB",
         help="sim: robots as a lab's calibration measured them (LAB/profiles/<uid>.json)",

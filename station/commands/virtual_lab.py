@@ -108,7 +108,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--listener",
-        type=int,
+        type=integer(0, 0xFFFF),
         default=None,
         metavar="UID",
         help="wire robot UID's debug serial port to a pty and print its path "

@@ -98,3 +98,13 @@ def test_a_bad_tag_list_is_one_error_naming_the_option(tmp_path, capsys):
     status = main(["calibrate", "roster", str(tmp_path), "--backend", "sim", "--tags", "3-1"])
     assert status == 2
     assert "--tags: the range '3-1' runs backwards" in capsys.readouterr().err
+
+
+def test_a_lab_folder_that_is_a_file_is_refused_before_any_work(tmp_path, capsys):
+    from station.cli import main
+
+    taken = tmp_path / "taken"
+    taken.write_text("a file")
+    assert main(["calibrate", "roster", str(taken), "--backend", "sim", "--robots", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"LAB {taken}: is a file, not a folder" in err

@@ -122,6 +122,25 @@ NUMERIC: dict[tuple[tuple[str, ...], str], Takes] = {
     (("calibrate", "intrinsics"), "--square-mm"): POSITIVE,
     (("calibrate", "intrinsics"), "--marker-mm"): POSITIVE,
     (("calibrate", "intrinsics"), "--max-frames"): POSITIVE_INT,
+    **{
+        (("calibrate", procedure), name): takes
+        for procedure in ("roster", "motors", "distance")
+        for name, takes in (
+            ("--time-scale", Takes(False, 0, 1000, low_open=True)),
+            ("--robots", Takes(True, 1, 1000)),
+            ("--seed", COUNT),
+            ("--spacing-mm", POSITIVE),
+        )
+    },
+    (("calibrate", "roster"), "--bits"): Takes(True, 1, 16),
+    (("calibrate", "roster"), "--bit-s"): POSITIVE_SECONDS,
+    (("calibrate", "roster"), "--straight-value"): Takes(True, 1, 255),
+    (("calibrate", "motors"), "--turn-deg-s"): POSITIVE,
+    (("calibrate", "motors"), "--speed-mm-s"): POSITIVE,
+    (("calibrate", "motors"), "--rounds"): Takes(True, 1, 10),
+    (("calibrate", "distance"), "--listener"): Takes(True, 0, 0xFFFE),
+    (("calibrate", "distance"), "--survey-s"): POSITIVE_SECONDS,
+    (("virtual-lab",), "--listener"): Takes(True, 0, 0xFFFF),
 }
 # Numeric arguments with a structured value, each with its own property test below.
 STRUCTURED = {
@@ -148,6 +167,12 @@ FILES = {
     (("trial", "run"), "--programs"): "program",
     (("programs", "list"), "--programs"): "program",
     (("programs", "show"), "--programs"): "program",
+    **{(("calibrate", p), "--lab"): "lab" for p in ("roster", "motors", "distance")},
+    **{
+        (("calibrate", p), "--calibration"): "calibration" for p in ("roster", "motors", "distance")
+    },
+    **{(("calibrate", p), "--roster"): "roster" for p in ("motors", "distance")},
+    **{(("calibrate", p), "--programs"): "program" for p in ("motors", "distance")},
 }
 NOT_NUMERIC = (None, hex_bytes)  # names, ports, tag families, camera specs; message bytes
 
@@ -205,6 +230,9 @@ REQUIRED = {
     ("ohc", "send"): ["01"],
     ("ohc", "debug"): ["--port", "p"],
     ("trial", "run"): ["trial.toml", "--backend", "sim", "--out", "o"],
+    ("calibrate", "roster"): ["lab", "--backend", "sim"],
+    ("calibrate", "motors"): ["lab", "--backend", "sim"],
+    ("calibrate", "distance"): ["lab", "--backend", "sim", "--listener", "1"],
 }
 POSITIONALS = {
     ("ohc", "calib", "uid"): ["uid"],
@@ -479,6 +507,8 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
     out = str(root / FILE)
     if command == ("trial", "run"):
         return argv_for_trial(name, path, root, out), "--out"
+    if command[0] == "calibrate" and command[1] in ("roster", "motors", "distance"):
+        return argv_for_calibrate(command, name, path, root, out), "LAB"
     if command[0] == "programs":  # the program's image is missing: listing it stops there
         return [*command, *(["walk"] if command[1] == "show" else []), name, str(path)], "walk"
     if command == ("calibrate", "arena"):
@@ -498,6 +528,16 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
     if name == "--light-map":
         argv += ["--field", "image"]
     return argv, "--out"
+
+
+def argv_for_calibrate(command, name: str, path: Path, root: Path, lab: str) -> list[str]:
+    """A swarm calibration reading ``path`` as ``name``; its lab folder is a file in the way."""
+    argv = [*command, lab, "--backend", "real", "--camera", str(root / "no-cam"), name, str(path)]
+    if command[1] != "roster" and name != "--roster":
+        argv += ["--roster", str(root / "roster.toml")]
+    if command[1] == "distance":
+        argv += ["--listener", "1"]
+    return argv
 
 
 def argv_for_trial(name: str, path: Path, root: Path, out: str) -> list[str]:

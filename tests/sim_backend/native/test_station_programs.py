@@ -118,15 +118,20 @@ def test_a_survey_listener_prints_who_it_heard_and_the_readings():
     control = survey.SurveyMode(0, listen=True).to_message()
     action = controller.step(0, sensing([[0, 0, 0]], {(0, 0): [(control.data, control.type, 50)]}))
     assert list(action.transmit[0]) == [False, True, True]
+    marks = [survey.parse_survey_line(line.text) for line in controller.debug_output()]
+    assert marks == [survey.ModeChange(True, 0)]  # the listener says when it began
     heard = []
     for sender, mm in ((1, 45), (2, 61)):
-        payload = bytes([sender, 0, 0, 0])
+        payload = bytes([sender, 0, 7 * sender, 0])  # uid, counter
         heard.append((payload, survey.SURVEY_TYPE, mm))
     controller.step(1, sensing([[0, 0, 0]], {(0, 0): heard, (0, 1): heard[1:]}))
     lines = controller.debug_output()
     assert {(line.run, line.robot, line.tick) for line in lines} == {(0, 0, 1)}
     readings = [survey.parse_survey_line(t) for line in lines for t in line.text.splitlines()]
-    assert readings == [survey.SurveyReading(1, 45, 45), survey.SurveyReading(2, 61, 61)]
+    assert readings == [
+        survey.SurveyReading(1, 7, 45, 45, 1),
+        survey.SurveyReading(2, 14, 61, 61, 1),
+    ]
 
 
 def test_survey_robots_count_their_broadcasts():
