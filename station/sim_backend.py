@@ -23,12 +23,15 @@ robot (robot heading = tag heading + offset, as a roster's heading offset; defau
 Time: unpaced (the default) the clock is the world's own: ``now()`` is the world's time and
 every wait advances the world, as fast as it computes. ``paced=True`` runs the world on a
 ``LabClock`` (``time_scale`` times real time), advanced to the clock whenever it is looked at.
+One lock guards the world, so a paced backend may be watched (``camera_view``, ``observe``)
+from one thread while another drives it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -49,7 +52,14 @@ from sim_backend.virtual_lab.states import SLEEPING
 from sim_backend.virtual_lab.swarm import Swarm
 from sim_backend.virtual_lab.truths import PhysicalTruths, draw_truths
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
-from station.backend import Backend, BackendError, Observation, UploadResult, did_you_mean
+from station.backend import (
+    Backend,
+    BackendError,
+    CameraView,
+    Observation,
+    UploadResult,
+    did_you_mean,
+)
 from station.tracking import arena_from_image
 from vision_tracker.arena import ArenaLayout
 from vision_tracker.detection import DETECTORS, DetectorConfig
@@ -149,6 +159,8 @@ class SimBackend(Backend):
         if not tracked and (tags, roster, tag_offsets_deg) != (None, None, None):
             raise BackendError("sim backend: tags, a roster and tag offsets need tracked=True")
         self._registry = _with_options(registry or load_registry(), controller_options or {})
+        self._lock = threading.RLock()  # the world: one thread at a time advances or reads it
+        self._view: CameraView | None = None
         if physical and measured is not None:
             raise BackendError("sim backend: physical robots or measured profiles, not both")
         swarm, self.truths = _physical_swarm(uid_list, world.seed) if physical else (None, None)
@@ -189,11 +201,12 @@ class SimBackend(Backend):
 
     def _advance_to(self, t_s: float) -> None:
         """Run the world to lab time ``t_s``, delivering the repeated broadcast on the way."""
-        while self._repeating is not None and self._next_repeat <= t_s:
-            self._deliver(self._repeating, self._next_repeat)
-            self._next_repeat += IR_REPEAT_S
-        self._advance_world(t_s)
-        self._now = max(self._now, t_s)
+        with self._lock:
+            while self._repeating is not None and self._next_repeat <= t_s:
+                self._deliver(self._repeating, self._next_repeat)
+                self._next_repeat += IR_REPEAT_S
+            self._advance_world(t_s)
+            self._now = max(self._now, t_s)
 
     def _advance_world(self, t_s: float) -> None:
         """Step the world to ``t_s``; sleeping robots' listening windows open and close on the way."""
@@ -237,15 +250,16 @@ class SimBackend(Backend):
             time.sleep(min(remaining, PACED_POLL_S))
 
     # ----- what the base class asks for ------------------------------------------------------
-    def _upload(self, program: Program, *, passes, duration_s, progress) -> UploadResult:
+    def _upload(self, program: Program, *, passes, duration_s, progress, cancel) -> UploadResult:
         """Every robot's flash gets the image (as a completed upload leaves it): robots IDLE."""
-        self._sync()
-        swarm = self._live.swarm
-        image = np.frombuffer(program.padded(), dtype=np.uint8)
-        swarm.flash[:, : image.size] = image
-        swarm.program_pages[:] = program.page_count
-        swarm.boot_completed[:] = True
-        swarm.start_program(self._everyone.copy())
+        with self._lock:
+            self._sync()
+            swarm = self._live.swarm
+            image = np.frombuffer(program.padded(), dtype=np.uint8)
+            swarm.flash[:, : image.size] = image
+            swarm.program_pages[:] = program.page_count
+            swarm.boot_completed[:] = True
+            swarm.start_program(self._everyone.copy())
         bundle = self._registry.by_hash(program.sha256)
         if bundle is None:
             self._program_states = ()
@@ -264,22 +278,28 @@ class SimBackend(Backend):
             controller=None if bundle is None else f"{bundle.name} ({bundle.controller})",
         )
 
+    def _upload_steps(self, program: Program, passes, duration_s) -> int:
+        return 0  # the image is written at once: nothing to transmit
+
     def _broadcast(self, message: Message, duration_s: float, keep: bool) -> None:
-        self._sync()
-        self._repeating = message.to_bytes()
-        self._next_repeat = self.clock.now()
+        with self._lock:
+            self._sync()
+            self._repeating = message.to_bytes()
+            self._next_repeat = self.clock.now()
         self._pass(duration_s)
         if not keep:
             self._stop_broadcast()
 
     def _send_once(self, message: Message) -> None:
-        self._sync()
-        self._deliver(message.to_bytes(), self.clock.now())
+        with self._lock:
+            self._sync()
+            self._deliver(message.to_bytes(), self.clock.now())
 
     def _stop_broadcast(self) -> None:
-        self._sync()
-        self._repeating = None
-        self._next_repeat = math.inf
+        with self._lock:
+            self._sync()
+            self._repeating = None
+            self._next_repeat = math.inf
 
     def _observe(self, duration_s: float | None, every_s: float | None) -> Iterator[Observation]:
         interval = every_s if every_s is not None else 1.0 / self.camera_fps
@@ -295,7 +315,9 @@ class SimBackend(Backend):
                 due = end  # a last sample at the very end
             self._check_open()
             self._until(due)
-            yield self._observation()
+            with self._lock:
+                observation = self._observation()
+            yield observation
             if due >= end - 1e-9:
                 return
             k += 1
@@ -308,6 +330,20 @@ class SimBackend(Backend):
         if self._tracking is not None:
             return tuple(int(u) for u in self._tracking.roster.uids)
         return tuple(int(u) for u in self._uid_array)
+
+    def _camera_view(self) -> CameraView | None:
+        """Tracked: the virtual camera's frame of now (a new one once a camera period passed)."""
+        tracking = self._tracking
+        if tracking is None:
+            return None
+        with self._lock:
+            self._sync()
+            view = self._view
+            if view is None or self._live.t_s - view.t_s >= 1.0 / self.camera_fps - 1e-9:
+                poses = self._observation()
+                view = CameraView(tracking.image, poses.t_s, poses, tracking.pipeline.calibration)
+                self._view = view
+            return view
 
     # ----- observations ----------------------------------------------------------------------
     def _observation(self) -> Observation:
@@ -345,18 +381,20 @@ class SimBackend(Backend):
         """Only the robots ``uids`` hear the OHC from now on (None: every robot), as when a
         user places some robots under the OHC and the others out of its range."""
         everyone = np.ones(len(self._uid_array), dtype=bool)
-        self._everyone = everyone if uids is None else np.isin(self._uid_array, list(uids))
+        with self._lock:
+            self._everyone = everyone if uids is None else np.isin(self._uid_array, list(uids))
 
     def wire_listener(self, uid: int) -> str:
         """Wire the robot with ``uid`` to a debug-serial pty, as the virtual lab does; returns
         its path (closed with the backend)."""
-        if self._debug is not None:
-            self._debug.close()
-        try:
-            self._debug = wire(self._live, uid)
-        except SimError as error:
-            raise BackendError(f"sim backend: {error}") from None
-        return self._debug.path
+        with self._lock:
+            if self._debug is not None:
+                self._debug.close()
+            try:
+                self._debug = wire(self._live, uid)
+            except SimError as error:
+                raise BackendError(f"sim backend: {error}") from None
+            return self._debug.path
 
     @property
     def live(self) -> LiveWorld:
@@ -419,6 +457,7 @@ class _TrackedView:
         rows = np.where(self.tags[tag_order[at]] == self.roster.tags, tag_order[at], -1)
         self._uid_order = np.argsort(self.roster.uids)
         self._row_of_uid = rows[self._uid_order]
+        self.image: np.ndarray | None = None  # the last frame rendered
         self._frames = 0
 
     def _rows(self, uids: np.ndarray) -> np.ndarray:
@@ -429,6 +468,7 @@ class _TrackedView:
     def observe(self, t_s, x, y, theta, extras, program_states) -> Observation:
         tag_theta = theta - self.tag_offsets_rad
         image = self.camera.render(CameraScene(x, y, tag_theta, self.tags), self._frames)
+        self.image = image
         tracked = self.pipeline.process(Frame(image, t_s, self._frames))
         self._frames += 1
         poses = tracked.poses

@@ -7,7 +7,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from sim_backend.controllers.pvm import ALGORITHMS
-from sim_backend.world.config import TICKS_PER_SECOND
+from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 
 FIELD_DURATION_S = {"parabolic": 500.0, "rastrigin": 1500.0}
 NEAR_MIN_MM = 66.0  # two body diameters
@@ -54,6 +54,7 @@ class StudyConfig(BaseModel):
     )
     seed: int = Field(0, ge=0, description="numpy takes no negative seeds")
     preset: Literal["thesis", "kilobot"] = "thesis"
+    world: WorldConfig = WorldConfig()  # the rest of each condition's world (arena, comms, ...)
     transmitters: Literal["all", "uid0"] = "all"
     classify: Literal["tick", "step"] = "tick"
     chunk_runs: int = Field(25, ge=1, description="runs per chunk (results do not depend on it)")

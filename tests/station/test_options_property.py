@@ -79,6 +79,8 @@ NUMERIC: dict[tuple[tuple[str, ...], str], Takes] = {
     (("swarm-study",), "--runs"): POSITIVE_INT,
     (("swarm-study",), "--duration"): POSITIVE_SECONDS,
     (("swarm-study",), "--seed"): COUNT,
+    (("swarm-study",), "--workers"): POSITIVE_INT,
+    (("sweep",), "--workers"): POSITIVE_INT,
     (("sim", "run"), "--robots"): Takes(True, 1, 10_000),
     (("sim", "run"), "--duration"): POSITIVE_SECONDS,
     (("sim", "run"), "--seed"): COUNT,
@@ -109,6 +111,11 @@ NUMERIC: dict[tuple[tuple[str, ...], str], Takes] = {
     (("virtual-lab",), "--camera-fps"): Takes(False, 0, 31, low_open=True),
     (("trial", "run"), "--time-scale"): Takes(False, 0, 1000, low_open=True),
     (("trial", "run"), "--run"): COUNT,
+    (("panel",), "--time-scale"): Takes(False, 0, 1000, low_open=True),
+    (("panel",), "--robots"): Takes(True, 1, 500),
+    (("panel",), "--seed"): COUNT,
+    (("panel",), "--http-port"): Takes(True, 0, 65535),
+    (("panel",), "--grace"): POSITIVE_SECONDS,
     (("track",), "--run"): COUNT,
     (("track",), "--fps"): POSITIVE,
     (("track",), "--max-frames"): POSITIVE_INT,
@@ -161,6 +168,7 @@ FILES = {
     (("ohc", "upload"), "FILE"): "hex",
     (("virtual-lab",), "--programs"): "program",
     (("trial", "run"), "spec"): "trial spec",
+    (("sweep",), "SPEC.toml"): "sweep",
     (("trial", "run"), "--lab"): "lab",
     (("trial", "run"), "--calibration"): "calibration",
     (("trial", "run"), "--roster"): "roster",
@@ -173,6 +181,11 @@ FILES = {
     },
     **{(("calibrate", p), "--roster"): "roster" for p in ("motors", "distance")},
     **{(("calibrate", p), "--programs"): "program" for p in ("motors", "distance")},
+    (("panel",), "--lab"): "lab",
+    (("panel",), "--calibration"): "calibration",
+    (("panel",), "--roster"): "roster",
+    (("panel",), "--programs"): "program",
+    (("panel",), "--spec"): "trial spec",
 }
 NOT_NUMERIC = (None, hex_bytes)  # names, ports, tag families, camera specs; message bytes
 
@@ -222,6 +235,7 @@ def test_every_file_argument_has_a_row():
 REQUIRED = {
     ("pso-study",): ["--out", "o"],
     ("swarm-study",): ["--out", "o"],
+    ("sweep",): ["s.toml", "--out", "o"],
     ("sim", "run"): ["--out", "o"],
     ("track",): ["--camera", "0", "--calibration", "c.json", "--roster", "r.toml", "--out", "o"],
     ("calibrate", "arena"): ["--camera", "0", "--out", "o.json"],
@@ -442,6 +456,7 @@ VALID: dict[str, bytes] = {
     "hex": hex_text().encode(),
     "program": b'name = "walk"\nhex = "walk.hex"\ncontroller = "my_lab.walk:RandomWalk"\n',
     "trial spec": b'program = "pvm"\nduration_s = 5\nseed = 1\n[robots]\ncount = 3\n',
+    "sweep": b'[study]\nruns = 2\nalgorithm = "pvm"\n[grid]\nrobots = [5, 8]\n',
     "lab": lab_json().encode(),
 }
 WRONG_TYPES: dict[str, list[bytes]] = {
@@ -487,6 +502,13 @@ WRONG_TYPES: dict[str, list[bytes]] = {
         b'program = "pvm"\nduration_s = 5\n[[start]]\ncommand = 1\n',
     ],
     "lab": [b'{"port": 3}', b"[1, 2]", b'{"time_scale": "fast"}'],
+    "sweep": [
+        b'[grid]\nrobots = "many"\n',
+        b"[[grid]]\nrobots = [1]\n",
+        b"[study]\nalgorithm = 5\n[grid]\nrobots = [5]\n",
+        b"points = 3\n",
+        b"[grid]\nworld.comms = [1]\n",
+    ],
 }
 for field in ("homography", "image_size", "layout", "corner_tags_used", "camera_centre_mm"):
     data = json.loads(VALID["calibration"])
@@ -509,6 +531,10 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
         return argv_for_trial(name, path, root, out), "--out"
     if command[0] == "calibrate" and command[1] in ("roster", "motors", "distance"):
         return argv_for_calibrate(command, name, path, root, out), "LAB"
+    if command == ("panel",):
+        return argv_for_panel(name, path, root, out), "--out"
+    if command == ("sweep",):
+        return ["sweep", str(path), "--out", out], "--out"
     if command[0] == "programs":  # the program's image is missing: listing it stops there
         return [*command, *(["walk"] if command[1] == "show" else []), name, str(path)], "walk"
     if command == ("calibrate", "arena"):
@@ -548,6 +574,20 @@ def argv_for_trial(name: str, path: Path, root: Path, out: str) -> list[str]:
         return [*argv, "--backend", "sim", *([name, str(path)] if name == "--programs" else [])]
     if name == "--lab":
         return [*argv, "--backend", "virtual", "--lab", str(path)]
+    others = {"--calibration": root / "calibration.json", "--roster": root / "roster.toml"}
+    others[name] = path
+    argv += ["--backend", "real", "--camera", str(root / "no-cam")]
+    return argv + [str(x) for item in others.items() for x in item]
+
+
+def argv_for_panel(name: str, path: Path, root: Path, out: str) -> list[str]:
+    """``panel`` reading ``path`` as ``name``; its trials' folder is in the way, so it stops
+    there, before it opens a backend or serves."""
+    argv = ["panel", "--out", out]
+    if name == "--lab":
+        return [*argv, "--lab", str(path)]
+    if name in ("--programs", "--spec"):
+        return [*argv, "--backend", "sim", name, str(path)]
     others = {"--calibration": root / "calibration.json", "--roster": root / "roster.toml"}
     others[name] = path
     argv += ["--backend", "real", "--camera", str(root / "no-cam")]
