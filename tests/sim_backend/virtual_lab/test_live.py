@@ -82,7 +82,10 @@ def test_an_uploaded_program_runs_pause_stops_it_and_run_resumes(tmp_path):
         assert (moved(paused, lab.poses()) == 0.0).all()
         link.broadcast(command(MessageType.RUN), 0.5)
         lab.clock.sleep(3.0)
-        assert changed(paused, lab.poses()).all()
+        with lab.lock:
+            declared = lab.live.success()
+        done = np.zeros(8, bool) if declared is None else declared[0]
+        assert (changed(paused, lab.poses()) | done).all()  # a robot at the light may stay
         assert all(robot.setup_runs == 1 for robot in lab.robots)  # resumed, not restarted
 
 
