@@ -35,7 +35,7 @@ from sim_backend.virtual_lab.states import SLEEPING
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from station.backend import Backend, BackendError, Observation, UploadResult
 from station.tracking import arena_from_image
-from vision_tracker.arena import ArenaLayout
+from vision_tracker.arena import ArenaCalibration, ArenaLayout
 from vision_tracker.frames import Frame
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
@@ -312,16 +312,7 @@ class _TrackedView:
             camera or CameraModel(), scene=scene, imaging=imaging, seed=world.seed
         )
         self.tags = np.arange(n, dtype=np.int64)
-        empty = CameraScene(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
-        layout = ArenaLayout(
-            corner_tags=scene.corner_tag_positions(), corner_tag_size_mm=scene.corner_tag_size_mm
-        )
-        calibration = arena_from_image(
-            self.camera.render(empty),
-            layout=layout,
-            camera_height_mm=self.camera.camera.height_mm,
-            tag_height_mm=scene.tag_height_mm,
-        )
+        calibration = cleared_arena_calibration(self.camera)
         self.uids = backend._uid_array
         roster = Roster.from_tags(self.tags.tolist(), self.uids.tolist())
         self.pipeline = TrackingPipeline(calibration, roster)
@@ -339,6 +330,22 @@ class _TrackedView:
             tracked=True,
             **{name: value[rows] for name, value in extras.items()},
         )
+
+
+def cleared_arena_calibration(camera: VirtualCamera) -> ArenaCalibration:
+    """The arena calibrated from the virtual camera's view of the arena with no robot on it
+    (as a lab calibrates before placing its robots: no tag covered)."""
+    scene = camera.scene
+    empty = CameraScene(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
+    layout = ArenaLayout(
+        corner_tags=scene.corner_tag_positions(), corner_tag_size_mm=scene.corner_tag_size_mm
+    )
+    return arena_from_image(
+        camera.render(empty),
+        layout=layout,
+        camera_height_mm=camera.camera.height_mm,
+        tag_height_mm=scene.tag_height_mm,
+    )
 
 
 def _rows_of(uids: np.ndarray, wanted: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@ their uids, as labs label them. ``lab.describe()`` is what a lab user would know
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -33,7 +34,7 @@ from .live_camera import LiveCamera
 from .ohc import VirtualOHC
 from .robot import VirtualRobot
 from .stream import FramePublisher, MjpegServer
-from .truths import PhysicalTruths, draw_truths
+from .truths import PhysicalTruths, draw_truths, impaired
 
 FIRST_CORNER_TAG = min(CORNER_TAG_IDS)  # robots are tagged below the corner tags' ids
 
@@ -48,7 +49,9 @@ class LiveLabConfig(VirtualLabConfig):
     ``seed`` seeds everything: the OHC's losses and factory data, the truths, the placement
     (it replaces ``world.seed``) and the robots' noise. ``poses`` (robots, 3: x_mm, y_mm,
     theta_rad) places the robots explicitly, else ``world.formation`` does (random without
-    overlap by default). ``truths = False`` gives the plain configured world.
+    overlap by default). ``truths = False`` gives the plain configured world. ``faults``
+    injects faults into robots' motors (their truths, or the plain world's motor profiles):
+    ``{uid: 0.0}`` a robot that never moves, ``{uid: 0.5}`` one at half speed.
     """
 
     model_config = VirtualLabConfig.model_config | {"title": "live virtual lab options"}
@@ -58,6 +61,11 @@ class LiveLabConfig(VirtualLabConfig):
     world: WorldConfig = Field(default_factory=_physical_world, description="arena, light, ...")
     poses: tuple[tuple[float, float, float], ...] | None = Field(None, description="placement")
     truths: bool = Field(True, description="draw hidden per-robot truths")
+    faults: dict[int, float] = Field(
+        default_factory=dict,
+        description="uid -> share of its straight speed and pivot rates its motors still give "
+        "(0: dead motors, 0.5: half speed); hidden like every truth",
+    )
     programs: tuple[str, ...] = Field((), description="extra program files or folders")
     camera: bool = Field(True, description="film the world")
     camera_fps: float = Field(10.0, gt=0, le=TICKS_PER_SECOND, description="lab frames per s")
@@ -69,6 +77,12 @@ class LiveLabConfig(VirtualLabConfig):
     def _check_live(self) -> LiveLabConfig:
         if self.poses is not None and len(self.poses) != self.robots:
             raise ValueError(f"poses: {len(self.poses)} given for {self.robots} robots")
+        unknown = sorted(set(self.faults) - set(self.uid_list()))
+        if unknown:
+            raise ValueError(f"faults: no robot has uid(s) {unknown}")
+        bad = {uid: share for uid, share in self.faults.items() if not 0 <= share <= 2}
+        if bad:
+            raise ValueError(f"faults: each share must be 0..2, got {bad}")
         if self.camera and max(self.uid_list()) >= FIRST_CORNER_TAG:
             raise ValueError(
                 f"uids: robots are tagged with their uids, which must be below {FIRST_CORNER_TAG}"
@@ -108,11 +122,16 @@ class VirtualLab:
 
     def _start(self, config: LiveLabConfig) -> None:
         uids = config.uid_list()
+        faulty = np.array([uids.index(uid) for uid in config.faults], dtype=np.int64)
+        shares = np.array(list(config.faults.values()), dtype=float)
         with self._ohc.lock:
             swarm = self._ohc.swarm
             self.truths: PhysicalTruths | None = (
                 draw_truths(swarm.motor_values, config.seed) if config.truths else None
             )
+            if self.truths is not None:
+                table = impaired(self.truths.motor_table, faulty, shares)
+                self.truths = dataclasses.replace(self.truths, motor_table=table)
             self.live = LiveWorld(
                 config.world.model_copy(update={"seed": config.seed}),
                 uids,
@@ -122,6 +141,9 @@ class VirtualLab:
                 seed=config.seed,
                 swarm=swarm,
             )
+            if self.truths is None:
+                profiles = self.live.world.profiles
+                profiles[0] = impaired(profiles[0], faulty, shares)
         self._ohc.attach(self.live)
         arena = config.world.arena
         self.scene = ArenaScene(width_mm=arena.width_mm, height_mm=arena.height_mm)

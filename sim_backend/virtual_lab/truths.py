@@ -1,7 +1,8 @@
 """Hidden per-robot truths of the virtual lab's "physical" robots, drawn from a seed.
 
 What makes each virtual robot its own: how its motors respond (offsets, slopes, per-side
-pivot rates, straight speed, heading drift; one or two weak robots), how its light sensor
+pivot rates, straight speed, heading drift; one or two weak robots; faults a test injects,
+``impaired``), how its light sensor
 reads (gain, offset, noise), how it hears IR (reception falling off with distance, the bias
 and scale of its distance estimates) and its battery level. The station never reads them;
 tests may.
@@ -115,6 +116,16 @@ def draw_truths(factory_motors: np.ndarray, seed: int) -> PhysicalTruths:
         distance_bias_mm=rng.normal(0.0, 3.0, n),
         battery_adc=rng.integers(600, 717, n).astype(np.int16),
     )
+
+
+def impaired(table: np.ndarray, rows: np.ndarray, shares: np.ndarray) -> np.ndarray:
+    """A copy of the motor table (robots, 8) whose robots ``rows`` keep only ``shares`` of their
+    straight speed and pivot rates: an injected fault (0: dead motors, 0.5: half speed)."""
+    out = np.array(table, dtype=float)
+    rows = np.asarray(rows, dtype=np.int64)
+    for column in (TURN_L, TURN_R, SPEED):
+        out[rows, column] *= np.asarray(shares, dtype=float)
+    return out
 
 
 def _spread(rng: np.random.Generator, n: int) -> np.ndarray:

@@ -93,44 +93,33 @@ def pile_positions(
     radius = diameter * math.sqrt(robots) * 0.55
     angle = rng.uniform(0, 2 * math.pi, robots)
     dist = radius * np.sqrt(rng.uniform(0, 1, robots))
-    x, y = dist * np.cos(angle), dist * np.sin(angle)
+    xy = np.column_stack([dist * np.cos(angle), dist * np.sin(angle)])
+    return settle_positions(xy, arena, diameter, f"a pile of {robots} robots")
+
+
+def settle_positions(
+    xy: np.ndarray, arena: ArenaConfig, diameter: float, what: str = "the robots"
+) -> np.ndarray:
+    """Centres (robots, 2) pushed inside the walls and apart until no two bodies overlap, each
+    moved as little as contacts move it (poses measured by a camera overlap by its error)."""
+    xy = np.asarray(xy, dtype=float)
+    x, y = xy[:, 0].copy(), xy[:, 1].copy()
+    robots = x.size
     moving = np.ones(robots, np.int8)
     shape = GridShape.for_arena(arena.width_mm, arena.height_mm, diameter * 1.5)
     cell_of = np.empty(robots, np.int64)
     start = np.empty(shape.cols * shape.rows + 1, np.int64)
     order = np.empty(robots, np.int64)
+    half_w, half_h = arena.width_mm / 2, arena.height_mm / 2
     for _ in range(500):
-        build_grid(
-            x,
-            y,
-            arena.width_mm / 2,
-            arena.height_mm / 2,
-            shape.cell_mm,
-            shape.cols,
-            shape.rows,
-            cell_of,
-            start,
-            order,
-        )
+        build_grid(x, y, half_w, half_h, shape.cell_mm, shape.cols, shape.rows, cell_of, start, order)  # fmt: skip
         resolve_contacts(
-            x,
-            y,
-            moving,
-            diameter,
-            1.0,
-            arena.width_mm / 2,
-            arena.height_mm / 2,
-            4,
-            True,
-            shape.cols,
-            shape.rows,
-            cell_of,
-            start,
-            order,
-        )
+            x, y, moving, diameter, 1.0, half_w, half_h, 4, True, shape.cols, shape.rows,
+            cell_of, start, order,
+        )  # fmt: skip
         if max_overlap(x, y, diameter) <= 1e-6:
             return np.column_stack([x, y])
-    raise FormationError(f"cannot settle a pile of {robots} robots in the arena")
+    raise FormationError(f"cannot settle {what} in the arena without overlap")
 
 
 def initial_poses(

@@ -2,7 +2,8 @@
 
 ``World(config, runs)`` draws every run's poses, motor profiles and message phases from the
 run's own generator (seeded by config.seed and the global run index, so chunks of runs are
-independent); ``World(config, poses=...)`` starts from explicit poses (e.g. the camera's).
+independent); ``World(config, poses=..., uids=...)`` starts from explicit poses (e.g. the
+camera's) with the robots' own kilo_uids.
 ``attach(controller)`` resets the program; ``step()`` advances one tick, ``run(ticks)`` many
 (compiled end to end for the built-in controllers). ``state()`` is a frozen snapshot.
 """
@@ -66,6 +67,18 @@ def load_light_field(config: WorldConfig, function: Callable | None = None) -> L
     return LightField(kind=config.light.field, arena_mm=arena)
 
 
+def _robot_uids(uids: np.ndarray | None, robots: int) -> np.ndarray:
+    """The robots' uids as int32 (robots,): 0..robots-1 by default, else distinct 16-bit ones."""
+    if uids is None:
+        return np.arange(robots, dtype=np.int32)
+    array = np.asarray(uids)
+    if array.shape != (robots,) or len(np.unique(array)) != robots:
+        raise WorldRunError(f"uids: {robots} distinct uids needed, got {array.tolist()}")
+    if array.min() < 0 or array.max() > 0xFFFF:
+        raise WorldRunError(f"uids: each must be 0..65535, got {array.tolist()}")
+    return array.astype(np.int32)
+
+
 class World:
     """A vectorised Kilobot world of ``runs`` independent runs of ``config.robots`` robots."""
 
@@ -77,7 +90,9 @@ class World:
         first_run: int = 0,
         poses: np.ndarray | None = None,
         field: LightField | None = None,
+        uids: np.ndarray | None = None,
     ) -> None:
+        """``uids``: the robots' kilo_uids (robots,), the same in every run (default 0..n-1)."""
         self.config = config
         n = config.robots
         self.runs, self.robots, self.first_run = runs, n, first_run
@@ -103,7 +118,7 @@ class World:
         self.phase = np.stack([g.integers(0, period, n) for g in rngs]).astype(np.int64)
         self.program_rngs = tuple(rngs)
         self.rng = kernel_states(config.seed, first_run, runs)
-        self.uid = np.broadcast_to(np.arange(n, dtype=np.int32), (runs, n)).copy()
+        self.uid = np.broadcast_to(_robot_uids(uids, n), (runs, n)).copy()
         self.tick = 0
         self._allocate(profiles.pivot_radius_mm, profiles.leg_angle_rad)
         self.controller: Controller | None = None

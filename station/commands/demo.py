@@ -1,32 +1,166 @@
-"""``kilostation demo``: the main job on the embedded default (until the station demo exists,
-the full-size particle study)."""
+"""``kilostation demo``: the main job on the embedded default, a matched trial on a virtual lab.
+
+A virtual lab of 30 robots starts in this process (its OHC on a pty, its camera served as an
+HTTP MJPEG stream); the station calibrates the arena from the camera's view of the cleared
+arena, uploads CS-CPVM through the pty, runs the thesis's parabolic-well trial on the lab's
+robots (RUN, tracking, pause), closes the lab, simulates the same trial 50 times from the
+robots' first tracked poses and compares the two (``trial match``'s outputs). The lab's robots
+differ robot to robot as real ones do (hidden truths: motors, sensors, one or two weak
+robots); the simulator assumes the Kilobot preset. The particle study of the thesis is
+``kilostation pso-study``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+from station.options import MAX_LAB_ROBOTS, integer, positive_seconds, seed, time_scale
+
+DEMO_PROGRAM = "cs-cpvm"
+DEMO_ROBOTS = 30
+DEMO_DURATION_S = 500.0  # the thesis's trial on the parabolic well
+DEMO_RUNS = 50
+DEMO_TIME_SCALE = 10.0  # a 500 s trial in under a minute of wall time on two cores
+DEMO_SEED = 1
+# At time scales of 10-20 a loaded machine can hold up the virtual OHC's reader, and the pty
+# keeps no timing: packets that arrive together while a boot page is being written are lost.
+# Four passes with a wider gap than the hardware's 130 ms leave every robot a whole image.
+DEMO_UPLOAD_PASSES = 4
+DEMO_UPLOAD_GAP_S = 0.25
+demo_robots = integer(2, MAX_LAB_ROBOTS)
+demo_runs = integer(2, what="a number of simulated runs")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``demo`` subcommand."""
     parser = subparsers.add_parser(
         "demo",
-        help="run the main job: the full-size particle study of the thesis",
-        description="Runs the thesis's full particle study (every function, noise level and "
-        "both algorithms, 100 runs each, arena setting) and says where its outputs are.",
+        help="run the main job: a matched trial of 30 robots on a virtual lab",
+        description=(
+            "Starts a virtual lab of 30 robots (OHC on a pty, camera over HTTP), uploads "
+            "CS-CPVM through the pty, runs the parabolic-well trial on it (500 lab s, "
+            f"{DEMO_TIME_SCALE:g}x real time), simulates the same trial 50 times from the "
+            "robots' first tracked poses and compares them: OUT/match.json, OUT/report.md "
+            "with OUT/figures, OUT/match.rrd (open it with rerun), OUT/real and OUT/ensemble. "
+            "Prints the headline (agree or disagree) and why. The options make a smaller demo."
+        ),
     )
     parser.add_argument(
         "--out",
         type=Path,
         default=Path("demo-output"),
-        help="output folder (the study goes to OUT/pso-study; its files there are replaced)",
+        help="output folder (its match files are replaced)",
     )
+    parser.add_argument(
+        "--robots", type=demo_robots, default=DEMO_ROBOTS, help=f"robots ({DEMO_ROBOTS})"
+    )
+    parser.add_argument(
+        "--duration",
+        type=positive_seconds,
+        default=DEMO_DURATION_S,
+        help=f"lab seconds of the trial ({DEMO_DURATION_S:g})",
+    )
+    parser.add_argument(
+        "--runs", type=demo_runs, default=DEMO_RUNS, help=f"simulated runs ({DEMO_RUNS})"
+    )
+    parser.add_argument(
+        "--time-scale",
+        type=time_scale,
+        default=DEMO_TIME_SCALE,
+        help=f"lab seconds per wall second ({DEMO_TIME_SCALE:g})",
+    )
+    parser.add_argument("--seed", type=seed, default=DEMO_SEED, help=f"seed ({DEMO_SEED})")
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the full particle study into ``--out``/pso-study."""
-    from sim_backend.pso.config import StudyConfig
-    from station.commands.pso_study import run_study_to
+    """The demo: a lab, a real run on it, the ensemble, the comparison, the summary."""
+    import time
 
-    return run_study_to(StudyConfig(), args.out / "pso-study")
+    from station.outputs import prepare_output_dir
+    from station.trials.match import clear_match_files
+
+    out = prepare_output_dir(args.out, "--out")
+    clear_match_files(out)
+    started = time.monotonic()
+    print(
+        f"demo: a virtual lab of {args.robots} robots at {args.time_scale:g}x real time; "
+        f"{DEMO_PROGRAM} on the parabolic well for {args.duration:g} lab s, then "
+        f"{args.runs} simulated runs of the same trial",
+        flush=True,
+    )
+    status = matched_lab_trial(
+        lab_config(args.robots, args.time_scale, args.seed),
+        demo_spec(args.robots, args.duration, args.seed),
+        out,
+        args.runs,
+        what="demo",
+    )
+    if status == 0:
+        print(f"demo: done in {time.monotonic() - started:.0f} s; the files are in {out}")
+    return status
+
+
+def demo_spec(robots: int, duration_s: float, seed: int):
+    """The thesis's trial: CS-CPVM, the parabolic well, the simulator's Kilobot preset."""
+    from station.trials.spec import trial_spec_from_dict
+
+    return trial_spec_from_dict(
+        {
+            "program": DEMO_PROGRAM,
+            "duration_s": duration_s,
+            "sample_hz": 10,
+            "seed": seed,
+            "robots": {"count": robots},
+            "field": {"kind": "parabolic"},
+            "sim": {"motion_preset": "kilobot"},
+        },
+        source="the demo's trial",
+    )
+
+
+def lab_config(robots: int, scale: float, seed: int, **options):
+    """The demo's lab: physical robots (hidden truths) on the parabolic well, placed at random."""
+    from sim_backend.virtual_lab.lab import LiveLabConfig
+
+    return LiveLabConfig(robots=robots, time_scale=scale, seed=seed, **options)
+
+
+def matched_lab_trial(config, spec, out: Path, runs: int, what: str = "demo") -> int:
+    """A lab of ``config`` in this process, the real run of ``spec`` on it through its pty and
+    camera stream (the arena calibrated from its cleared view), the lab closed, then the match
+    of ``runs`` simulated runs into ``out``; the exit status."""
+    from ohc_protocol.upload import UploadConfig
+    from sim_backend.programs import load_registry
+    from sim_backend.virtual_lab.camera import ArenaScene, VirtualCamera
+    from sim_backend.virtual_lab.lab import VirtualLab
+    from station.commands.trial_match import finish_match, real_run
+    from station.interrupts import EXIT_INTERRUPTED
+    from station.real_backend import VirtualBackend
+    from station.sim_backend import cleared_arena_calibration
+
+    registry = load_registry()
+    arena = config.world.arena
+    camera = VirtualCamera(
+        config.camera_model,
+        scene=ArenaScene(width_mm=arena.width_mm, height_mm=arena.height_mm),
+        imaging=config.imaging,
+        seed=config.seed,
+    )
+    calibration = cleared_arena_calibration(camera)
+    upload = UploadConfig(passes=DEMO_UPLOAD_PASSES, packet_gap_s=DEMO_UPLOAD_GAP_S)
+    with VirtualLab(config, registry) as lab:
+        print(f"{what}: the lab's OHC is on {lab.port}, its camera at {lab.camera_url}", flush=True)
+        backend = VirtualBackend(
+            lab.lab_file(),
+            calibration=calibration,
+            registry=registry,
+            upload_config=upload,
+            notify=lambda text: print(f"{what}: {text}", file=sys.stderr),
+        )
+        real = real_run(backend, spec, out, registry, what)
+    if real is None:
+        return EXIT_INTERRUPTED
+    return finish_match(spec, real, out, runs, registry, 0.0, what)

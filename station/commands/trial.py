@@ -1,4 +1,5 @@
-"""``kilostation trial run``: one trial from a spec on the sim, virtual or real backend."""
+"""``kilostation trial run``: one trial from a spec on the sim, virtual or real backend
+(``trial match`` is in ``trial_match.py``)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from station.commands.trial_match import register_match
 from station.options import non_negative_int, time_scale
 
 BACKEND_NAMES = ("sim", "virtual", "real")
@@ -15,8 +17,9 @@ def register(subparsers) -> None:
     """Add the ``trial`` subcommand and its ``run`` action."""
     parser = subparsers.add_parser(
         "trial",
-        help="trials from a spec on any backend",
-        description="Trials from a trial spec (TOML) on the sim, virtual or real backend.",
+        help="trials from a spec on any backend, and matched real and simulated trials",
+        description="Trials from a trial spec (TOML) on the sim, virtual or real backend; "
+        "a real trial matched against simulated runs of it.",
     )
     actions = parser.add_subparsers(
         dest="trial_action", metavar="ACTION", required=True, parser_class=type(parser)
@@ -72,6 +75,7 @@ def register(subparsers) -> None:
         "--run", type=non_negative_int, default=0, help="run number written to every row"
     )
     run_parser.set_defaults(handler=run)
+    register_match(actions)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -105,7 +109,9 @@ def run(args: argparse.Namespace) -> int:
     return report(result, "trial run")
 
 
-def run_with_progress(backend, spec, out: Path, registry, run: int, what: str):
+def run_with_progress(
+    backend, spec, out: Path, registry, run: int, what: str, poses_at_run: bool = False
+):
     """``run_trial`` with a progress bar in lab seconds; the first Ctrl-C stops it cleanly."""
     import signal
 
@@ -125,7 +131,7 @@ def run_with_progress(backend, spec, out: Path, registry, run: int, what: str):
     ):
 
         def progress(t_s: float) -> None:
-            bar.update(round(min(t_s, spec.duration_s) - bar.n, 1))
+            bar.update(round(min(max(t_s, 0.0), spec.duration_s) - bar.n, 1))
 
         return run_trial(
             backend,
@@ -135,6 +141,7 @@ def run_with_progress(backend, spec, out: Path, registry, run: int, what: str):
             run=run,
             stop=request,
             progress=progress,
+            poses_at_run=poses_at_run,
         )
 
 

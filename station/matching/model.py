@@ -21,28 +21,49 @@ def _effect(value: np.ndarray, offset: np.ndarray, slope: np.ndarray) -> np.ndar
     return np.where((value > 0) & (e >= motion.BAND_LOW) & (e <= motion.BAND_HIGH), e, 0.0)
 
 
+def _rates(table: np.ndarray, cal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Straight speeds (..., robots) in mm/s and (left, right) pivot rates (..., robots, 2) in
+    deg/s from motor profiles (..., robots, 8) and calibration values (..., robots, 4)."""
+    left = _effect(
+        cal[..., motion.CAL_STRAIGHT_LEFT], table[..., motion.OFF_L], table[..., motion.SLOPE_L]
+    )
+    right = _effect(
+        cal[..., motion.CAL_STRAIGHT_RIGHT], table[..., motion.OFF_R], table[..., motion.SLOPE_R]
+    )
+    straight = np.where((left > 0) & (right > 0), 0.5 * (left + right), 0.0)
+    speed = table[..., motion.SPEED] * straight * TICKS_PER_SECOND
+    turn_left = table[..., motion.TURN_L] * _effect(
+        cal[..., motion.CAL_TURN_LEFT], table[..., motion.OFF_L], table[..., motion.SLOPE_L]
+    )
+    turn_right = table[..., motion.TURN_R] * _effect(
+        cal[..., motion.CAL_TURN_RIGHT], table[..., motion.OFF_R], table[..., motion.SLOPE_R]
+    )
+    pivots = np.degrees(np.stack([turn_left, turn_right], axis=-1)) * TICKS_PER_SECOND
+    return speed, pivots
+
+
+def _by_uid(
+    uid: np.ndarray, speed: np.ndarray, pivots: np.ndarray
+) -> tuple[dict[int, float], dict[int, tuple[float, float]]]:
+    uids = uid.tolist()
+    return (
+        dict(zip(uids, speed.tolist(), strict=True)),
+        dict(zip(uids, map(tuple, pivots.tolist()), strict=True)),
+    )
+
+
 def assumed_rates(
     world: World, run: int = 0
 ) -> tuple[dict[int, float], dict[int, tuple[float, float]]]:
     """Per uid, one run's straight speed (mm/s) and its (left, right) pivot rates (deg/s)."""
-    table, cal = world.profiles[run], world.calibration[run].astype(float)
-    left = _effect(
-        cal[:, motion.CAL_STRAIGHT_LEFT], table[:, motion.OFF_L], table[:, motion.SLOPE_L]
-    )
-    right = _effect(
-        cal[:, motion.CAL_STRAIGHT_RIGHT], table[:, motion.OFF_R], table[:, motion.SLOPE_R]
-    )
-    straight = np.where((left > 0) & (right > 0), 0.5 * (left + right), 0.0)
-    speed = table[:, motion.SPEED] * straight * TICKS_PER_SECOND
-    turn_left = table[:, motion.TURN_L] * _effect(
-        cal[:, motion.CAL_TURN_LEFT], table[:, motion.OFF_L], table[:, motion.SLOPE_L]
-    )
-    turn_right = table[:, motion.TURN_R] * _effect(
-        cal[:, motion.CAL_TURN_RIGHT], table[:, motion.OFF_R], table[:, motion.SLOPE_R]
-    )
-    pivots = np.degrees(np.column_stack([turn_left, turn_right])) * TICKS_PER_SECOND
-    uid = world.uid[run].tolist()
-    return (
-        dict(zip(uid, speed.tolist(), strict=True)),
-        dict(zip(uid, map(tuple, pivots.tolist()), strict=True)),
-    )
+    speed, pivots = _rates(world.profiles[run], world.calibration[run].astype(float))
+    return _by_uid(world.uid[run], speed, pivots)
+
+
+def ensemble_rates(
+    world: World,
+) -> tuple[dict[int, float], dict[int, tuple[float, float]]]:
+    """Per uid, the median over a world's runs of ``assumed_rates``: what the simulator assumed
+    for each robot when its runs draw the robot's motors afresh (a preset with spread)."""
+    speed, pivots = _rates(world.profiles, world.calibration.astype(float))
+    return _by_uid(world.uid[0], np.median(speed, axis=0), np.median(pivots, axis=0))

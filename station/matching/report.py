@@ -28,6 +28,8 @@
 - ``final_positions``: uids, real_mm ([x, y] per uid), wasserstein_mm (the real run's mean
   W1 to the simulated runs), baseline_mm (each simulated run's), baseline_median_mm, p_value.
 - ``files``: the names of the other outputs, relative to match.json.
+- ``trial``: what the caller says about the trial that was matched (``trial match``: the
+  program, the ensemble's runs, start and motion model, where the runs are kept); {} if none.
 Series hold at most ``settings.series_points`` evenly strided grid samples.
 """
 
@@ -35,8 +37,10 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -82,7 +86,9 @@ def _records(uid: np.ndarray, **columns: np.ndarray) -> list[dict]:
     return [{"uid": row[0], **dict(zip(names, row[1:], strict=True))} for row in table]
 
 
-def result_dict(result: MatchResult, files: dict[str, str] | None = None) -> dict:
+def result_dict(
+    result: MatchResult, files: dict[str, str] | None = None, trial: Mapping[str, Any] | None = None
+) -> dict:
     """Every number of a comparison under the documented keys (module docstring)."""
     a, env, mot, sw = result.aligned, result.envelope, result.motion, result.swarm
     rows = thinned(len(a.t_s), result.settings.series_points)
@@ -188,6 +194,7 @@ def result_dict(result: MatchResult, files: dict[str, str] | None = None) -> dic
             "p_value": final.test.p_value,
         },
         "files": files or {},
+        "trial": dict(trial or {}),
     }
     return plain(data)
 
@@ -255,7 +262,9 @@ def _num(value: float, digits: int = 1) -> str:
     return "n/a" if not np.isfinite(value) else f"{value:.{digits}f}"
 
 
-def report_markdown(result: MatchResult, figures: dict[str, str]) -> str:
+def report_markdown(
+    result: MatchResult, figures: dict[str, str], trial: Mapping[str, Any] | None = None
+) -> str:
     """report.md: the summary, the checks, the swarm's figures and the per-robot table."""
     a, sw = result.aligned, result.swarm
     succ = sw.successes
@@ -306,6 +315,8 @@ def report_markdown(result: MatchResult, figures: dict[str, str]) -> str:
     for name, file in figures.items():
         lines += [f"## {titles.get(name, name)}", "", f"![{name}]({file})", ""]
     lines += ["## Robots", "", *_robot_table(result), ""]
+    if trial:
+        lines += ["## Trial", "", *(f"- {key}: {value}" for key, value in trial.items()), ""]
     return "\n".join(lines)
 
 
@@ -315,8 +326,10 @@ def write_outputs(
     *,
     recording: bool = True,
     recording_id: str = "match",
+    trial: Mapping[str, Any] | None = None,
 ) -> MatchFiles:
-    """Write match.json, report.md, figures/*.png and (unless told not to) match.rrd."""
+    """Write match.json, report.md, figures/*.png and (unless told not to) match.rrd;
+    ``trial`` (plain values) goes into match.json and report.md as said of the trial."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures = write_figures(result, out / "figures")
@@ -326,7 +339,7 @@ def write_outputs(
     if rrd is not None:
         files["recording"] = rrd.name
     json_path = out / "match.json"
-    json_path.write_text(json.dumps(result_dict(result, files), indent=1, allow_nan=False))
+    json_path.write_text(json.dumps(result_dict(result, files, trial), indent=1, allow_nan=False))
     report = out / "report.md"
-    report.write_text(report_markdown(result, relative))
+    report.write_text(report_markdown(result, relative, trial))
     return MatchFiles(json=json_path, report=report, figures=figures, recording=rrd)

@@ -86,3 +86,16 @@ def minimum_distance(field: LightField) -> MinimumDistance:
         (1 - cells).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE
     )
     return MinimumDistance(field.arena_mm, None, distance.astype(np.float64) * MAP_CELL_MM)
+
+
+def minimum_point(field: LightField) -> tuple[float, float]:
+    """The field's global minimum as one point (mm): the arena's centre for the built-in
+    fields, the centroid of a light map's lowest pixels."""
+    if field.kind != "image" or field.function is not None:
+        return (0.0, 0.0)
+    rows, cols = np.nonzero(field.image == field.image.min())
+    height_px, width_px = field.image.shape
+    width, height = field.arena_mm
+    x = (cols.mean() + 0.5) / width_px * width - width / 2
+    y = height / 2 - (rows.mean() + 0.5) / height_px * height
+    return (float(x), float(y))

@@ -84,12 +84,15 @@ def run_trial(
     run: int = 0,
     stop: Callable[[], bool] | None = None,
     progress: Callable[[float], None] | None = None,
+    poses_at_run: bool = False,
 ) -> TrialResult:
     """Run ``spec`` on ``backend``, writing into ``out_dir``; see the module docstring.
 
     ``stop()`` is polled after the upload, every start command and every sample (true: end
     the trial as Ctrl-C would);
-    ``progress(t_s)`` gets the trial time of every sample.
+    ``progress(t_s)`` gets the trial time of every sample. ``poses_at_run``: also record one
+    sample just before the first start command (t_s <= 0: where the robots were at RUN,
+    where a matched simulation starts them).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -107,7 +110,10 @@ def run_trial(
     ) as stream:
         recorder = _Recorder(stream, root, field_background(field), spec, uids)
         try:
-            _drive(backend, spec, program, uids, state, writer, recorder, success, stop, progress)
+            _drive(
+                backend, spec, program, uids, state, writer, recorder, success, stop, progress,
+                poses_at_run,
+            )  # fmt: skip
         except KeyboardInterrupt:
             state.interrupted = True
             state.error = f"interrupted (Ctrl-C) during {state.phase}"
@@ -161,21 +167,17 @@ def check_trial_inputs(spec: TrialSpec, registry: ProgramRegistry) -> None:
         Roster.load(spec.robots.roster)
 
 
-def _drive(backend, spec, program, uids, state, writer, recorder, success, stop, progress) -> None:
+def _drive(
+    backend, spec, program, uids, state, writer, recorder, success, stop, progress, poses_at_run
+) -> None:
     """Upload, start, observe, end: the trial proper."""
     if spec.upload:
         state.phase = "the upload"
         state.upload = backend.upload(program)
         _check_stop(stop)
-    state.phase = "the start commands"
-    state.t0 = backend.clock.now()
-    for step in spec.start:
-        backend.command(step.command, step.duration_s)
-        _check_stop(stop)
-    state.phase = "the observation"
-    remaining = max(0.0, spec.duration_s - (backend.clock.now() - state.t0))
     wanted = np.asarray(uids, dtype=np.int64)
-    for batch in backend.observe(remaining, every_s=spec.sample_interval_s):
+
+    def take(batch: PoseBatch) -> None:
         batch = _only(batch, wanted)
         state.t_s = batch.t_s - state.t0
         state.last = batch
@@ -185,11 +187,38 @@ def _drive(backend, spec, program, uids, state, writer, recorder, success, stop,
         if progress is not None:
             progress(state.t_s)
         _check_stop(stop)
+
+    before = None
+    if poses_at_run:
+        state.phase = "the poses at RUN"
+        before = _next_batch(backend, spec)
+    state.phase = "the start commands"
+    state.t0 = backend.clock.now()
+    if before is not None:
+        take(before)
+    for step in spec.start:
+        backend.command(step.command, step.duration_s)
+        _check_stop(stop)
+    state.phase = "the observation"
+    remaining = max(0.0, spec.duration_s - (backend.clock.now() - state.t0))
+    for batch in backend.observe(remaining, every_s=spec.sample_interval_s):
+        take(batch)
     state.phase = "the end commands"
     for step in spec.end:
         backend.command(step.command, step.duration_s)
     backend.stop_broadcast()
     state.phase = "the end"
+
+
+def _next_batch(backend: Backend, spec: TrialSpec) -> PoseBatch:
+    """The next pose batch the backend makes (within a few sample intervals)."""
+    observation = backend.observe(max(1.0, 5 * spec.sample_interval_s))
+    try:
+        for batch in observation:
+            return batch
+    finally:
+        observation.close()
+    raise TrialError(f"the {backend.name} backend gave no poses before RUN")
 
 
 def _check_stop(stop: Callable[[], bool] | None) -> None:

@@ -1,6 +1,7 @@
 """The live virtual lab through its real pty: pyserial and the OHC link drive robots in a world."""
 
 import contextlib
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -245,3 +246,30 @@ def test_bad_options_name_the_option():
         LiveLabConfig(robots=2, poses=((0.0, 0.0, 0.0),))
     with pytest.raises(ValueError, match="time_scale"):
         LiveLabConfig(time_scale=0)
+
+
+@pytest.mark.parametrize("truths", [True, False], ids=["physical", "plain world"])
+def test_an_injected_fault_stops_or_slows_that_robot_and_no_other(truths):
+    faults = {3: 0.0, 5: 0.5}  # dead motors, half speed
+    drives = {}
+    for label, injected in (("sound", {}), ("faulty", faults)):
+        with running_lab(world=SPREAD_OUT, truths=truths, faults=injected) as (lab, link):
+            table = lab.truths.motor_table if truths else lab.live.world.profiles[0]
+            straight = common_value(SimpleNamespace(motor_table=table))
+            link.broadcast(calib_straight(straight, straight).to_message(), 0.3)
+            start = lab.poses()
+            lab.clock.sleep(2.0)
+            drives[label] = moved(start, lab.poses())
+    sound, faulty = drives["sound"], drives["faulty"]
+    assert sound.min() > 3.0, sound
+    assert faulty[2] < 0.1  # uid 3 (row 2) never moves
+    assert faulty[4] == pytest.approx(0.5 * sound[4], rel=0.15)  # uid 5 at half speed
+    others = [row for row in range(8) if row not in (2, 4)]
+    assert np.allclose(faulty[others], sound[others], rtol=0.1)
+
+
+def test_faults_name_robots_the_lab_has_and_a_share_it_can_take():
+    with pytest.raises(ValueError, match=r"faults: no robot has uid\(s\) \[9\]"):
+        LiveLabConfig(robots=8, faults={9: 0.0})
+    with pytest.raises(ValueError, match="faults: each share must be 0..2"):
+        LiveLabConfig(robots=8, faults={1: -0.5})

@@ -52,3 +52,20 @@ def test_grid_and_sweep_both_leave_no_overlap_in_a_pile():
         world.attach(Scripted([75, 75]))
         world.run(100)
         assert max_overlap(world.x[0].copy(), world.y[0].copy(), 33.0) < 5e-3
+
+
+def test_poses_a_camera_measured_overlapping_are_settled_apart_by_little():
+    from sim_backend.world.formation import settle_positions
+
+    arena = ArenaConfig()
+    rng = np.random.default_rng(5)
+    touching = np.column_stack([np.arange(10) * 33.0 - 150.0, np.zeros(10)])  # a line, touching
+    measured = touching + rng.normal(0.0, 1.0, touching.shape)  # the camera's error
+    measured[0] = (-arena.width_mm / 2 + 10.0, 0.0)  # and one seen half through the wall
+    settled = settle_positions(measured, arena, 33.0)
+    assert max_overlap(settled[:, 0].copy(), settled[:, 1].copy(), 33.0) <= 1e-6
+    assert np.abs(settled[:, 0]).max() <= arena.width_mm / 2 - 16.5 + 1e-9
+    moved = np.hypot(*(settled - measured).T)
+    assert np.median(moved[1:]) < 3.0 and moved[0] >= 6.5 - 1e-9
+    apart = np.column_stack([np.arange(5) * 100.0, np.zeros(5)])
+    assert np.array_equal(settle_positions(apart, arena, 33.0), apart)

@@ -8,6 +8,7 @@ from sim_backend.controllers.pvm import PVMConfig, PVMController
 from sim_backend.study.config import Condition, StudyConfig
 from sim_backend.study.runner import run_chunk
 from sim_backend.world.config import CommsConfig, LightConfig, MotionConfig, WorldConfig
+from sim_backend.world.errors import WorldRunError
 from sim_backend.world.world import World
 
 NOISY = WorldConfig(
@@ -77,3 +78,27 @@ def test_explicit_poses_are_the_start():
         np.stack([state.x_mm[0], state.y_mm[0], state.theta_rad[0]], axis=1), poses
     )
     assert state.tick == 0
+
+
+def test_the_robots_own_uids_reach_the_program_and_change_nothing_else():
+    # The published controllers' "only uid 0 transmits": with uids 0..n-1 robot 0 transmits;
+    # given as 5..9 nobody does, so the same start (close enough to hear each other) diverges.
+    config = WorldConfig(robots=5, seed=4, formation={"kind": "grid", "spacing_mm": 45.0})
+    options = {"algorithm": "s-cpvm", "transmitters": "uid0"}
+    worlds = {}
+    for name, uids in (
+        ("default", None),
+        ("zero first", [0, 6, 7, 8, 9]),
+        ("own", [5, 6, 7, 8, 9]),
+    ):
+        world = World(config, runs=2, uids=uids)
+        world.attach(PVMController(PVMConfig(**options)))
+        world.run(600)
+        worlds[name] = world
+    assert worlds["own"].uid.tolist() == [[5, 6, 7, 8, 9]] * 2
+    assert np.array_equal(worlds["default"].x, worlds["zero first"].x)
+    assert not np.array_equal(worlds["default"].x, worlds["own"].x)
+    with pytest.raises(WorldRunError, match="5 distinct uids needed"):
+        World(config, uids=[1, 1, 2, 3, 4])
+    with pytest.raises(WorldRunError, match="each must be 0..65535"):
+        World(config, uids=[1, 2, 3, 4, 70_000])

@@ -13,7 +13,7 @@ from tests.station.matching.conftest import as_real, context
 
 TOP_KEYS = {
     "schema", "headline", "checks", "summary", "alignment", "context", "settings", "envelope",
-    "motion", "successes", "convergence", "final_positions", "files",
+    "motion", "successes", "convergence", "final_positions", "files", "trial",
 }  # fmt: skip
 ROBOT_ENVELOPE_KEYS = {
     "uid", "share_inside", "share_percentile", "member_share_median", "median_distance_mm",
