@@ -41,6 +41,9 @@ class StudyConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     algorithms: tuple[Literal["pvm", "cpvm", "s-cpvm", "cs-cpvm"], ...] = ALGORITHMS  # type: ignore[assignment]
+    programs: tuple[str, ...] = Field(
+        (), description="C programs (source files) run by the native runtime, as more entries"
+    )
     conditions: tuple[Condition, ...] = HEADLINE_CONDITIONS
     field: Literal["parabolic", "rastrigin"] = "parabolic"
     robots: int = Field(30, ge=1, le=10_000)
@@ -67,6 +70,11 @@ class StudyConfig(BaseModel):
                     f"{samples - 1} ticks ({TICKS_PER_SECOND} per second)"
                 )
         return duration_s
+
+    @property
+    def entries(self) -> tuple[str, ...]:
+        """What the study compares: the algorithms, then the C programs (by file path)."""
+        return (*self.algorithms, *self.programs)
 
     @property
     def duration(self) -> float:

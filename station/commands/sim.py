@@ -47,7 +47,8 @@ def register(subparsers) -> None:
         "run",
         help="run one trial: DIR/trajectory.parquet, DIR/trial.rrd, DIR/summary.json",
         description=(
-            "Runs one trial of a controller (PVM family) on the sim backend, as `trial run "
+            "Runs one trial of a controller (PVM family, or any program: --program NAME or a "
+            "C source file) on the sim backend, as `trial run "
             "--backend sim` does from a spec, and writes DIR/trajectory.parquet (run, t_s, "
             "tick, uid, x_mm, y_mm, theta_rad, state, light), DIR/trial.rrd (Rerun: field, "
             "robots by state, trails, swarm best light) and DIR/summary.json; DIR is made if "
@@ -56,7 +57,17 @@ def register(subparsers) -> None:
     )
     run_parser.add_argument("--out", required=True, type=Path, help="output folder DIR")
     run_parser.add_argument(
-        "--algorithm", choices=["pvm", "cpvm", "s-cpvm", "cs-cpvm"], default="s-cpvm"
+        "--algorithm",
+        choices=["pvm", "cpvm", "s-cpvm", "cs-cpvm"],
+        default=None,
+        help="a thesis controller, simulated in Python (default s-cpvm)",
+    )
+    run_parser.add_argument(
+        "--program",
+        default=None,
+        metavar="NAME|FILE.c",
+        help="a registered program (see `programs list`), or a C program run from its source, "
+        "e.g. firmware/cs_cpvm.c",
     )
     run_parser.add_argument(
         "--field",
@@ -141,7 +152,7 @@ def build_world_config(args: argparse.Namespace):
     return build_model(WorldConfig, data, options=given, source=source), duration
 
 
-def trial_spec(args: argparse.Namespace, config, duration: float):
+def trial_spec(args: argparse.Namespace, config, duration: float, program=None):
     """The trial ``sim run`` asks for, as a spec: the world's robots (uids 0..n-1), field and
     disturbances, the program and its options, RUN at the start, a sample every N ticks, for
     the duration in whole ticks."""
@@ -155,7 +166,7 @@ def trial_spec(args: argparse.Namespace, config, duration: float):
     formation = config.formation
     return trial_spec_from_dict(
         {
-            "program": args.algorithm,
+            "program": program.name if program else args.algorithm or "s-cpvm",
             "duration_s": max(1, round(duration * TICKS_PER_SECOND)) / TICKS_PER_SECOND,
             "sample_hz": TICKS_PER_SECOND / args.sample_every,
             "seed": config.seed,
@@ -174,11 +185,33 @@ def trial_spec(args: argparse.Namespace, config, duration: float):
                 "msg_success": config.comms.msg_success,
                 "light_noise_sd": light.noise_sd,
                 "motion_preset": config.motion.preset,
-                "controller": {"transmitters": args.transmitters, "classify": args.classify},
+                "controller": controller_options(args, program),
             },
         },
         source="sim run options",
     )
+
+
+PVM_CONTROLLERS = (
+    "sim_backend.controllers.pvm:pvm_controller",
+    "sim_backend.native.thesis:native_pvm_controller",
+)
+
+
+def controller_options(args: argparse.Namespace, bundle=None) -> dict:
+    """The PVM options (--transmitters, --classify) for a thesis controller, none otherwise."""
+    if bundle is not None and bundle.controller not in PVM_CONTROLLERS:
+        return {}
+    return {"transmitters": args.transmitters, "classify": args.classify}
+
+
+def chosen_program(args: argparse.Namespace, registry):
+    """The registry with the program --program or --algorithm names, and its bundle."""
+    from station.errors import StationError
+
+    if args.program and args.algorithm:
+        raise StationError("--program and --algorithm both given: choose one")
+    return registry.with_c_program(args.program or args.algorithm or "s-cpvm")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -190,8 +223,8 @@ def run(args: argparse.Namespace) -> int:
     from station.trials.runner import check_trial_inputs
 
     config, duration = build_world_config(args)
-    spec = trial_spec(args, config, duration)
-    registry = load_registry()
+    registry, bundle = chosen_program(args, load_registry())
+    spec = trial_spec(args, config, duration, bundle)
     check_trial_inputs(spec, registry)
     out = prepare_output_dir(args.out, "--out")
     backend = open_trial_backend("sim", spec, registry=registry, base_world=config)
