@@ -109,6 +109,14 @@ NUMERIC: dict[tuple[tuple[str, ...], str], Takes] = {
     (("virtual-lab",), "--camera-fps"): Takes(False, 0, 31, low_open=True),
     (("trial", "run"), "--time-scale"): Takes(False, 0, 1000, low_open=True),
     (("trial", "run"), "--run"): COUNT,
+    (("trial", "match"), "--time-scale"): Takes(False, 0, 1000, low_open=True),
+    (("trial", "match"), "--runs"): Takes(True, 2, BIG),
+    (("trial", "match"), "--offset-s"): Takes(False, -1e7, 1e7),
+    (("demo",), "--robots"): Takes(True, 2, 1000),
+    (("demo",), "--duration"): POSITIVE_SECONDS,
+    (("demo",), "--runs"): Takes(True, 2, BIG),
+    (("demo",), "--time-scale"): Takes(False, 0, 1000, low_open=True),
+    (("demo",), "--seed"): COUNT,
     (("track",), "--run"): COUNT,
     (("track",), "--fps"): POSITIVE,
     (("track",), "--max-frames"): POSITIVE_INT,
@@ -146,9 +154,16 @@ FILES = {
     (("trial", "run"), "--calibration"): "calibration",
     (("trial", "run"), "--roster"): "roster",
     (("trial", "run"), "--programs"): "program",
+    (("trial", "match"), "spec"): "trial spec",
+    (("trial", "match"), "--lab"): "lab",
+    (("trial", "match"), "--calibration"): "calibration",
+    (("trial", "match"), "--roster"): "roster",
+    (("trial", "match"), "--programs"): "program",
     (("programs", "list"), "--programs"): "program",
     (("programs", "show"), "--programs"): "program",
 }
+# Arguments that name a folder the command reads (each with its own test below).
+FOLDERS = {(("trial", "match"), "--real-from")}
 NOT_NUMERIC = (None, hex_bytes)  # names, ports, tag families, camera specs; message bytes
 
 
@@ -190,7 +205,7 @@ def test_every_file_argument_has_a_row():
             written = action.dest == "out" or (command, name_of(action)) in OTHER_OUTPUTS
             if action.type is Path and not written:
                 files.add((command, name_of(action)))
-    assert files == set(FILES)
+    assert files == set(FILES) | FOLDERS
 
 
 # -- numbers ----------------------------------------------------------------------------
@@ -205,6 +220,7 @@ REQUIRED = {
     ("ohc", "send"): ["01"],
     ("ohc", "debug"): ["--port", "p"],
     ("trial", "run"): ["trial.toml", "--backend", "sim", "--out", "o"],
+    ("trial", "match"): ["trial.toml", "--real", "virtual", "--out", "o"],
 }
 POSITIONALS = {
     ("ohc", "calib", "uid"): ["uid"],
@@ -477,8 +493,8 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
             "--describe"
         )
     out = str(root / FILE)
-    if command == ("trial", "run"):
-        return argv_for_trial(name, path, root, out), "--out"
+    if command[0] == "trial":
+        return argv_for_trial(command[1], name, path, root, out), "--out"
     if command[0] == "programs":  # the program's image is missing: listing it stops there
         return [*command, *(["walk"] if command[1] == "show" else []), name, str(path)], "walk"
     if command == ("calibrate", "arena"):
@@ -500,17 +516,20 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
     return argv, "--out"
 
 
-def argv_for_trial(name: str, path: Path, root: Path, out: str) -> list[str]:
-    """``trial run`` reading ``path`` as ``name``; its output is in the way, so it stops there."""
+def argv_for_trial(action: str, name: str, path: Path, root: Path, out: str) -> list[str]:
+    """``trial run`` or ``trial match`` reading ``path`` as ``name``; its output is in the
+    way, so it stops there."""
     spec = str(path if name == "spec" else root / "trial.toml")
-    argv = ["trial", "run", spec, "--out", out]
+    argv = ["trial", action, spec, "--out", out]
+    backend = "--backend" if action == "run" else "--real"
     if name in ("spec", "--programs"):
-        return [*argv, "--backend", "sim", *([name, str(path)] if name == "--programs" else [])]
+        first = "sim" if action == "run" else "virtual"
+        return [*argv, backend, first, *([name, str(path)] if name == "--programs" else [])]
     if name == "--lab":
-        return [*argv, "--backend", "virtual", "--lab", str(path)]
+        return [*argv, backend, "virtual", "--lab", str(path)]
     others = {"--calibration": root / "calibration.json", "--roster": root / "roster.toml"}
     others[name] = path
-    argv += ["--backend", "real", "--camera", str(root / "no-cam")]
+    argv += [backend, "real", "--camera", str(root / "no-cam")]
     return argv + [str(x) for item in others.items() for x in item]
 
 
@@ -580,3 +599,31 @@ def test_a_malformed_file_is_one_line_naming_it_before_any_work(command, name, r
         refused_in_one_line(capsys, run_cli(argv), path, never_valid, stop)
 
     broken()
+
+
+def test_a_kept_run_that_cannot_be_read_is_one_line_naming_it_before_any_work(root, capsys):
+    """``trial match --real-from DIR``: a folder without a real run, a trajectory that is no
+    Parquet file, a summary that is no JSON."""
+    out = root / "match-out"
+    kept = root / "kept-run"
+    kept.mkdir(exist_ok=True)
+    argv = ["trial", "match", str(root / "trial.toml"), "--real-from", str(kept), "--out", str(out)]
+    cases = [
+        (kept, None, None),
+        (kept / "trajectory.parquet", b"PAR1 not really", None),
+        (kept / "summary.json", b'{"spec": ', b"PAR1"),
+    ]
+    for named, content, trajectory in cases:
+        if content is not None:
+            named.write_bytes(content)
+        if trajectory is not None:
+            import pandas as pd
+
+            pd.DataFrame(
+                {"run": [0], "t_s": [0.0], "uid": [1], "x_mm": [0.0], "y_mm": [0.0], "theta_rad": [0.0]}
+            ).to_parquet(kept / "trajectory.parquet")
+        capsys.readouterr()
+        status, err = run_cli(argv), capsys.readouterr().err
+        assert status == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+        assert str(named) in err, err
+        assert not out.exists()  # nothing made before the kept run was read

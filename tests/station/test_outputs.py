@@ -20,6 +20,7 @@ WRITERS = {
     ("calibrate", "arena"): ["--camera", "{frames}"],
     ("calibrate", "intrinsics"): ["--camera", "{frames}"],
     ("trial", "run"): ["{spec}", "--backend", "sim"],
+    ("trial", "match"): ["{spec}", "--real", "virtual"],
 }
 # Outputs with another name than --out (each one file), with what else the command needs.
 OTHER_OUTPUTS = {(("virtual-lab",), "--describe"): ["--no-camera"]}
