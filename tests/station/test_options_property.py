@@ -620,7 +620,14 @@ def test_a_kept_run_that_cannot_be_read_is_one_line_naming_it_before_any_work(ro
             import pandas as pd
 
             pd.DataFrame(
-                {"run": [0], "t_s": [0.0], "uid": [1], "x_mm": [0.0], "y_mm": [0.0], "theta_rad": [0.0]}
+                {
+                    "run": [0],
+                    "t_s": [0.0],
+                    "uid": [1],
+                    "x_mm": [0.0],
+                    "y_mm": [0.0],
+                    "theta_rad": [0.0],
+                }
             ).to_parquet(kept / "trajectory.parquet")
         capsys.readouterr()
         status, err = run_cli(argv), capsys.readouterr().err

@@ -201,7 +201,9 @@ def test_ctrl_c_keeps_the_real_run_and_it_can_be_matched_later(tmp_path):
     summary = json.loads((out / "real" / "summary.json").read_text())
     assert summary["interrupted"] is True and summary["samples"] > 3
     assert not (out / "match.json").exists() and not (out / "ensemble").exists()
-    status, printed = run_main(["trial", "match", str(spec), "--real-from", str(out), "--out", str(out)])
+    status, printed = run_main(
+        ["trial", "match", str(spec), "--real-from", str(out), "--out", str(out)]
+    )
     assert status == 0, printed
     data = json.loads((out / "match.json").read_text())
     assert data["trial"]["real_interrupted"] is True
