@@ -14,10 +14,14 @@ in both processes) and per lab second (recording, trajectory), each process in a
 and from those, the time scale two idle cores could carry with every one of the 10 frames per
 lab second tracked (each process's whole CPU counted per frame, so the estimate errs low).
 CPU time holds on a busy machine where wall time does not. With ``--in-process`` the lab
-runs in this process instead (one interpreter for both sides). The last line is one JSON
-record.
+runs in this process instead (one interpreter for both sides). Then the simulated side of a
+matched trial of the same size: ``trial match``'s ensemble (50 runs, batched in one world's
+kernels, from the robots' start poses, sampled at 10 per lab second) against the real
+trial's wall time at that scale (500 lab s at 8x: 62.5 s). Each part ends with one JSON
+record; ``--ensemble-only`` measures the ensemble alone.
 
-Usage: python benchmarks/bench_lab.py [--time-scale 8] [--lab-s 500] [--robots 30] [--quick]
+Usage: python benchmarks/bench_lab.py [--time-scale 8] [--lab-s 500] [--robots 30] [--runs 50]
+       [--quick] [--ensemble-only]
 """
 
 from __future__ import annotations
@@ -184,23 +188,76 @@ def measure(scale: float, lab_s: float, robots: int, in_process: bool) -> dict:
     }
 
 
+def measure_ensemble(runs: int, robots: int, lab_s: float, scale: float) -> dict:
+    """Wall and CPU time of ``trial match``'s ensemble: ``runs`` runs of S-CPVM, ``robots``
+    robots, ``lab_s`` lab seconds, after one short run that loads the compiled kernels."""
+    import numpy as np
+
+    from sim_backend.programs import load_registry
+    from sim_backend.world.config import WorldConfig
+    from sim_backend.world.formation import initial_poses
+    from sim_backend.world.rng import setup_generator
+    from station.trials.ensemble import StartPoses, ensemble_world, run_ensemble, sample_ticks
+    from station.trials.spec import trial_spec_from_dict
+
+    spec = trial_spec_from_dict(
+        {"program": "s-cpvm", "duration_s": lab_s, "sample_hz": 10, "robots": {"count": robots}}
+    )
+    config = WorldConfig(robots=robots)
+    poses = initial_poses(setup_generator(1, 0), robots, config.arena, config.formation, 33.0)
+    start = StartPoses(0.0, np.arange(1, robots + 1), poses, 0.0, ())
+    registry = load_registry()
+    run_ensemble(ensemble_world(spec, start, 2, registry), 1.0, sample_ticks(spec))
+    wall0, cpu0 = time.perf_counter(), process_cpu_s(None)
+    world = ensemble_world(spec, start, runs, registry)
+    table = run_ensemble(world, lab_s, sample_ticks(spec))
+    wall, cpu = time.perf_counter() - wall0, process_cpu_s(None) - cpu0
+    return {
+        "bench": "ensemble",
+        "runs": runs,
+        "robots": robots,
+        "lab_s": lab_s,
+        "wall_s": round(wall, 1),
+        "cpu_s": round(cpu, 1),
+        "rows": len(table),
+        "real_trial_wall_s": round(lab_s / scale, 1),
+        "time_scale": scale,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--time-scale", type=float, default=8.0)
     parser.add_argument("--lab-s", type=float, default=500.0, help="trial duration (lab s)")
     parser.add_argument("--robots", type=int, default=30)
     parser.add_argument("--in-process", action="store_true", help="run the lab in this process")
+    parser.add_argument("--runs", type=int, default=50, help="the ensemble's simulated runs")
     parser.add_argument("--quick", action="store_true", help="a smoke run: 30 lab s, 10 robots")
+    parser.add_argument("--ensemble-only", action="store_true", help="measure the ensemble alone")
     parser.add_argument("--serve-lab", type=Path, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.quick:
-        args.lab_s, args.robots = 30.0, 10
+        args.lab_s, args.robots, args.runs = 30.0, 10, 10
     import cv2
 
     cv2.setNumThreads(1)  # every stage's CPU on its own thread's clock (both processes)
     if args.serve_lab is not None:
         serve_lab(args.serve_lab, args.robots, args.time_scale)
         return
+    if not args.ensemble_only:
+        trial(args)
+    e = measure_ensemble(args.runs, args.robots, args.lab_s, args.time_scale)
+    print(
+        f"ensemble: {e['runs']} runs x {e['robots']} robots x {e['lab_s']:g} lab s in "
+        f"{e['wall_s']} s wall ({e['cpu_s']} s CPU), against {e['real_trial_wall_s']} s for "
+        f"the real trial at x{e['time_scale']:g}",
+        flush=True,
+    )
+    print(json.dumps(e))
+
+
+def trial(args: argparse.Namespace) -> None:
+    """The trial on the virtual backend: its line and its JSON record."""
     instrument()
     r = measure(args.time_scale, args.lab_s, args.robots, args.in_process)
     print(

@@ -40,6 +40,9 @@ differs from what the simulator assumed by more than this share (from at least
 MOTION_MIN_SEGMENTS segments), or when it never drove or pivoted while its simulated copies
 did."""
 
+NAMED_AT_MOST = 5
+"""A check's text names at most this many robots (match.json has them all)."""
+
 MOTION_MIN_SEGMENTS = 2
 """Segments needed before a measured rate counts, and that the simulated copies must show
 (median per run) for a robot that never moved to count as stuck."""
@@ -88,16 +91,29 @@ def motion_outliers(motion: RobotMotion) -> np.ndarray:
     return motion.uid[off | stuck]
 
 
+def _more(total: int) -> str:
+    """What a text adds for the robots it leaves unnamed."""
+    return f" and {total - NAMED_AT_MOST} more" if total > NAMED_AT_MOST else ""
+
+
 def _uids(uids: np.ndarray) -> str:
-    return ", ".join(f"uid {int(u)}" for u in uids) if len(uids) else "none"
+    """Robots named in a text, the first NAMED_AT_MOST of them."""
+    if not len(uids):
+        return "none"
+    return ", ".join(f"uid {int(u)}" for u in uids[:NAMED_AT_MOST]) + _more(len(uids))
 
 
 def _motion_text(motion: RobotMotion, uids: np.ndarray) -> str:
-    """Each named robot's measured rates against the model's, or that it never moved."""
+    """The named robots' measured rates against the model's (those that never moved, then the
+    largest errors first, at most NAMED_AT_MOST), or that a robot never moved."""
     if not len(uids):
         return "none"
+    rows = np.flatnonzero(np.isin(motion.uid, uids))
+    errors = np.column_stack([m.error[rows] for m in (motion.straight, motion.left, motion.right)])
+    worst = np.abs(np.nan_to_num(errors)).max(axis=1)
+    worst[motion.segments[rows] == 0] = np.inf
     parts = []
-    for k in np.flatnonzero(np.isin(motion.uid, uids)):  # a few named robots, for the text
+    for k in rows[np.argsort(-worst, kind="stable")][:NAMED_AT_MOST]:  # a few, for the text
         if motion.segments[k] == 0:
             parts.append(f"uid {int(motion.uid[k])} never drove or pivoted (its copies did)")
             continue
@@ -111,7 +127,7 @@ def _motion_text(motion: RobotMotion, uids: np.ndarray) -> str:
             if m.segments[k]
         ]
         parts.append(f"uid {int(motion.uid[k])} " + ", ".join(rates))
-    return "; ".join(parts)
+    return "; ".join(parts) + _more(len(rows))
 
 
 def judge(envelope: EnvelopeResult, motion: RobotMotion, swarm: SwarmResult) -> Verdict:

@@ -119,9 +119,17 @@ def simulator_bundle(spec: TrialSpec, registry: ProgramRegistry) -> ProgramBundl
     return bundle
 
 
-def sample_ticks(spec: TrialSpec) -> int:
-    """World ticks between two samples at the spec's sample rate (at least one)."""
-    return max(1, int(round(TICKS_PER_SECOND / spec.sample_hz)))
+def sample_ticks(spec: TrialSpec, real_t_s: np.ndarray | None = None) -> int:
+    """World ticks between two samples: the spec's sample rate, or the real run's own median
+    interval (``real_t_s``: its sample times) when that is longer. The comparison's grid is
+    no finer than the real run's samples, and every sample costs the batched world a call
+    (a few milliseconds of its threads), so finer ones would only cost time."""
+    ticks = TICKS_PER_SECOND / spec.sample_hz
+    if real_t_s is not None:
+        steps = np.diff(np.unique(np.asarray(real_t_s, dtype=float)))
+        if steps.size:
+            ticks = max(ticks, float(np.median(steps)) * TICKS_PER_SECOND)
+    return max(1, int(round(ticks)))
 
 
 def run_ensemble(

@@ -199,7 +199,11 @@ def match_real_run(
             f"offset of {offset_s:g} s"
         )
     ensemble = run_ensemble(
-        world, end_t_s - offset_s, sample_ticks(spec), stop=stop, progress=progress
+        world,
+        end_t_s - offset_s,
+        sample_ticks(spec, real.table["t_s"].to_numpy()),
+        stop=stop,
+        progress=progress,
     )
     state_names = tuple(getattr(world.controller, "state_names", ()))
     ensemble_path = write_table(ensemble, out / ENSEMBLE_DIR / TRAJECTORY_FILE, state_names)

@@ -210,30 +210,38 @@ def test_ctrl_c_keeps_the_real_run_and_it_can_be_matched_later(tmp_path):
     assert data["alignment"]["end_s"] < 600.0
 
 
-def close_to_the_preset(**options) -> LiveLabConfig:
+def close_to_the_preset(seed: int, **options) -> LiveLabConfig:
     """A lab whose robots move as the simulator's thesis preset says (no hidden truths)."""
     return LiveLabConfig(
-        robots=10, time_scale=SCALE, seed=1, truths=False, world=WorldConfig(), **options
+        robots=10, time_scale=SCALE, seed=seed, truths=False, world=WorldConfig(), **options
     )
 
 
-LAB_SPEC = {"program": "cs-cpvm", "duration_s": 90.0, "sample_hz": 10, "seed": 1}
+def lab_match(tmp_path: Path, seed: int, faults: dict[int, float]) -> dict:
+    """A matched trial of CS-CPVM (90 lab s, 20 runs) on such a lab; match.json's content."""
+    spec = {"program": "cs-cpvm", "duration_s": 90.0, "sample_hz": 10, "seed": seed}
+    spec = trial_spec_from_dict({**spec, "robots": {"count": 10}})
+    config = close_to_the_preset(seed, faults=faults)
+    assert matched_lab_trial(config, spec, tmp_path, 20, "test") == 0
+    return json.loads((tmp_path / "match.json").read_text())
 
 
 @pytest.mark.slow
-def test_a_lab_close_to_the_preset_agrees_and_a_robot_with_dead_motors_is_found(tmp_path):
-    spec = trial_spec_from_dict({**LAB_SPEC, "robots": {"count": 10}})
-    with VirtualLab(close_to_the_preset(camera=False)) as probe:
+@pytest.mark.parametrize("seed", [2, 3])
+def test_a_lab_close_to_the_preset_agrees(tmp_path, seed):
+    data = lab_match(tmp_path, seed, {})
+    assert data["headline"] == "agree", data["summary"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("share", [0.0, 0.5], ids=["dead motors", "half speed"])
+def test_a_broken_robot_is_named_and_the_match_disagrees(tmp_path, share):
+    with VirtualLab(close_to_the_preset(3, camera=False)) as probe:
         _, x, y, _ = probe.poses()
     broken = int(np.argmax(np.hypot(x, y))) + 1  # the robot farthest from the minimum
-    results = {}
-    for name, faults in (("sound", {}), ("dead", {broken: 0.0})):
-        out = tmp_path / name
-        assert matched_lab_trial(close_to_the_preset(faults=faults), spec, out, 20, "test") == 0
-        results[name] = json.loads((out / "match.json").read_text())
-    sound, dead = results["sound"], results["dead"]
-    assert sound["headline"] == "agree", sound["summary"]
-    assert dead["headline"] == "disagree", dead["summary"]
-    assert broken in dead["envelope"]["most_divergent"], dead["summary"]
-    failing = {check["name"]: check["text"] for check in dead["checks"] if check["fails"]}
-    assert f"uid {broken} never drove or pivoted" in failing["robot_motion"]
+    data = lab_match(tmp_path, 3, {broken: share})
+    assert data["headline"] == "disagree", data["summary"]
+    assert broken in data["envelope"]["most_divergent"], data["summary"]
+    failing = {check["name"]: check["text"] for check in data["checks"] if check["fails"]}
+    said = "never drove or pivoted" if share == 0.0 else "drove"
+    assert f"uid {broken} {said}" in failing["robot_motion"], failing
