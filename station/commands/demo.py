@@ -93,32 +93,54 @@ def run(args: argparse.Namespace) -> int:
     )
     status = matched_lab_trial(
         lab_config(args.robots, args.time_scale, args.seed),
-        demo_spec(args.robots, args.duration, args.seed),
+        write_demo_spec(out, args.robots, args.duration, args.seed),
         out,
         args.runs,
         what="demo",
     )
     if status == 0:
-        print(f"demo: done in {time.monotonic() - started:.0f} s; the files are in {out}")
+        print(
+            f"demo: done in {time.monotonic() - started:.0f} s. To compare again with other "
+            f"simulator settings, edit [sim] in {out / 'trial.toml'} and run: kilostation "
+            f"trial match {out / 'trial.toml'} --real-from {out} --out {out / 'again'}"
+        )
     return status
 
 
-def demo_spec(robots: int, duration_s: float, seed: int):
-    """The thesis's trial: CS-CPVM, the parabolic well, the simulator's Kilobot preset."""
-    from station.trials.spec import trial_spec_from_dict
+SPEC_TEXT = """\
+# The demo's trial (kilostation demo): {program} on the parabolic well, as the thesis ran it.
+program = "{program}"
+duration_s = {duration_s!r}
+sample_hz = 10
+seed = {seed}
 
-    return trial_spec_from_dict(
-        {
-            "program": DEMO_PROGRAM,
-            "duration_s": duration_s,
-            "sample_hz": 10,
-            "seed": seed,
-            "robots": {"count": robots},
-            "field": {"kind": "parabolic"},
-            "sim": {"motion_preset": "kilobot"},
-        },
-        source="the demo's trial",
-    )
+[robots]
+count = {robots}
+
+[field]
+kind = "parabolic"
+
+# What the simulator assumes. Change it and compare again without the swarm:
+#   kilostation trial match {spec} --real-from {out} --out {out}/again
+[sim]
+motion_preset = "kilobot"
+light_noise_sd = 0.0       # light units
+msg_success = 1.0          # chance a robot hears a neighbour
+distance_noise_mm = 0.0
+"""
+
+
+def write_demo_spec(out: Path, robots: int, duration_s: float, seed: int):
+    """The demo's trial spec, written to ``out/trial.toml`` (to match again) and read back."""
+    from station.trials.spec import load_trial_spec
+
+    path = out / "trial.toml"
+    text = SPEC_TEXT.format(
+        program=DEMO_PROGRAM, duration_s=float(duration_s), seed=seed, robots=robots, spec=path,
+        out=out,
+    )  # fmt: skip
+    path.write_text(text)
+    return load_trial_spec(path)
 
 
 def lab_config(robots: int, scale: float, seed: int, **options):
@@ -140,8 +162,10 @@ def matched_lab_trial(config, spec, out: Path, runs: int, what: str = "demo") ->
     from station.interrupts import EXIT_INTERRUPTED
     from station.real_backend import VirtualBackend
     from station.sim_backend import cleared_arena_calibration
+    from station.trials.warmup import warm_kernels
 
     registry = load_registry()
+    warm_kernels(spec, registry)  # before the lab in this process films the trial
     arena = config.world.arena
     camera = VirtualCamera(
         config.camera_model,

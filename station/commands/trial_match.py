@@ -105,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from station.trials.runner import check_trial_inputs
     from station.trials.spec import load_trial_spec
+    from station.trials.warmup import warm_kernels
 
     spec = load_trial_spec(args.spec)
     registry = load_registry(args.programs)
@@ -132,6 +133,7 @@ def run(args: argparse.Namespace) -> int:
         raise OptionError("give --real virtual|real, or --real-from DIR for a kept real run")
     connection = read_connection(args.lab, args.calibration, args.roster)
     out = prepare_output_dir(args.out, "--out")
+    warm_kernels(spec, registry)  # before a lab in this process films the trial
     backend = open_trial_backend(
         args.real,
         spec,

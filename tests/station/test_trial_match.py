@@ -26,7 +26,7 @@ from station.commands.demo import matched_lab_trial
 from station.matching.recording import read_blueprint
 from station.recording import read_entities, recording_ids
 from station.trials.ensemble import START_SD_MM, read_state_names
-from station.trials.spec import trial_spec_from_dict
+from station.trials.spec import load_trial_spec, trial_spec_from_dict
 from tests.station.matching.test_outputs import TOP_KEYS
 
 pytestmark = pytest.mark.usefixtures("warm_kernels")
@@ -175,6 +175,9 @@ def test_the_demo_in_small_runs_the_whole_path(tmp_path):
     summary = json.loads((out / "real" / "summary.json").read_text())
     assert summary["upload"]["passes_completed"] == 4  # the demo's upload: four passes
     assert (out / "ensemble" / "trajectory.parquet").is_file()
+    spec = load_trial_spec(out / "trial.toml")  # the demo's trial, to match again
+    assert (spec.program, spec.robots.count, spec.duration_s) == ("cs-cpvm", 4, 15.0)
+    assert f"--real-from {out} --out {out / 'again'}" in printed.splitlines()[-1]
 
 
 @pytest.mark.slow
