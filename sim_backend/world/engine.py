@@ -12,9 +12,17 @@ each run's random stream in the same order, so they give identical results.
 from __future__ import annotations
 
 import math
+import os
 
-import numba
-import numpy as np
+# The parallel kernels run on numba's OpenMP layer. By default its idle threads spin between
+# two parallel calls, and a world sampled every few ticks makes thousands of short calls:
+# spinning then costs twice to four times the kernels' own CPU, and more wall time on a
+# loaded machine. Passive waiting (unless the user chose otherwise) is read when OpenMP
+# starts, at the first parallel call, after this import.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
 
 from sim_backend.world.ccall import call_c
 from sim_backend.world.comms import deliver_messages
