@@ -33,9 +33,10 @@ from sim_backend.virtual_lab.camera import WorldState as CameraScene
 from sim_backend.virtual_lab.live import LiveWorld
 from sim_backend.virtual_lab.states import SLEEPING
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
-from station.backend import Backend, BackendError, Observation, UploadResult
+from station.backend import Backend, BackendError, Observation, UploadResult, did_you_mean
 from station.tracking import arena_from_image
 from vision_tracker.arena import ArenaCalibration, ArenaLayout
+from vision_tracker.detection import DETECTORS, DetectorConfig
 from vision_tracker.frames import Frame
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
@@ -92,7 +93,8 @@ class SimBackend(Backend):
     ``uids`` (default 1..robots), explicit ``poses`` (robots, 3: x_mm, y_mm, theta_rad),
     the program ``registry``, ``controller_options`` for every program's simulator
     controller, the clock (``paced``, ``time_scale``), the camera rate ``camera_fps`` and
-    ``tracked`` (observations through the virtual ``camera`` with ``imaging`` and the tracker).
+    ``tracked`` (observations through the virtual ``camera`` with ``imaging`` and the tracker,
+    whose tag ``detector`` is aruco, apriltag3 or auto).
     """
 
     name = "sim"
@@ -111,6 +113,7 @@ class SimBackend(Backend):
         tracked: bool = False,
         camera: CameraModel | None = None,
         imaging: Imaging | None = None,
+        detector: str = "auto",
         notify: Callable[[str], None] | None = None,
     ) -> None:
         world = world or WorldConfig()
@@ -138,7 +141,7 @@ class SimBackend(Backend):
         except ValueError as error:
             raise BackendError(f"sim backend: {error}") from None
         super().__init__(clock=clock, notify=notify)
-        self._tracking = _TrackedView(self, camera, imaging, world) if tracked else None
+        self._tracking = _TrackedView(self, camera, imaging, world, detector) if tracked else None
 
     # ----- time --------------------------------------------------------------------------
     def _world_now(self) -> float:
@@ -302,7 +305,12 @@ class _TrackedView:
     """The world filmed by the virtual camera and tracked, as the real backend sees a swarm."""
 
     def __init__(
-        self, backend: SimBackend, camera: CameraModel | None, imaging: Imaging | None, world
+        self,
+        backend: SimBackend,
+        camera: CameraModel | None,
+        imaging: Imaging | None,
+        world,
+        detector: str,
     ) -> None:
         n = len(backend._uid_array)
         scene = ArenaScene(width_mm=world.arena.width_mm, height_mm=world.arena.height_mm)
@@ -312,10 +320,15 @@ class _TrackedView:
             camera or CameraModel(), scene=scene, imaging=imaging, seed=world.seed
         )
         self.tags = np.arange(n, dtype=np.int64)
-        calibration = cleared_arena_calibration(self.camera)
+        if detector not in DETECTORS:
+            raise BackendError(
+                f"sim backend: unknown detector {detector!r}{did_you_mean(detector, DETECTORS)}"
+            )
+        config = DetectorConfig(family=scene.family, detector=detector)
+        calibration = cleared_arena_calibration(self.camera, config)
         self.uids = backend._uid_array
         roster = Roster.from_tags(self.tags.tolist(), self.uids.tolist())
-        self.pipeline = TrackingPipeline(calibration, roster)
+        self.pipeline = TrackingPipeline(calibration, roster, config)
         self._frames = 0
 
     def observe(self, t_s, x, y, theta, extras, program_states) -> Observation:
@@ -332,9 +345,12 @@ class _TrackedView:
         )
 
 
-def cleared_arena_calibration(camera: VirtualCamera) -> ArenaCalibration:
+def cleared_arena_calibration(
+    camera: VirtualCamera, detector: DetectorConfig | None = None
+) -> ArenaCalibration:
     """The arena calibrated from the virtual camera's view of the arena with no robot on it
-    (as a lab calibrates before placing its robots: no tag covered)."""
+    (as a lab calibrates before placing its robots: no tag covered), tags found by
+    ``detector`` (default: the scene's family, the default detector)."""
     scene = camera.scene
     empty = CameraScene(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
     layout = ArenaLayout(
@@ -345,6 +361,7 @@ def cleared_arena_calibration(camera: VirtualCamera) -> ArenaCalibration:
         layout=layout,
         camera_height_mm=camera.camera.height_mm,
         tag_height_mm=scene.tag_height_mm,
+        detector=detector or DetectorConfig(family=scene.family),
     )
 
 

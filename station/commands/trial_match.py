@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from station.options import MAX_SECONDS, integer, number, time_scale
+from station.options import MAX_SECONDS, add_detector_option, integer, number, time_scale
 
 REAL_BACKENDS = ("virtual", "real")
 DEFAULT_RUNS = 50
@@ -86,6 +86,7 @@ def register_match(actions) -> None:
         metavar="PATH",
         help="program file or folder to register (repeatable)",
     )
+    add_detector_option(parser)
     parser.set_defaults(handler=run)
 
 
@@ -113,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
     simulator_bundle(spec, registry)  # a program the simulator cannot run: before any work
     if args.real_from is not None:
         given = [f"--{name.replace('_', '-')}" for name in SWARM_OPTIONS if getattr(args, name)]
+        given += ["--detector"] if args.detector != "auto" else []
         if given:
             raise OptionError(
                 f"{', '.join(given)} cannot be used with --real-from (the real run is read, "
@@ -143,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
         port=args.port,
         camera=args.camera,
         time_scale=args.time_scale,
+        detector=args.detector,
     )
     clear_match_files(out)
     return matched_trial(backend, spec, out, registry, args.runs, args.offset_s)

@@ -79,6 +79,8 @@ NUMERIC: dict[tuple[tuple[str, ...], str], Takes] = {
     (("swarm-study",), "--runs"): POSITIVE_INT,
     (("swarm-study",), "--duration"): POSITIVE_SECONDS,
     (("swarm-study",), "--seed"): COUNT,
+    (("swarm-study",), "--workers"): POSITIVE_INT,
+    (("sweep",), "--workers"): POSITIVE_INT,
     (("sim", "run"), "--robots"): Takes(True, 1, 10_000),
     (("sim", "run"), "--duration"): POSITIVE_SECONDS,
     (("sim", "run"), "--seed"): COUNT,
@@ -150,6 +152,7 @@ FILES = {
     (("ohc", "upload"), "FILE"): "hex",
     (("virtual-lab",), "--programs"): "program",
     (("trial", "run"), "spec"): "trial spec",
+    (("sweep",), "SPEC.toml"): "sweep",
     (("trial", "run"), "--lab"): "lab",
     (("trial", "run"), "--calibration"): "calibration",
     (("trial", "run"), "--roster"): "roster",
@@ -212,6 +215,7 @@ def test_every_file_argument_has_a_row():
 REQUIRED = {
     ("pso-study",): ["--out", "o"],
     ("swarm-study",): ["--out", "o"],
+    ("sweep",): ["s.toml", "--out", "o"],
     ("sim", "run"): ["--out", "o"],
     ("track",): ["--camera", "0", "--calibration", "c.json", "--roster", "r.toml", "--out", "o"],
     ("calibrate", "arena"): ["--camera", "0", "--out", "o.json"],
@@ -430,6 +434,7 @@ VALID: dict[str, bytes] = {
     "hex": hex_text().encode(),
     "program": b'name = "walk"\nhex = "walk.hex"\ncontroller = "my_lab.walk:RandomWalk"\n',
     "trial spec": b'program = "pvm"\nduration_s = 5\nseed = 1\n[robots]\ncount = 3\n',
+    "sweep": b'[study]\nruns = 2\nalgorithm = "pvm"\n[grid]\nrobots = [5, 8]\n',
     "lab": lab_json().encode(),
 }
 WRONG_TYPES: dict[str, list[bytes]] = {
@@ -475,6 +480,13 @@ WRONG_TYPES: dict[str, list[bytes]] = {
         b'program = "pvm"\nduration_s = 5\n[[start]]\ncommand = 1\n',
     ],
     "lab": [b'{"port": 3}', b"[1, 2]", b'{"time_scale": "fast"}'],
+    "sweep": [
+        b'[grid]\nrobots = "many"\n',
+        b"[[grid]]\nrobots = [1]\n",
+        b"[study]\nalgorithm = 5\n[grid]\nrobots = [5]\n",
+        b"points = 3\n",
+        b"[grid]\nworld.comms = [1]\n",
+    ],
 }
 for field in ("homography", "image_size", "layout", "corner_tags_used", "camera_centre_mm"):
     data = json.loads(VALID["calibration"])
@@ -495,6 +507,8 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
     out = str(root / FILE)
     if command[0] == "trial":
         return argv_for_trial(command[1], name, path, root, out), "--out"
+    if command == ("sweep",):
+        return ["sweep", str(path), "--out", out], "--out"
     if command[0] == "programs":  # the program's image is missing: listing it stops there
         return [*command, *(["walk"] if command[1] == "show" else []), name, str(path)], "walk"
     if command == ("calibrate", "arena"):
