@@ -93,44 +93,51 @@ def register_match(actions) -> None:
 def run(args: argparse.Namespace) -> int:
     """Check everything, then the real run (or the kept one), the ensemble and the comparison."""
     from sim_backend.programs import load_registry
-    from station.options import OptionError
-    from station.outputs import prepare_output_dir
-    from station.trials.backends import open_trial_backend, read_connection
     from station.trials.ensemble import simulator_bundle
-    from station.trials.match import (
-        clear_match_files,
-        find_real_run,
-        keep_real_run,
-        read_real_run,
-        spec_differences,
-    )
     from station.trials.runner import check_trial_inputs
     from station.trials.spec import load_trial_spec
-    from station.trials.warmup import warm_kernels
 
     spec = load_trial_spec(args.spec)
     registry = load_registry(args.programs)
     check_trial_inputs(spec, registry)
     simulator_bundle(spec, registry)  # a program the simulator cannot run: before any work
     if args.real_from is not None:
-        given = [f"--{name.replace('_', '-')}" for name in SWARM_OPTIONS if getattr(args, name)]
-        given += ["--detector"] if args.detector != "auto" else []
-        if given:
-            raise OptionError(
-                f"{', '.join(given)} cannot be used with --real-from (the real run is read, "
-                "not run)"
-            )
-        real = read_real_run(find_real_run(args.real_from))
-        out = prepare_output_dir(args.out, "--out")
-        real = keep_real_run(real, out)
-        differs = spec_differences(spec, real)
-        if differs:
-            print(
-                f"warning: {args.spec} differs from the spec the kept run ran in: "
-                f"{', '.join(differs)}",
-                file=sys.stderr,
-            )
-        return finish_match(spec, real, out, args.runs, registry, args.offset_s)
+        return match_kept_run(args, spec, registry)
+    return match_live_run(args, spec, registry)
+
+
+def match_kept_run(args: argparse.Namespace, spec, registry) -> int:
+    """``--real-from``: the match of a kept real run, no swarm touched."""
+    from station.options import OptionError
+    from station.outputs import prepare_output_dir
+    from station.trials.match import find_real_run, keep_real_run, read_real_run, spec_differences
+
+    given = [f"--{name.replace('_', '-')}" for name in SWARM_OPTIONS if getattr(args, name)]
+    given += ["--detector"] if args.detector != "auto" else []
+    if given:
+        raise OptionError(
+            f"{', '.join(given)} cannot be used with --real-from (the real run is read, not run)"
+        )
+    real = read_real_run(find_real_run(args.real_from))
+    out = prepare_output_dir(args.out, "--out")
+    real = keep_real_run(real, out)
+    differs = spec_differences(spec, real)
+    if differs:
+        print(
+            f"warning: {args.spec} differs from the spec the kept run ran in: {', '.join(differs)}",
+            file=sys.stderr,
+        )
+    return finish_match(spec, real, out, args.runs, registry, args.offset_s)
+
+
+def match_live_run(args: argparse.Namespace, spec, registry) -> int:
+    """``--real virtual|real``: the real run on the backend, then the match."""
+    from station.options import OptionError
+    from station.outputs import prepare_output_dir
+    from station.trials.backends import open_trial_backend, read_connection
+    from station.trials.match import clear_match_files
+    from station.trials.warmup import warm_kernels
+
     if args.real is None:
         raise OptionError("give --real virtual|real, or --real-from DIR for a kept real run")
     connection = read_connection(args.lab, args.calibration, args.roster)

@@ -36,7 +36,7 @@ from station.matching import (
     compare,
     write_outputs,
 )
-from station.matching.align import UNKNOWN_STATE
+from station.matching.align import REQUIRED_COLUMNS, UNKNOWN_STATE
 from station.matching.model import ensemble_rates
 from station.trials.ensemble import (
     StartPoses,
@@ -110,7 +110,7 @@ def read_real_run(folder: str | Path) -> RealRun:
         names = read_state_names(path)
     except (OSError, ValueError) as error:  # pyarrow's errors are both
         raise MatchTrialError(f"{path}: not a trajectory file ({error})") from None
-    missing = [c for c in ("run", "t_s", "uid", "x_mm", "y_mm", "theta_rad") if c not in table]
+    missing = [c for c in REQUIRED_COLUMNS if c not in table]
     if missing or table.empty:
         what = f"no column(s) {missing}" if missing else "no rows"
         raise MatchTrialError(f"{path}: {what}; nothing to match")

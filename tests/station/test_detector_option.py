@@ -31,7 +31,8 @@ def test_every_command_that_finds_tags_takes_the_detector_option():
         if "--detector" in flags:
             takers.append(path)
     assert {("track",), ("calibrate", "arena")} <= set(finders)
-    assert set(finders) | {("trial", "run")} == set(takers)  # trial run: its backends track
+    tracking_trials = {("trial", "run"), ("trial", "match")}  # their backends track
+    assert set(finders) | tracking_trials == set(takers)
     assert options.DETECTORS == DETECTORS
 
 
