@@ -26,9 +26,9 @@ DEMO_TIME_SCALE = 10.0  # a 500 s trial in under a minute of wall time on two co
 DEMO_SEED = 1
 # At time scales of 10-20 a loaded machine can hold up the virtual OHC's reader, and the pty
 # keeps no timing: packets that arrive together while a boot page is being written are lost.
-# Four passes with a wider gap than the hardware's 130 ms leave every robot a whole image.
+# The real backend's pacing for a time-scaled lab (300 ms) and four passes instead of three
+# leave every robot a whole image.
 DEMO_UPLOAD_PASSES = 4
-DEMO_UPLOAD_GAP_S = 0.25
 demo_robots = integer(2, MAX_LAB_ROBOTS)
 demo_runs = integer(2, what="a number of simulated runs")
 
@@ -154,13 +154,12 @@ def matched_lab_trial(config, spec, out: Path, runs: int, what: str = "demo") ->
     """A lab of ``config`` in this process, the real run of ``spec`` on it through its pty and
     camera stream (the arena calibrated from its cleared view), the lab closed, then the match
     of ``runs`` simulated runs into ``out``; the exit status."""
-    from ohc_protocol.upload import UploadConfig
     from sim_backend.programs import load_registry
     from sim_backend.virtual_lab.camera import ArenaScene, VirtualCamera
     from sim_backend.virtual_lab.lab import VirtualLab
     from station.commands.trial_match import finish_match, real_run
     from station.interrupts import EXIT_INTERRUPTED
-    from station.real_backend import VirtualBackend
+    from station.real_backend import VirtualBackend, default_upload_config
     from station.sim_backend import cleared_arena_calibration
     from station.trials.warmup import warm_kernels
 
@@ -174,7 +173,9 @@ def matched_lab_trial(config, spec, out: Path, runs: int, what: str = "demo") ->
         seed=config.seed,
     )
     calibration = cleared_arena_calibration(camera)
-    upload = UploadConfig(passes=DEMO_UPLOAD_PASSES, packet_gap_s=DEMO_UPLOAD_GAP_S)
+    upload = default_upload_config(config.time_scale).model_copy(
+        update={"passes": DEMO_UPLOAD_PASSES}
+    )
     with VirtualLab(config, registry) as lab:
         print(f"{what}: the lab's OHC is on {lab.port}, its camera at {lab.camera_url}", flush=True)
         backend = VirtualBackend(

@@ -31,8 +31,8 @@ def test_every_command_that_finds_tags_takes_the_detector_option():
         if "--detector" in flags:
             takers.append(path)
     assert {("track",), ("calibrate", "arena")} <= set(finders)
-    tracking_trials = {("trial", "run"), ("trial", "match")}  # their backends track
-    assert set(finders) | tracking_trials == set(takers)
+    # trial run, trial match and the panel: their backends track
+    assert set(finders) | {("trial", "run"), ("trial", "match"), ("panel",)} == set(takers)
     assert options.DETECTORS == DETECTORS
 
 

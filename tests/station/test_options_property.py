@@ -119,6 +119,11 @@ NUMERIC: dict[tuple[tuple[str, ...], str], Takes] = {
     (("demo",), "--runs"): Takes(True, 2, BIG),
     (("demo",), "--time-scale"): Takes(False, 0, 1000, low_open=True),
     (("demo",), "--seed"): COUNT,
+    (("panel",), "--time-scale"): Takes(False, 0, 1000, low_open=True),
+    (("panel",), "--robots"): Takes(True, 1, 500),
+    (("panel",), "--seed"): COUNT,
+    (("panel",), "--http-port"): Takes(True, 0, 65535),
+    (("panel",), "--grace"): POSITIVE_SECONDS,
     (("track",), "--run"): COUNT,
     (("track",), "--fps"): POSITIVE,
     (("track",), "--max-frames"): POSITIVE_INT,
@@ -164,6 +169,11 @@ FILES = {
     (("trial", "match"), "--programs"): "program",
     (("programs", "list"), "--programs"): "program",
     (("programs", "show"), "--programs"): "program",
+    (("panel",), "--lab"): "lab",
+    (("panel",), "--calibration"): "calibration",
+    (("panel",), "--roster"): "roster",
+    (("panel",), "--programs"): "program",
+    (("panel",), "--spec"): "trial spec",
 }
 # Arguments that name a folder the command reads (each with its own test below).
 FOLDERS = {(("trial", "match"), "--real-from")}
@@ -507,6 +517,8 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
     out = str(root / FILE)
     if command[0] == "trial":
         return argv_for_trial(command[1], name, path, root, out), "--out"
+    if command == ("panel",):
+        return argv_for_panel(name, path, root, out), "--out"
     if command == ("sweep",):
         return ["sweep", str(path), "--out", out], "--out"
     if command[0] == "programs":  # the program's image is missing: listing it stops there
@@ -544,6 +556,20 @@ def argv_for_trial(action: str, name: str, path: Path, root: Path, out: str) -> 
     others = {"--calibration": root / "calibration.json", "--roster": root / "roster.toml"}
     others[name] = path
     argv += [backend, "real", "--camera", str(root / "no-cam")]
+    return argv + [str(x) for item in others.items() for x in item]
+
+
+def argv_for_panel(name: str, path: Path, root: Path, out: str) -> list[str]:
+    """``panel`` reading ``path`` as ``name``; its trials' folder is in the way, so it stops
+    there, before it opens a backend or serves."""
+    argv = ["panel", "--out", out]
+    if name == "--lab":
+        return [*argv, "--lab", str(path)]
+    if name in ("--programs", "--spec"):
+        return [*argv, "--backend", "sim", name, str(path)]
+    others = {"--calibration": root / "calibration.json", "--roster": root / "roster.toml"}
+    others[name] = path
+    argv += ["--backend", "real", "--camera", str(root / "no-cam")]
     return argv + [str(x) for item in others.items() for x in item]
 
 

@@ -22,6 +22,7 @@ WRITERS = {
     ("calibrate", "intrinsics"): ["--camera", "{frames}"],
     ("trial", "run"): ["{spec}", "--backend", "sim"],
     ("trial", "match"): ["{spec}", "--real", "virtual"],
+    ("panel",): ["--backend", "sim"],
 }
 # Outputs with another name than --out (each one file), with what else the command needs.
 OTHER_OUTPUTS = {(("virtual-lab",), "--describe"): ["--no-camera"]}
