@@ -61,6 +61,8 @@ class RobotMotion:
     left: Measured
     right: Measured
     sim_segments: np.ndarray  # segments measured per simulated run (all kinds), median
+    moved_mm: np.ndarray  # the real robot's farthest distance from where it was first seen
+    sim_moved_mm: np.ndarray  # the same of its simulated copies (median over runs)
 
     @property
     def segments(self) -> np.ndarray:
@@ -150,6 +152,17 @@ def robot_rates(found: Segments, robots: int, kind: int) -> tuple[np.ndarray, np
     return rate, np.bincount(found.robot[mask], minlength=robots)
 
 
+def farthest_from_start(track: Track) -> np.ndarray:
+    """Each run's and robot's largest distance (mm) from its first known position, (runs,
+    robots); 0 for a robot never known."""
+    known = track.known
+    first = np.argmax(known, axis=1)[:, None, :]
+    x0 = np.take_along_axis(track.x_mm, first, axis=1)
+    y0 = np.take_along_axis(track.y_mm, first, axis=1)
+    away = np.hypot(track.x_mm - x0, track.y_mm - y0)
+    return np.where(known, away, 0.0).max(axis=1)
+
+
 def segments_per_run(found: Segments, runs: int, robots: int) -> np.ndarray:
     """Measured segments of each run and robot, (runs, robots)."""
     return np.bincount(found.run * robots + found.robot, minlength=runs * robots).reshape(
@@ -189,4 +202,6 @@ def compare_motion(
         left=out[LEFT],
         right=out[RIGHT],
         sim_segments=np.median(per_run, axis=0),
+        moved_mm=farthest_from_start(aligned.real)[0],
+        sim_moved_mm=np.median(farthest_from_start(measured), axis=0),
     )

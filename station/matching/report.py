@@ -16,9 +16,10 @@
   rmse_mm, max_distance_mm, median_spread_mm, distance_to_spread}],
   member_shares (runs x robots), series: {t_s, robots_inside, median_distance_mm,
   median_spread_mm} (the swarm's median over robots).
-- ``motion``: robots: [{uid, sim_segments, and for each of ``straight`` (mm/s), ``left``
-  and ``right`` (pivots, deg/s): <kind>_rate, <kind>_segments, <kind>_assumed,
-  <kind>_error, <kind>_sim_rate}], median_error: {straight, left, right}.
+- ``motion``: robots: [{uid, sim_segments, moved_mm and sim_moved_mm (farthest from the
+  first known position: the real robot, its copies' median), and for each of ``straight``
+  (mm/s), ``left`` and ``right`` (pivots, deg/s): <kind>_rate, <kind>_segments,
+  <kind>_assumed, <kind>_error, <kind>_sim_rate}], median_error: {straight, left, right}.
 - ``successes``: radius_mm, still_s, still_mm, real: {count, first_s, half_s,
   robot_times_s: {uid: s or null}}, ensemble: {count, first_s, half_s} (lists, one per run),
   percentiles: {count, first_s, half_s}.
@@ -144,7 +145,13 @@ def result_dict(
             },
         },
         "motion": {
-            "robots": _records(mot.uid, sim_segments=mot.sim_segments, **_motion_columns(mot)),
+            "robots": _records(
+                mot.uid,
+                sim_segments=mot.sim_segments,
+                moved_mm=mot.moved_mm,
+                sim_moved_mm=mot.sim_moved_mm,
+                **_motion_columns(mot),
+            ),
             "median_error": {name: _nanmedian(getattr(mot, name).error) for name in MOTION_KINDS},
         },
         "successes": {

@@ -47,6 +47,11 @@ MOTION_MIN_SEGMENTS = 2
 """Segments needed before a measured rate counts, and that the simulated copies must show
 (median per run) for a robot that never moved to count as stuck."""
 
+STUCK_SHARE = 0.25
+"""A robot with no measured segment counts as stuck only when it also got less than this
+share as far from its start as its copies did (one that reached the minimum early and
+stopped there got far enough; segments shorter than ``min_segment_s`` are not measured)."""
+
 
 @dataclass(frozen=True)
 class Check:
@@ -87,7 +92,11 @@ def motion_outliers(motion: RobotMotion) -> np.ndarray:
         off |= (measured.segments >= MOTION_MIN_SEGMENTS) & (
             np.abs(measured.error) > MOTION_TOLERANCE
         )
-    stuck = (motion.segments == 0) & (motion.sim_segments >= MOTION_MIN_SEGMENTS)
+    stuck = (
+        (motion.segments == 0)
+        & (motion.sim_segments >= MOTION_MIN_SEGMENTS)
+        & (motion.moved_mm < STUCK_SHARE * motion.sim_moved_mm)
+    )
     return motion.uid[off | stuck]
 
 
@@ -115,7 +124,11 @@ def _motion_text(motion: RobotMotion, uids: np.ndarray) -> str:
     parts = []
     for k in rows[np.argsort(-worst, kind="stable")][:NAMED_AT_MOST]:  # a few, for the text
         if motion.segments[k] == 0:
-            parts.append(f"uid {int(motion.uid[k])} never drove or pivoted (its copies did)")
+            parts.append(
+                f"uid {int(motion.uid[k])} never drove or pivoted and got "
+                f"{motion.moved_mm[k]:.0f} mm from its start (its copies "
+                f"{motion.sim_moved_mm[k]:.0f} mm)"
+            )
             continue
         rates = [
             f"{name} {m.rate[k]:.1f} {unit} (model {m.assumed[k]:.1f})"

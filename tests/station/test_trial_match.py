@@ -248,3 +248,6 @@ def test_a_broken_robot_is_named_and_the_match_disagrees(tmp_path, share):
     failing = {check["name"]: check["text"] for check in data["checks"] if check["fails"]}
     said = "never drove or pivoted" if share == 0.0 else "drove"
     assert f"uid {broken} {said}" in failing["robot_motion"], failing
+    motion = next(robot for robot in data["motion"]["robots"] if robot["uid"] == broken)
+    if share == 0.0:  # pushed at most a little, while its copies went their ways
+        assert motion["moved_mm"] < 0.25 * motion["sim_moved_mm"], motion

@@ -56,3 +56,25 @@ def test_a_robot_that_never_moves_has_no_segments():
     assert not np.any(found.robot == 1)
     motion = compare_motion(aligned, np.array([7.0, 7.0]), np.full((2, 2), 20.0), MatchSettings())
     assert motion.segments[1] == 0 and np.isnan(motion.straight.rate[1])
+    assert motion.moved_mm[1] < 5.0 and motion.moved_mm[0] > 50.0  # the camera's noise only
+
+
+def test_a_robot_without_segments_is_stuck_only_if_it_stayed_where_it_started():
+    # Robot 0 never moves; robot 1 drives in short hops (shorter than a measured segment) and
+    # stops early; robot 2 walks as its copies do. Each copy of all three walks.
+    from station.matching.verdict import motion_outliers
+
+    rng = np.random.default_rng(4)
+    copies = walk(rng, 3, 3, 60.0, 10.0, 7.0, 20.0)
+    real = walk(rng, 1, 3, 60.0, 10.0, np.array([0.0, 7.0, 7.0]), np.array([0.0, 20.0, 20.0]))
+    samples = len(real["t_s"])
+    hops = (np.arange(samples) % 12 < 6) & (np.arange(samples) < samples // 2)  # 0.6 s hops
+    step = np.where(hops, 0.7, 0.0)  # mm per sample, straight along x
+    real["x_mm"][0, :, 1] = real["x_mm"][0, 0, 1] + np.cumsum(step)
+    real["y_mm"][0, :, 1] = real["y_mm"][0, 0, 1]
+    real["theta_rad"][0, :, 1] = 0.0
+    aligned = align(table(real), table(copies))
+    motion = compare_motion(aligned, np.full(3, 7.0), np.full((3, 2), 20.0), MatchSettings())
+    assert motion.segments[0] == 0 and motion.segments[1] == 0
+    assert motion.moved_mm[1] > 0.25 * motion.sim_moved_mm[1]
+    assert motion_outliers(motion).tolist() == [0]

@@ -19,7 +19,7 @@ ROBOT_ENVELOPE_KEYS = {
     "uid", "share_inside", "share_percentile", "member_share_median", "median_distance_mm",
     "rmse_mm", "max_distance_mm", "median_spread_mm", "distance_to_spread",
 }  # fmt: skip
-ROBOT_MOTION_KEYS = {"uid", "sim_segments"} | {
+ROBOT_MOTION_KEYS = {"uid", "sim_segments", "moved_mm", "sim_moved_mm"} | {
     f"{kind}_{figure}"
     for kind in ("straight", "left", "right")
     for figure in ("rate", "segments", "assumed", "error", "sim_rate")
