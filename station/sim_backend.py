@@ -61,7 +61,7 @@ from station.backend import (
     did_you_mean,
 )
 from station.tracking import arena_from_image
-from vision_tracker.arena import ArenaLayout
+from vision_tracker.arena import ArenaCalibration, ArenaLayout
 from vision_tracker.detection import DETECTORS, DetectorConfig
 from vision_tracker.frames import Frame
 from vision_tracker.pipeline import TrackingPipeline
@@ -433,22 +433,12 @@ class _TrackedView:
         self.camera = VirtualCamera(
             camera or CameraModel(), scene=scene, imaging=imaging, seed=world.seed
         )
-        empty = CameraScene(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
-        layout = ArenaLayout(
-            corner_tags=scene.corner_tag_positions(), corner_tag_size_mm=scene.corner_tag_size_mm
-        )
         if detector not in DETECTORS:
             raise BackendError(
                 f"sim backend: unknown detector {detector!r}{did_you_mean(detector, DETECTORS)}"
             )
         config = DetectorConfig(family=scene.family, detector=detector)
-        calibration = arena_from_image(
-            self.camera.render(empty),
-            layout=layout,
-            camera_height_mm=self.camera.camera.height_mm,
-            tag_height_mm=scene.tag_height_mm,
-            detector=config,
-        )
+        calibration = cleared_arena_calibration(self.camera, config)
         self.roster = roster or Roster.from_tags(self.tags.tolist(), backend._uid_array.tolist())
         self.pipeline = TrackingPipeline(calibration, self.roster, config)
         # Each tracked uid's robot row (for what the world knows per robot): by its tag.
@@ -508,6 +498,26 @@ def _physical_swarm(uids: list[int], seed: int) -> tuple[Swarm, PhysicalTruths]:
     """Robots as the virtual lab's OHC powers them on (factory EEPROMs), and their truths."""
     swarm = Swarm(np.asarray(uids), np.random.default_rng(seed), 8.0)
     return swarm, draw_truths(swarm.motor_values, seed)
+
+
+def cleared_arena_calibration(
+    camera: VirtualCamera, detector: DetectorConfig | None = None
+) -> ArenaCalibration:
+    """The arena calibrated from the virtual camera's view of the arena with no robot on it
+    (as a lab calibrates before placing its robots: no tag covered), tags found by
+    ``detector`` (default: the scene's family, the default detector)."""
+    scene = camera.scene
+    empty = CameraScene(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
+    layout = ArenaLayout(
+        corner_tags=scene.corner_tag_positions(), corner_tag_size_mm=scene.corner_tag_size_mm
+    )
+    return arena_from_image(
+        camera.render(empty),
+        layout=layout,
+        camera_height_mm=camera.camera.height_mm,
+        tag_height_mm=scene.tag_height_mm,
+        detector=detector or DetectorConfig(family=scene.family),
+    )
 
 
 def _checked_poses(poses: np.ndarray | None, robots: int) -> np.ndarray | None:

@@ -2,7 +2,8 @@
 
 What makes each virtual robot its own: how its motors respond (offsets, slopes, per-side
 pivot rates, straight speed, heading drift and how the motors' imbalance steers it, so that
-a balanced straight pair cancels the drift; one or two weak robots), how its light sensor
+a balanced straight pair cancels the drift; one or two weak robots; faults a test injects,
+``impaired``), how its light sensor
 reads (gain, offset, noise), how it hears IR (reception falling off with distance, the bias
 and scale of its distance estimates) and its battery level. The station never reads them;
 tests may.
@@ -183,6 +184,16 @@ def _ir_responses(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
         "ir_low": np.clip(low, 0, 1023),
         "ir_high": np.clip(high, 0, 1023),
     }
+
+
+def impaired(table: np.ndarray, rows: np.ndarray, shares: np.ndarray) -> np.ndarray:
+    """A copy of the motor table (robots, 8) whose robots ``rows`` keep only ``shares`` of their
+    straight speed and pivot rates: an injected fault (0: dead motors, 0.5: half speed)."""
+    out = np.array(table, dtype=float)
+    rows = np.asarray(rows, dtype=np.int64)
+    for column in (TURN_L, TURN_R, SPEED):
+        out[rows, column] *= np.asarray(shares, dtype=float)
+    return out
 
 
 def _spread(rng: np.random.Generator, n: int) -> np.ndarray:

@@ -95,12 +95,15 @@ def run_trial(
     stop: Callable[[], bool] | None = None,
     progress: Callable[[float], None] | None = None,
     on_sample: Callable[[TrialSample], None] | None = None,
+    poses_at_run: bool = False,
 ) -> TrialResult:
     """Run ``spec`` on ``backend``, writing into ``out_dir``; see the module docstring.
 
     ``stop()`` is polled after the upload, every start command and every sample (true: end
     the trial as Ctrl-C would);
     ``progress(t_s)`` gets the trial time of every sample, ``on_sample`` the whole sample.
+    ``poses_at_run``: also record one sample just before the first start command (t_s <= 0:
+    where the robots were at RUN, where a matched simulation starts them).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -127,6 +130,7 @@ def run_trial(
                 (writer, recorder, success),
                 stop,
                 _watchers(progress, on_sample, success),
+                poses_at_run,
             )
         except KeyboardInterrupt:
             state.interrupted = True
@@ -197,22 +201,16 @@ def _watchers(
     return watch
 
 
-def _drive(backend, spec, program, uids, state, sinks, stop, watch) -> None:
+def _drive(backend, spec, program, uids, state, sinks, stop, watch, poses_at_run) -> None:
     """Upload, start, observe, end: the trial proper."""
     writer, recorder, success = sinks
     if spec.upload:
         state.phase = "the upload"
         state.upload = backend.upload(program, cancel=stop)
         _check_stop(stop)
-    state.phase = "the start commands"
-    state.t0 = backend.clock.now()
-    for step in spec.start:
-        backend.command(step.command, step.duration_s)
-        _check_stop(stop)
-    state.phase = "the observation"
-    remaining = max(0.0, spec.duration_s - (backend.clock.now() - state.t0))
     wanted = np.asarray(uids, dtype=np.int64)
-    for batch in backend.observe(remaining, every_s=spec.sample_interval_s):
+
+    def take(batch: PoseBatch) -> None:
         batch = _only(batch, wanted)
         state.t_s = batch.t_s - state.t0
         state.last = batch
@@ -221,11 +219,38 @@ def _drive(backend, spec, program, uids, state, sinks, stop, watch) -> None:
         success.update(state.t_s, batch.uid, batch.x_mm, batch.y_mm)
         watch(state.t_s, batch)
         _check_stop(stop)
+
+    before = None
+    if poses_at_run:
+        state.phase = "the poses at RUN"
+        before = _next_batch(backend, spec)
+    state.phase = "the start commands"
+    state.t0 = backend.clock.now()
+    if before is not None:
+        take(before)
+    for step in spec.start:
+        backend.command(step.command, step.duration_s)
+        _check_stop(stop)
+    state.phase = "the observation"
+    remaining = max(0.0, spec.duration_s - (backend.clock.now() - state.t0))
+    for batch in backend.observe(remaining, every_s=spec.sample_interval_s):
+        take(batch)
     state.phase = "the end commands"
     for step in spec.end:
         backend.command(step.command, step.duration_s)
     backend.stop_broadcast()
     state.phase = "the end"
+
+
+def _next_batch(backend: Backend, spec: TrialSpec) -> PoseBatch:
+    """The next pose batch the backend makes (within a few sample intervals)."""
+    observation = backend.observe(max(1.0, 5 * spec.sample_interval_s))
+    try:
+        for batch in observation:
+            return batch
+    finally:
+        observation.close()
+    raise TrialError(f"the {backend.name} backend gave no poses before RUN")
 
 
 def _check_stop(stop: Callable[[], bool] | None) -> None:
