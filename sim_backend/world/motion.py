@@ -2,8 +2,9 @@
 
 Both motors active: the robot drives forward with its own speed and heading drift; the drift
 has a part that grows with the motors' imbalance (``STEER``: the stronger left motor turns it
-left), so a calibration that balances the pair can cancel the rest. One motor active: it pivots about a rear leg; the left motor alone turns it left (CCW, about the
-left leg), the right alone turns it right. A motor value v has effect e = (v - offset) / slope
+left), so a calibration that balances the pair can cancel the rest. One motor active: it
+pivots about a rear leg; the left motor alone turns it left (CCW, about the left leg), the
+right alone turns it right. A motor value v has effect e = (v - offset) / slope
 and is active only inside the band [0.5, 2] (Kilombo's); rates scale with e.
 """
 

@@ -188,4 +188,4 @@ def matched_lab_trial(config, spec, out: Path, runs: int, what: str = "demo") ->
         real = real_run(backend, spec, out, registry, what)
     if real is None:
         return EXIT_INTERRUPTED
-    return finish_match(spec, real, out, runs, registry, 0.0, what)
+    return finish_match(spec, real, out, runs, registry, 0.0, what=what)

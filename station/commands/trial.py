@@ -73,6 +73,7 @@ def register(subparsers) -> None:
     )
     run_parser.add_argument(
         "--profiles",
+        type=Path,
         default=None,
         metavar="LAB",
         help="sim: robots as a lab's calibration measured them (LAB/profiles/<uid>.json)",
@@ -98,6 +99,8 @@ def run(args: argparse.Namespace) -> int:
     spec = load_trial_spec(args.spec)
     registry = load_registry(args.programs)
     check_trial_inputs(spec, registry)  # a bad program, light map or roster: before any work
+    if args.profiles is not None:
+        check_profiles(args.backend, args.profiles)
     connection = read_connection(args.lab, args.calibration, args.roster)
     out = prepare_output_dir(args.out, "--out")
     backend = open_trial_backend(
@@ -116,6 +119,16 @@ def run(args: argparse.Namespace) -> int:
     with backend:
         result = run_with_progress(backend, spec, out, registry, args.run, "trial run")
     return report(result, "trial run")
+
+
+def check_profiles(backend: str, lab: Path) -> None:
+    """``--profiles``: for the sim backend only, and a lab folder whose profiles all read."""
+    from station.options import OptionError
+    from station.trials.profiles import load_lab_profiles
+
+    if backend != "sim":
+        raise OptionError(f"--profiles is for the sim backend, not the {backend} backend")
+    load_lab_profiles(lab)
 
 
 def run_with_progress(

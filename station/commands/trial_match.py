@@ -86,6 +86,14 @@ def register_match(actions) -> None:
         metavar="PATH",
         help="program file or folder to register (repeatable)",
     )
+    parser.add_argument(
+        "--profiles",
+        type=Path,
+        default=None,
+        metavar="LAB",
+        help="simulate the robots as a lab's calibration measured them (LAB/profiles/<uid>.json; "
+        "robots without one, and the default: the spec's motion preset)",
+    )
     add_detector_option(parser)
     parser.set_defaults(handler=run)
 
@@ -101,6 +109,10 @@ def run(args: argparse.Namespace) -> int:
     registry = load_registry(args.programs)
     check_trial_inputs(spec, registry)
     simulator_bundle(spec, registry)  # a program the simulator cannot run: before any work
+    if args.profiles is not None:
+        from station.trials.profiles import load_lab_profiles
+
+        args.profiles = load_lab_profiles(args.profiles)
     if args.real_from is not None:
         return match_kept_run(args, spec, registry)
     return match_live_run(args, spec, registry)
@@ -127,7 +139,7 @@ def match_kept_run(args: argparse.Namespace, spec, registry) -> int:
             f"warning: {args.spec} differs from the spec the kept run ran in: {', '.join(differs)}",
             file=sys.stderr,
         )
-    return finish_match(spec, real, out, args.runs, registry, args.offset_s)
+    return finish_match(spec, real, out, args.runs, registry, args.offset_s, args.profiles)
 
 
 def match_live_run(args: argparse.Namespace, spec, registry) -> int:
@@ -155,20 +167,28 @@ def match_live_run(args: argparse.Namespace, spec, registry) -> int:
         detector=args.detector,
     )
     clear_match_files(out)
-    return matched_trial(backend, spec, out, registry, args.runs, args.offset_s)
+    return matched_trial(backend, spec, out, registry, args.runs, args.offset_s, args.profiles)
 
 
 def matched_trial(
-    backend, spec, out: Path, registry, runs: int, offset_s: float, what: str = "trial match"
+    backend,
+    spec,
+    out: Path,
+    registry,
+    runs: int,
+    offset_s: float,
+    profiles=None,
+    what: str = "trial match",
 ) -> int:
-    """The real run on ``backend`` into ``out/real``, then the match; EXIT_INTERRUPTED (130)
-    when interrupted, the real run kept."""
+    """The real run on ``backend`` into ``out/real``, then the match (the simulated robots
+    as ``profiles`` measured them, where given); EXIT_INTERRUPTED (130) when interrupted, the
+    real run kept."""
     from station.interrupts import EXIT_INTERRUPTED
 
     real = real_run(backend, spec, out, registry, what)
     if real is None:
         return EXIT_INTERRUPTED
-    return finish_match(spec, real, out, runs, registry, offset_s, what)
+    return finish_match(spec, real, out, runs, registry, offset_s, profiles, what)
 
 
 def real_run(backend, spec, out: Path, registry, what: str = "trial match"):
@@ -193,7 +213,14 @@ def real_run(backend, spec, out: Path, registry, what: str = "trial match"):
 
 
 def finish_match(
-    spec, real, out: Path, runs: int, registry, offset_s: float, what: str = "trial match"
+    spec,
+    real,
+    out: Path,
+    runs: int,
+    registry,
+    offset_s: float,
+    profiles=None,
+    what: str = "trial match",
 ) -> int:
     """The ensemble and the comparison of a real run; prints the summary and where the files
     are. Ctrl-C keeps the real run (EXIT_INTERRUPTED)."""
@@ -231,6 +258,7 @@ def finish_match(
                 runs=runs,
                 registry=registry,
                 offset_s=offset_s,
+                profiles=profiles,
                 stop=request,
                 progress=progress,
             )

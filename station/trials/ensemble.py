@@ -8,8 +8,10 @@ field, disturbances, motion preset and seed, the robots' own uids, and the contr
 the spec's program. Each run starts from the tracked poses as the camera knows them: moved
 by a draw of its error (``START_SD_MM``, ``START_SD_DEG``), so that the ensemble spreads
 as far as a real run's own start is uncertain (without it, a simulator without noise runs
-its copies in lock step and holds no real run). ``run_ensemble`` runs it to the real run's last sample and returns the
-trajectory table (DESIGN's columns; ``state`` is the program's state). The simulated programs
+its copies in lock step and holds no real run). With a lab's robot ``profiles`` (by uid, from
+its calibration), the robots that have one move as measured (their motor curves, drift and
+calibrated values, the same in every run); the others as the spec's motion preset draws them.
+``run_ensemble`` runs it to the real run's last sample and returns the trajectory table (DESIGN's columns; ``state`` is the program's state). The simulated programs
 start at RUN (t = 0), as the real robots' do, from each robot's first tracked pose: a
 matched trial records the poses just before RUN, so they start where the real robots did
 (a run observed only from later starts its copies from a little down their paths).
@@ -18,9 +20,10 @@ matched trial records the poses just before RUN, so they start where the real ro
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -36,6 +39,9 @@ from station.errors import StationError
 from station.trials.backends import sim_world_config
 from station.trials.runner import trial_program
 from station.trials.spec import TrialSpec
+
+if TYPE_CHECKING:
+    from calibration.profiles import RobotProfile
 
 START_SD_MM = 1.0  # how well a camera knows a robot's start: position (sd per axis) ...
 START_SD_DEG = 2.0  # ... and heading, about an overhead camera's error on a Kilobot's tag
@@ -82,15 +88,36 @@ def start_poses(table: pd.DataFrame, arena: ArenaConfig) -> StartPoses:
 
 
 def ensemble_world(
-    spec: TrialSpec, start: StartPoses, runs: int, registry: ProgramRegistry
+    spec: TrialSpec,
+    start: StartPoses,
+    runs: int,
+    registry: ProgramRegistry,
+    profiles: Mapping[int, RobotProfile] | None = None,
 ) -> World:
-    """``runs`` simulated runs of the spec's program from ``start``, in one batched world."""
+    """``runs`` simulated runs of the spec's program from ``start``, in one batched world;
+    robots with a profile in ``profiles`` move as measured."""
     bundle = simulator_bundle(spec, registry)
     config = sim_world_config(spec).model_copy(update={"robots": len(start.uid)})
     poses = uncertain_starts(start.poses, runs, spec)
     world = World(config, runs=runs, poses=poses, uids=start.uid)
+    if profiles:
+        measure_robots(world, profiles, spec.seed)
     world.attach(bundle.make_controller(**spec.sim.controller))
     return world
+
+
+def measure_robots(world: World, profiles: Mapping[int, RobotProfile], seed: int) -> np.ndarray:
+    """Give the world's robots that have a profile their measured motors in every run (motor
+    table and the calibrated values in effect); returns the uids so made."""
+    from calibration.sim_profiles import profiled_swarm
+
+    uids = world.uid[0]
+    rows = np.flatnonzero(np.isin(uids, list(profiles)))
+    if rows.size:
+        swarm, truths = profiled_swarm(dict(profiles), uids[rows].tolist(), seed)
+        world.profiles[:, rows] = truths.motor_table
+        world.calibration[:, rows] = swarm.motor_values
+    return uids[rows].astype(np.int64)
 
 
 def uncertain_starts(poses: np.ndarray, runs: int, spec: TrialSpec) -> np.ndarray:

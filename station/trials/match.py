@@ -49,6 +49,7 @@ from station.trials.ensemble import (
     write_table,
 )
 from station.trials.field import light_field, minimum_point
+from station.trials.profiles import LabProfiles
 from station.trials.runner import RECORDING_FILE, SUMMARY_FILE, TRAJECTORY_FILE
 from station.trials.spec import TrialSpec
 from vision_tracker.tracker import STATE_NAMES as TRACK_STATES
@@ -175,6 +176,17 @@ def match_context(spec: TrialSpec, world, offset_s: float, declared: int | None)
     )
 
 
+def motion_model(spec: TrialSpec, start: StartPoses, profiles: LabProfiles | None) -> str:
+    """How the simulated robots move, in a line: the preset, or which robots as measured."""
+    preset = f"preset {spec.sim.motion_preset!r}"
+    if profiles is None:
+        return preset
+    measured = sorted(set(start.uid.tolist()) & set(profiles.robots))
+    others = sorted(set(start.uid.tolist()) - set(profiles.robots))
+    text = f"profiles of lab {profiles.lab.as_posix()} (uids {measured})"
+    return text + (f", {preset} for uids {others}" if others else "")
+
+
 def match_real_run(
     spec: TrialSpec,
     real: RealRun,
@@ -184,14 +196,16 @@ def match_real_run(
     registry: ProgramRegistry,
     offset_s: float = 0.0,
     settings: MatchSettings | None = None,
+    profiles: LabProfiles | None = None,
     stop: Callable[[], bool] | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> MatchOutcome:
-    """Simulate ``runs`` runs of ``spec`` from the real run's start, compare, write everything
-    into ``out``. ``stop`` and ``progress`` are those of ``run_ensemble`` (KeyboardInterrupt
-    when stopped; nothing of the comparison is written then)."""
+    """Simulate ``runs`` runs of ``spec`` from the real run's start (robots with a profile in
+    ``profiles`` as the lab measured them), compare, write everything into ``out``. ``stop``
+    and ``progress`` are those of ``run_ensemble`` (KeyboardInterrupt when stopped; nothing
+    of the comparison is written then)."""
     start = start_poses(real.table, spec.arena)
-    world = ensemble_world(spec, start, runs, registry)
+    world = ensemble_world(spec, start, runs, registry, profiles and profiles.robots)
     end_t_s = float(real.table["t_s"].max())
     if end_t_s - offset_s <= 0:
         raise MatchTrialError(
@@ -219,7 +233,8 @@ def match_real_run(
         "real_interrupted": bool(real.summary.get("interrupted", False)),
         "ensemble_runs": runs,
         "ensemble_file": f"{ENSEMBLE_DIR}/{TRAJECTORY_FILE}",
-        "motion_model": f"preset {spec.sim.motion_preset!r}",
+        "motion_model": motion_model(spec, start, profiles),
+        "profiled_uids": sorted(set(start.uid.tolist()) & set(profiles.robots if profiles else ())),
         "start_poses_tracked_s": round(start.t_s, 6),
         "start_settled_mm": round(start.settled_mm, 3),
         "robots_never_tracked": list(start.missing),

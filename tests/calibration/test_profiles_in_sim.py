@@ -107,3 +107,55 @@ def test_trial_run_takes_a_labs_profiles_on_the_sim_backend_only(tmp_path, capsy
     assert last.loc[9, "x_mm"] - 100 > 1.6 * (last.loc[4, "x_mm"] + 100)  # 9 twice as fast
     assert main([*args, "--backend", "virtual", "--profiles", str(lab)]) == 2
     assert "--profiles is for the sim backend" in capsys.readouterr().err
+
+
+def test_trial_match_simulates_the_robots_as_the_labs_profiles_measured_them(
+    tmp_path, square_registry
+):
+    """A "real" run of robots a lab measured (uid 9 twice as fast as uid 4), matched with the
+    lab's profiles and without: with them, the simulator assumes uid 9's speed and its copies
+    follow it; without, they drive at the preset's speed and uid 9 leaves their envelope."""
+    import json
+
+    from calibration.profiles import save_section
+    from station.cli import main
+
+    lab = tmp_path / "lab"
+    for uid in (4, 9):
+        save_section(lab, uid, motors=hand_profile(uid, 10.0 if uid == 4 else 20.0))
+    spec = tmp_path / "trial.toml"
+    spec.write_text(
+        'program = "square"\nduration_s = 12\nsample_hz = 4\nseed = 3\n[robots]\ncount = 2\n'
+        '[placement]\nkind = "explicit"\nposes = [[-200.0, 0.0, 0.0], [100.0, 0.0, 0.0]]\n'
+        '[[start]]\ncommand = "run"\nduration_s = 0.2\n'
+    )  # first seen 0.2 s after RUN, so the copies start at most 4 mm ahead
+    programs = ["--programs", str(tmp_path / "programs")]
+    real = tmp_path / "real"
+    run = [
+        "trial",
+        "run",
+        str(spec),
+        "--backend",
+        "sim",
+        "--profiles",
+        str(lab),
+        "--out",
+        str(real),
+    ]
+    assert main([*run, *programs]) == 0
+    matches = {}
+    for name, extra in (("with", ["--profiles", str(lab)]), ("without", [])):
+        out = tmp_path / name
+        argv = ["trial", "match", str(spec), "--real-from", str(real), "--runs", "6"]
+        assert main([*argv, "--out", str(out), *programs, *extra]) == 0
+        matches[name] = json.loads((out / "match.json").read_text())
+    with_, without = matches["with"], matches["without"]
+    assert with_["trial"]["profiled_uids"] == [4, 9] and without["trial"]["profiled_uids"] == []
+    assert "profiles of lab" in with_["trial"]["motion_model"]
+    assumed = {r["uid"]: r["straight_assumed"] for r in with_["motion"]["robots"]}
+    assert assumed[9] == pytest.approx(2 * assumed[4], rel=0.05), assumed
+    inside = {
+        name: {r["uid"]: r["share_inside"] for r in m["envelope"]["robots"]}
+        for name, m in matches.items()
+    }
+    assert inside["with"][9] > 0.9 and inside["without"][9] < 0.5, inside

@@ -201,7 +201,11 @@ FILES = {
     (("panel",), "--spec"): "trial spec",
 }
 # Arguments that name a folder the command reads (each with its own test below).
-FOLDERS = {(("trial", "match"), "--real-from")}
+FOLDERS = {
+    (("trial", "match"), "--real-from"),
+    (("trial", "match"), "--profiles"),
+    (("trial", "run"), "--profiles"),
+}
 NOT_NUMERIC = (None, hex_bytes)  # names, ports, tag families, camera specs; message bytes
 
 
@@ -714,3 +718,27 @@ def test_a_kept_run_that_cannot_be_read_is_one_line_naming_it_before_any_work(ro
         assert status == 2 and err.count("\n") == 1 and "Traceback" not in err, err
         assert str(named) in err, err
         assert not out.exists()  # nothing made before the kept run was read
+
+
+def test_a_profiles_folder_that_cannot_be_read_is_one_line_naming_it_before_any_work(root, capsys):
+    """``trial run --profiles LAB`` and ``trial match --profiles LAB``: no such folder, no
+    profiles in it, a profile that is no JSON."""
+    lab = root / "profiles-lab"
+    spec = str(root / "trial.toml")
+    out = root / "profiles-out"
+    commands = [
+        ["trial", "run", spec, "--backend", "sim", "--out", str(out)],
+        ["trial", "match", spec, "--real", "virtual", "--out", str(out)],
+    ]
+    cases = [(lab, None), (lab / "profiles", b""), (lab / "profiles" / "3.json", b'{"uid": ')]
+    for named, content in cases:
+        if content is not None and named.suffix != ".json":
+            named.mkdir(parents=True)
+        elif content is not None:
+            named.write_bytes(content)
+        for argv in commands:
+            capsys.readouterr()
+            status, err = run_cli([*argv, "--profiles", str(lab)]), capsys.readouterr().err
+            assert status == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+            assert str(named if named.suffix == ".json" else lab) in err, err
+            assert not out.exists()  # nothing made before the profiles were read
