@@ -159,3 +159,40 @@ def test_trial_match_simulates_the_robots_as_the_labs_profiles_measured_them(
         for name, m in matches.items()
     }
     assert inside["with"][9] > 0.9 and inside["without"][9] < 0.5, inside
+
+
+def test_a_matched_trial_with_the_labs_profiles_diverges_less(tmp_path, square_registry):
+    """Calibrate a lab's robots, run a trial on them, and match it twice: the ensemble of
+    robots as the calibration measured them stays closer to the real run than the preset's."""
+    from station.commands.trial_match import real_run
+    from station.trials.match import match_real_run
+    from station.trials.profiles import load_lab_profiles
+    from station.trials.spec import trial_spec_from_dict
+
+    lab, registry = tmp_path / "lab", square_registry
+    spec = trial_spec_from_dict(
+        {
+            "program": "square",
+            "duration_s": TRIAL_S,
+            "sample_hz": 4,
+            "seed": 6,
+            "robots": {"count": len(UIDS)},
+            "start": [{"command": "run", "duration_s": 0.2}],
+        }
+    )
+    with robot_backend(UIDS, seed=6, registry=registry) as backend:
+        options = MotorOptions(arena_mm=(1113.0, 889.0))
+        program = registry.get("calibration").program
+        calibrate_motors(backend, program, Session(lab, notify=lambda text: None), options)
+        real = real_run(backend, spec, tmp_path / "with", registry)
+    assert real is not None
+    divergence = {}
+    for name, profiles in (("with", load_lab_profiles(lab)), ("without", None)):
+        outcome = match_real_run(
+            spec, real, tmp_path / name, runs=8, registry=registry, profiles=profiles
+        )
+        envelope = outcome.result.envelope
+        divergence[name] = (envelope.swarm_share_inside, envelope.robots.median_distance_mm)
+    (inside_with, distance_with), (inside_without, distance_without) = divergence.values()
+    assert inside_with > inside_without, divergence
+    assert np.median(distance_with) < 0.5 * np.median(distance_without), divergence
