@@ -24,6 +24,8 @@ from station.errors import StationError
 
 MAX_BROADCAST_S = 3600.0
 DEFAULT_BROADCAST_S = 3.0
+DEFAULT_MATCH_RUNS = 50  # as trial match's --runs
+MAX_MATCH_RUNS = 1000
 MAX_HEX_TEXT = 200_000  # characters: an Intel-HEX file of the largest program is ~78,000
 
 
@@ -151,10 +153,13 @@ class Ports(_Action):
 
 
 class TrialStart(_Action):
-    """Run a trial from a spec file on this machine."""
+    """Run a trial from a spec file on this machine; ``matched``: then simulate it ``runs``
+    times from the real start and compare (``kilostation trial match``)."""
 
     action: Literal["trial_start"]
     spec: str = Field(min_length=1, max_length=1000)
+    matched: bool = False
+    runs: int = Field(DEFAULT_MATCH_RUNS, ge=2, le=MAX_MATCH_RUNS)
 
 
 Action = Annotated[

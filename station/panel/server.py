@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from station.errors import StationError
+from station.panel import reports
 from station.panel.session import PanelSession
 
 STATIC = Path(__file__).with_name("static")
@@ -105,9 +106,10 @@ def build_app(
     grace_s: float = DEFAULT_GRACE_S,
     notify: Callable[[str], None] = print,
 ):
-    """The ASGI app: ``/`` (the page), ``/static/...``, ``/ws``; behind the token if given."""
+    """The ASGI app: ``/`` (the page), ``/static/...``, ``/ws``, matched trials' reports
+    (``station.panel.reports``); behind the token if given."""
     from starlette.applications import Starlette
-    from starlette.responses import FileResponse
+    from starlette.responses import FileResponse, HTMLResponse, PlainTextResponse, Response
     from starlette.routing import Mount, Route, WebSocketRoute
     from starlette.staticfiles import StaticFiles
     from starlette.websockets import WebSocket, WebSocketDisconnect
@@ -116,6 +118,20 @@ def build_app(
 
     async def page(request) -> FileResponse:
         return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+
+    async def report(request) -> Response:
+        try:
+            page = reports.report_html(session.trials_out, request.path_params["name"])
+        except reports.NotServed:
+            return PlainTextResponse("no such matched trial report", status_code=404)
+        return HTMLResponse(page, headers={"Cache-Control": "no-store"})
+
+    async def figure(request) -> Response:
+        name, file = request.path_params["name"], request.path_params["file"]
+        try:
+            return FileResponse(reports.figure_path(session.trials_out, name, file))
+        except reports.NotServed:
+            return PlainTextResponse("no such figure", status_code=404)
 
     async def websocket(ws: WebSocket) -> None:
         await ws.accept()
@@ -142,6 +158,8 @@ def build_app(
     app = Starlette(
         routes=[
             Route("/", page),
+            Route(f"{reports.TRIALS_URL}/{{name}}/{reports.REPORT_PAGE}", report),
+            Route(f"{reports.TRIALS_URL}/{{name}}/{reports.FIGURES}/{{file}}", figure),
             Mount("/static", StaticFiles(directory=STATIC), name="static"),
             WebSocketRoute("/ws", websocket),
         ]

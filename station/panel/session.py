@@ -32,6 +32,7 @@ from station.backend import Backend, BackendError
 from station.errors import StationError
 from station.panel import actions as act
 from station.panel.connect import Connector, port_choices
+from station.panel.reports import REPORT_PAGE, TRIALS_URL
 from vision_tracker.errors import TrackerError
 
 LOG_KEEP = 1000  # entries kept (and sent to a tab that opens)
@@ -117,7 +118,6 @@ class PanelSession:
             "ports": [],
             "programs": [bundle.name for bundle in connector.registry],
             "specs": [str(path) for path in specs],
-            "matched_trials": False,  # `trial match` is not in this version
             "busy": None,
             "broadcast": None,
             "upload": None,
@@ -447,6 +447,7 @@ class PanelSession:
 
     def _trial(self, backend: Backend, action: act.TrialStart) -> None:
         from station.outputs import prepare_output_dir
+        from station.trials.match import REAL_DIR
         from station.trials.runner import check_trial_inputs, run_trial
         from station.trials.spec import load_trial_spec
 
@@ -454,13 +455,20 @@ class PanelSession:
         spec = load_trial_spec(spec_path)
         registry = self.connector.registry
         check_trial_inputs(spec, registry)
+        if action.matched:
+            from station.trials.ensemble import simulator_bundle
+
+            simulator_bundle(spec, registry)  # a program the simulator cannot run: now
         stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
         out = prepare_output_dir(self.trials_out / f"{stamp}-{spec_path.stem}", "the trial folder")
         self._quiet(backend)
         status: dict[str, Any] = {"spec": str(spec_path), "out": str(out), "running": True}
         status |= {"t_s": 0.0, "duration_s": spec.duration_s, "successes": 0, "error": None}
+        status |= {"matched": action.matched, "runs": action.runs if action.matched else None}
+        status |= {"phase": "real", "sim_t_s": 0.0, "headline": None, "report": None}
         self._update(trial=dict(status))
-        self.note(f"trial {spec_path.name} ({spec.program}, {spec.duration_s:g} s) into {out}")
+        what = f"matched trial ({action.runs} simulated runs)" if action.matched else "trial"
+        self.note(f"{what} {spec_path.name} ({spec.program}, {spec.duration_s:g} s) into {out}")
 
         def on_sample(sample) -> None:
             status.update(t_s=round(sample.t_s, 2), successes=sample.successes)
@@ -468,21 +476,73 @@ class PanelSession:
 
         try:
             result = run_trial(
-                backend, spec, out, registry=registry, stop=self._cancel.is_set, on_sample=on_sample
+                backend,
+                spec,
+                out / REAL_DIR if action.matched else out,
+                registry=registry,
+                stop=self._cancel.is_set,
+                on_sample=on_sample,
+                poses_at_run=action.matched,
             )
         except USER_ERRORS as error:
             status.update(running=False, error=str(error))
             self._update(trial=dict(status))
             raise
         summary = result.summary
-        status.update(running=False, successes=summary["successes"], error=result.error)
-        status.update(samples=result.samples, interrupted=result.interrupted)
+        ended = not result.interrupted and result.error is None
+        status.update(running=action.matched and ended, successes=summary["successes"])
+        status.update(error=result.error, samples=result.samples, interrupted=result.interrupted)
         self._update(trial=dict(status))
         self.note(
-            f"trial {spec_path.name} {'stopped' if result.interrupted else 'done'}: "
-            f"{summary['successes']} successes of {summary['robots']} robots in "
-            f"{summary['observed_s']:.1f} lab s; wrote {out}"
+            f"trial {spec_path.name}{' (real)' if action.matched else ''} "
+            f"{'stopped' if result.interrupted else 'done'}: {summary['successes']} successes "
+            f"of {summary['robots']} robots in {summary['observed_s']:.1f} lab s; wrote "
+            f"{out / REAL_DIR if action.matched else out}"
         )
+        if action.matched and ended:
+            self._match(spec, out, action.runs, status)
+
+    def _match(self, spec, out: Path, runs: int, status: dict[str, Any]) -> None:
+        """A matched trial's simulated side and comparison, after its real run in
+        ``out/real``: the headline and the report's address in the state."""
+        from station.matching import summary_text
+        from station.trials.match import REAL_DIR, match_real_run, read_real_run
+
+        status.update(phase="simulating")
+        self._update(trial=dict(status))
+
+        def progress(t_s: float) -> None:
+            status.update(sim_t_s=round(t_s, 2))
+            self._update(trial=dict(status), throttle=True)
+
+        try:
+            outcome = match_real_run(
+                spec,
+                read_real_run(out / REAL_DIR),
+                out,
+                runs=runs,
+                registry=self.connector.registry,
+                stop=self._cancel.is_set,
+                progress=progress,
+            )
+        except KeyboardInterrupt:
+            status.update(running=False, interrupted=True)
+            self._update(trial=dict(status))
+            self.note(
+                f"matched trial stopped during the simulated runs; the real run is kept in "
+                f"{out / REAL_DIR} (compare it with: kilostation trial match SPEC --real-from "
+                f"{out} --out DIR)"
+            )
+            return
+        except USER_ERRORS as error:
+            status.update(running=False, error=str(error))
+            self._update(trial=dict(status))
+            raise
+        report = f"{TRIALS_URL}/{out.name}/{REPORT_PAGE}"
+        status.update(running=False, phase="done", headline=outcome.result.headline)
+        status.update(report=report)
+        self._update(trial=dict(status))
+        self.note(f"{summary_text(outcome.result).splitlines()[0]}; report: {report}")
 
     def _safe_stop(self, backend: Backend | None, reason: str) -> None:
         self._deadline = None

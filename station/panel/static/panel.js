@@ -198,12 +198,11 @@ function render(state) {
   $("backend").textContent = state.description;
   const busy = state.busy !== null;
   const ready = state.connected && !busy;
-  document.querySelectorAll("#commands button[data-command], #btn-send, #btn-upload, #btn-trial, #btn-calibrate")
+  document.querySelectorAll("#commands button[data-command], #btn-send, #btn-upload, #btn-trial, #btn-match, #btn-calibrate")
     .forEach((button) => (button.disabled = !ready));
   $("btn-stop").disabled = !state.connected;
   $("btn-trial-stop").disabled = !(state.trial && state.trial.running);
   $("btn-led").disabled = !ready || !state.has_port;
-  $("btn-match").disabled = !state.matched_trials;
   ["port-list", "port-text", "btn-ports", "btn-connect"].forEach((id) => ($(id).disabled = !state.has_port || busy));
 
   const ports = state.ports.map((p) => [p.device, p.ohc ? `${p.description} (OHC)` : p.description]);
@@ -248,10 +247,18 @@ function renderTrial(trial) {
   const bar = $("trial-progress");
   bar.max = trial.duration_s;
   bar.value = Math.min(trial.t_s, trial.duration_s);
-  const how = trial.running ? "running" : trial.interrupted ? "stopped" : trial.error ? "failed" : "done";
+  const simulating = trial.matched && trial.phase === "simulating";
+  if (simulating) bar.value = Math.min(trial.sim_t_s, trial.duration_s);
+  const how = trial.running ? (simulating ? `simulating ${trial.runs} runs` : "running")
+    : trial.interrupted ? "stopped" : trial.error ? "failed" : "done";
   const error = trial.error ? ` (${trial.error})` : "";
+  const t = simulating ? trial.sim_t_s : trial.t_s;
+  const verdict = trial.headline ? `, matched trial: ${trial.headline.toUpperCase()}` : "";
   $("trial-status").textContent =
-    `${how}: ${trial.t_s.toFixed(1)} / ${trial.duration_s} lab s, ${trial.successes} successes${error}; ${trial.out}`;
+    `${how}: ${t.toFixed(1)} / ${trial.duration_s} lab s, ${trial.successes} successes${verdict}${error}; ${trial.out}`;
+  const report = $("trial-report");
+  report.hidden = !trial.report;
+  if (trial.report) report.href = trial.report;
 }
 
 let dialogClosing = false;
@@ -304,6 +311,10 @@ $("btn-upload").addEventListener("click", async () => {
 $("btn-trial").addEventListener("click", () => {
   const spec = $("trial-spec").value.trim();
   if (spec) send({ action: "trial_start", spec });
+});
+$("btn-match").addEventListener("click", () => {
+  const spec = $("trial-spec").value.trim();
+  if (spec) send({ action: "trial_start", spec, matched: true, runs: Number($("match-runs").value) });
 });
 
 // The calibration dialog: Test sends the row's CALIB mode, Save sends SAVE, Close sends WAKEUP.

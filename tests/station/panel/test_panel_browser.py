@@ -257,5 +257,34 @@ def test_a_trial_from_a_spec_shows_its_time_and_successes_and_writes_its_files(
     for name in ("trajectory.parquet", "trial.rrd", "summary.json"):
         assert (out / name).exists(), name
     assert json.loads((out / "summary.json").read_text())["successes"] == trial["successes"]
-    assert browser.driver.find_element("id", "btn-match").get_attribute("disabled")
     assert load_registry().get("cpvm").program.sha256 == panel.lab.robots[0].program_hash
+
+
+def test_a_matched_trial_shows_its_headline_and_opens_its_report(panel, browser, tmp_path):
+    spec = tmp_path / "match.toml"
+    spec.write_text(
+        f'program = "cpvm"\nduration_s = 8\nsample_hz = 4\nseed = 1\n[robots]\ncount = {ROBOTS}\n'
+    )
+    browser.open_panel(panel.url)
+    browser.fill("trial-spec", spec)
+    browser.fill("match-runs", 3)
+    browser.click("btn-match")
+    status = browser.wait_for(
+        lambda: browser.text("trial-status").startswith("done") and browser.text("trial-status"),
+        2 * WAIT_S,
+        "the matched trial to end",
+    )
+    trial = panel.session.state["trial"]
+    assert f"matched trial: {trial['headline'].upper()}" in status, status
+    out = Path(trial["out"])
+    data = json.loads((out / "match.json").read_text())
+    assert data["headline"] == trial["headline"] and data["trial"]["ensemble_runs"] == 3
+    assert (out / "real" / "trajectory.parquet").exists()
+    link = browser.driver.find_element("id", "trial-report")
+    assert link.is_displayed()
+    browser.driver.get(link.get_attribute("href"))  # the report, as the link opens it
+    assert f"matched trial: {trial['headline']}".lower() in browser.driver.page_source.lower()
+    loaded = browser.js(
+        "return Array.from(document.images).map((i) => i.complete && i.naturalWidth > 0)"
+    )
+    assert len(loaded) == 5 and all(loaded), loaded  # every figure served beside it

@@ -10,6 +10,7 @@ import json
 import struct
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -197,3 +198,57 @@ def test_a_listening_tab_gets_the_simulated_camera_with_every_robot(sim):
     assert [robot["uid"] for robot in header["robots"]] == [1, 2, 3]
     assert all(robot["state"] == "seen" and robot["px"] for robot in header["robots"])
     assert data[4 + length : 4 + length + 2] == b"\xff\xd8"  # a JPEG
+
+
+def test_a_matched_trial_runs_the_swarm_then_the_simulated_runs_and_serves_its_report(
+    sim, tmp_path
+):
+    from station.panel import reports
+
+    session, tab = sim
+    spec = tmp_path / "match.toml"
+    spec.write_text('program = "cpvm"\nduration_s = 6\nsample_hz = 4\n[robots]\ncount = 3\n')
+    session.submit({"action": "trial_start", "spec": str(spec), "matched": True, "runs": 3})
+    wait_for(lambda: (session.state["trial"] or {}).get("phase") == "done", "the match")
+    trial = session.state["trial"]
+    assert not trial["running"] and trial["headline"] in ("agree", "disagree")
+    out = Path(trial["out"])
+    assert trial["report"] == f"/trials/{out.name}/report"
+    assert json.loads((out / "match.json").read_text())["trial"]["ensemble_runs"] == 3
+    page = reports.report_html(session.trials_out, out.name)
+    assert "<table>" in page and page.count("<img") == 5
+    assert reports.figure_path(session.trials_out, out.name, "trajectories.png").is_file()
+    for name, file in ((out.name, "../match.json"), ("..", "x.png"), (out.name, "nope.png")):
+        with pytest.raises(reports.NotServed):
+            reports.figure_path(session.trials_out, name, file)
+    assert any(t.startswith("matched trial: ") for t in tab.texts("note"))
+    assert kilolib_states(session) == {"IDLE"}  # the swarm paused after its real run
+
+
+def test_stop_during_the_simulated_runs_keeps_the_real_run(sim, tmp_path):
+    session, tab = sim
+    spec = tmp_path / "match.toml"
+    spec.write_text('program = "cpvm"\nduration_s = 40\nsample_hz = 20\n[robots]\ncount = 3\n')
+    session.submit({"action": "trial_start", "spec": str(spec), "matched": True, "runs": 1000})
+    wait_for(lambda: (session.state["trial"] or {}).get("phase") == "simulating", "simulating")
+    session.submit({"action": "stop"})
+    wait_for(lambda: not session.state["trial"]["running"], "the match to stop")
+    trial = session.state["trial"]
+    out = Path(trial["out"])
+    assert trial["interrupted"] and trial["headline"] is None and trial["report"] is None
+    assert (out / "real" / "summary.json").exists() and not (out / "match.json").exists()
+    assert any(f"--real-from {out}" in t for t in tab.texts("note"))
+
+
+def test_a_matched_trial_of_a_program_the_simulator_cannot_run_is_refused_first(sim, tmp_path):
+    session, tab = sim
+    from sim_backend.programs.stand_in import stand_in_hex
+
+    image = tmp_path / "unregistered.hex"
+    image.write_text(stand_in_hex("unregistered"))
+    spec = tmp_path / "match.toml"
+    spec.write_text(f'program = "{image}"\nduration_s = 6\n[robots]\ncount = 3\n')
+    session.submit({"action": "trial_start", "spec": str(spec), "matched": True})
+    wait_for(lambda: tab.texts("error"), "the refusal")
+    assert "no simulator controller" in tab.texts("error")[0], tab.texts("error")
+    assert not (tmp_path / "trials").exists() or not any((tmp_path / "trials").iterdir())
