@@ -1,11 +1,15 @@
 """Infrared messages: who hears whom, per-reception loss, distance estimates, kilolib CRCs.
 
-A robot offers its outgoing message every ``period`` ticks at its own phase. Every robot
-within the communication radius (centre to centre) receives it, each reception succeeding
-independently with probability ``msg_success``; it arrives with ``estimate_distance()``:
-coefficient * (d - 33) + 33 plus Gaussian noise, as an integer mm, never below 33. Each
-message is the kilolib 12 bytes (9 data, type, CRC-16/MCRF4XX); a receiver drops a message
-whose CRC does not match, as kilolib does.
+A robot transmits when the kilo_ticks of a step reach its next slot (then the slot moves on
+by ``period`` ticks; the first slot is its phase). Every robot within the communication radius
+(centre to centre) receives it, each reception succeeding independently with probability
+``msg_success`` (the disc model) or with ``msg_success`` times a reception curve measured on
+real Kilobots (the measured model). It arrives with ``estimate_distance()``, ours:
+coefficient * (d - 33) + 33 plus Gaussian noise, as an integer mm, never below 33; Kilombo's:
+alpha * (d - 34) + 34 plus noise, floored at 0 and cut to 8 bits. The measured model bends
+the linear estimate so that it saturates near 100 mm, as kilolib's distance tables do. Each
+message is the kilolib 12 bytes (9 data, type, CRC-16/MCRF4XX); with our delivery a receiver
+drops a message whose CRC does not match, as kilolib does; Kilombo checks none.
 """
 
 from __future__ import annotations
@@ -16,10 +20,31 @@ import numba
 import numpy as np
 
 from ohc_protocol.crc import CRC_TABLE, INITIAL_VALUE
+from sim_backend.world.packing import (
+    I_DELIVERY,
+    I_DISTANCE,
+    I_MEASURED,
+    I_PERIOD,
+    KILOMBO,
+    W_DIST_COEFF,
+    W_DIST_NOISE,
+    W_P_SUCCESS,
+    W_RADIUS,
+)
 from sim_backend.world.rng import normal, uniform
 
 MSG_BYTES = 9
 MIN_DISTANCE_MM = 33
+KILOMBO_CONTACT_MM = 34.0  # Kilombo's distance of touching robots (two 17 mm radii)
+# Reception probability against centre distance (mm), measured on 25 Kilobots on a 5 cm
+# grid (0.96 at 50 mm, 0.92 at 100 mm, 0.78 at 141 mm, about none at 150 mm), interpolated
+# linearly and held flat below the first point; no reception past the last.
+MEASURED_DISTANCE_MM = np.array([33.0, 50.0, 100.0, 141.4, 150.0, 160.0])
+MEASURED_RECEPTION = np.array([0.96, 0.96, 0.92, 0.78, 0.02, 0.0])
+MEASURED_RANGE_MM = float(MEASURED_DISTANCE_MM[-1])
+# The measured model's estimate: linear up to the knee, then saturating towards the ceiling.
+SATURATION_KNEE_MM = 80.0
+SATURATION_CEILING_MM = 100.0
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -33,80 +58,81 @@ def message_crc_kernel(data, msg_type):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _receive(
-    j,
-    i,
-    d,
-    r,
-    rng,
-    out_msg,
-    out_type,
-    crc,
-    p_success,
-    noise,
-    coeff,
-    inbox_count,
-    inbox_data,
-    inbox_type,
-    inbox_dist,
-    inbox_crc,
-):
+def measured_reception(d):
+    """The measured reception probability at centre distance ``d`` (mm)."""
+    xs, ps = MEASURED_DISTANCE_MM, MEASURED_RECEPTION
+    if d <= xs[0]:
+        return ps[0]
+    for k in range(1, xs.size):
+        if d <= xs[k]:
+            w = (d - xs[k - 1]) / (xs[k] - xs[k - 1])
+            return ps[k - 1] + w * (ps[k] - ps[k - 1])
+    return 0.0
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def saturate(est):
+    """The measured model's distance estimate: linear to the knee, then towards 100 mm."""
+    if est <= SATURATION_KNEE_MM:
+        return est
+    span = SATURATION_CEILING_MM - SATURATION_KNEE_MM
+    return SATURATION_CEILING_MM - span * math.exp(-(est - SATURATION_KNEE_MM) / span)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def estimate_distance(d, r, rng, wp, ip):
+    """estimate_distance() of a reception at true distance d (mm), as the rules define it."""
+    kilombo = ip[I_DISTANCE] == KILOMBO
+    contact = KILOMBO_CONTACT_MM if kilombo else MIN_DISTANCE_MM
+    est = wp[W_DIST_COEFF] * (d - contact) + contact
+    if ip[I_MEASURED] != 0:
+        est = saturate(est)
+    noise = wp[W_DIST_NOISE]
+    if noise > 0.0:
+        est += noise * normal(rng, r)
+    if kilombo:
+        return (int(est) if est > 0.0 else 0) & 0xFF
+    return int(est) if est > MIN_DISTANCE_MM else MIN_DISTANCE_MM
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _receive(j, i, d, r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc):  # fmt: skip
     """One reception of robot j's message by robot i at true distance d (mm)."""
+    p_success = wp[W_P_SUCCESS]
+    if ip[I_MEASURED] != 0:
+        p_success *= measured_reception(d)
     if p_success < 1.0 and uniform(rng, r) >= p_success:
         return
     k = inbox_count[i]
     if k >= inbox_dist.shape[1]:
         return
-    est = coeff * (d - MIN_DISTANCE_MM) + MIN_DISTANCE_MM
-    if noise > 0.0:
-        est += noise * normal(rng, r)
-    est_i = int(est) if est > MIN_DISTANCE_MM else MIN_DISTANCE_MM
+    est_i = estimate_distance(d, r, rng, wp, ip)
     for b in range(MSG_BYTES):
         inbox_data[i, k, b] = out_msg[j, b]
     inbox_type[i, k] = out_type[j]
     inbox_dist[i, k] = est_i
     inbox_crc[i, k] = crc
-    if message_crc_kernel(inbox_data[i, k], inbox_type[i, k]) != crc:
+    if ip[I_DELIVERY] != KILOMBO and message_crc_kernel(inbox_data[i, k], inbox_type[i, k]) != crc:
         return  # kilolib drops a message whose CRC does not match
     inbox_count[i] = k + 1
 
 
 @numba.njit(cache=True, error_model="numpy")
-def deliver_messages(
-    tick,
-    r,
-    x,
-    y,
-    phase,
-    period,
-    offers,
-    out_msg,
-    out_type,
-    radius,
-    p_success,
-    noise,
-    coeff,
-    rng,
-    inbox_count,
-    inbox_data,
-    inbox_type,
-    inbox_dist,
-    inbox_crc,
-    use_grid,
-    cols,
-    rows,
-    cell_of,
-    start,
-    order,
-):
-    """Fill run r's inboxes with the messages offered this tick (positions at tick start)."""
+def deliver_messages(msg_tick, r, x, y, next_slot, offers, out_msg, out_type, wp, ip, rng, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, use_grid, cols, rows, cell_of, start, order):  # fmt: skip
+    """Fill run r's inboxes with the messages of robots whose slot ``msg_tick`` reaches."""
     n = x.size
     inbox_count[:] = 0
+    radius = MEASURED_RANGE_MM if ip[I_MEASURED] != 0 else wp[W_RADIUS]
     r2 = radius * radius
+    period = ip[I_PERIOD]
+    check_crc = ip[I_DELIVERY] != KILOMBO
     for j in range(n):
-        if not offers[j] or (tick - phase[j]) % period != 0:
+        if msg_tick < next_slot[j]:
             continue
-        crc = message_crc_kernel(out_msg[j], out_type[j])
+        next_slot[j] += period
+        if not offers[j]:
+            continue
+        crc = message_crc_kernel(out_msg[j], out_type[j]) if check_crc else 0
         if use_grid:
             c = cell_of[j]
             cx = c % cols
@@ -122,24 +148,7 @@ def deliver_messages(
                         dy = y[i] - y[j]
                         d2 = dx * dx + dy * dy
                         if d2 < r2:
-                            _receive(
-                                j,
-                                i,
-                                math.sqrt(d2),
-                                r,
-                                rng,
-                                out_msg,
-                                out_type,
-                                crc,
-                                p_success,
-                                noise,
-                                coeff,
-                                inbox_count,
-                                inbox_data,
-                                inbox_type,
-                                inbox_dist,
-                                inbox_crc,
-                            )
+                            _receive(j, i, math.sqrt(d2), r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc)  # fmt: skip
         else:
             for i in range(n):
                 if i == j:
@@ -148,24 +157,7 @@ def deliver_messages(
                 dy = y[i] - y[j]
                 d2 = dx * dx + dy * dy
                 if d2 < r2:
-                    _receive(
-                        j,
-                        i,
-                        math.sqrt(d2),
-                        r,
-                        rng,
-                        out_msg,
-                        out_type,
-                        crc,
-                        p_success,
-                        noise,
-                        coeff,
-                        inbox_count,
-                        inbox_data,
-                        inbox_type,
-                        inbox_dist,
-                        inbox_crc,
-                    )
+                    _receive(j, i, math.sqrt(d2), r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc)  # fmt: skip
 
 
 def message_bytes(data: np.ndarray, msg_type: int, crc: int) -> bytes:

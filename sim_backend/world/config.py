@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -15,6 +15,7 @@ from sim_backend.errors import SimError
 
 TICKS_PER_SECOND = 31
 BODY_DIAMETER_MM = 33.0
+RuleChoice = Literal["station", "kilombo"]
 
 
 class ConfigError(SimError):
@@ -30,6 +31,9 @@ class ArenaConfig(_Strict):
 
     width_mm: float = Field(1113.0, gt=0)
     height_mm: float = Field(889.0, gt=0)
+    walls: bool | None = Field(
+        None, description="robots stay inside (default: the rules'; Kilombo's world has none)"
+    )
 
 
 class FormationConfig(_Strict):
@@ -45,10 +49,13 @@ class MotionConfig(_Strict):
 
     A motor value v has effect e = (v - offset) / slope and moves the robot only while
     band_low <= e <= band_high; at e = 1 a pivot turns at ``turn_deg_s`` and a straight pair
-    drives at ``speed_mm_s``. Unset fields take the preset's values.
+    drives at ``speed_mm_s``. Unset fields take the preset's values. ``model`` chooses the
+    rules that turn motor values into motion (default: the world's rules): ours, or
+    Kilombo's (its own response form, straight speed whatever the values, a mirrored pivot).
     """
 
     preset: Literal["thesis", "kilobot"] = "thesis"
+    model: RuleChoice | None = None
     speed_mm_s: float | None = Field(None, ge=0)
     turn_deg_s: float | None = Field(None, ge=0)
     speed_spread: float | None = Field(None, ge=0, description="relative sd of speed per robot")
@@ -58,7 +65,9 @@ class MotionConfig(_Strict):
     drift_deg_s: float | None = Field(
         None, ge=0, description="sd of the heading drift going straight"
     )
-    pivot_radius_mm: float = Field(16.5, ge=0, description="distance centre to the pivot leg")
+    pivot_radius_mm: float | None = Field(
+        None, ge=0, description="centre to the pivot leg (default: 16.5 ours, 17 Kilombo's)"
+    )
     leg_angle_deg: float = Field(125.5, ge=0, le=180, description="heading to rear leg angle")
 
 
@@ -73,28 +82,61 @@ class LightConfig(_Strict):
 
 
 class CommsConfig(_Strict):
-    """Infrared messages: range, per-reception loss, distance measurement noise."""
+    """Infrared messages: range, per-reception loss, distance measurement noise.
+
+    ``comm_model``: ``"disc"`` (default) receives every message sent from within
+    ``radius_mm``, each with probability ``msg_success``; ``"measured"`` follows a
+    measurement on 25 real Kilobots on a 5 cm grid: reception falls with the centre distance
+    (about 0.96 at 50 mm, 0.92 at 100 mm, 0.78 at 141 mm, none past 160 mm; ``radius_mm`` is
+    not used), times ``msg_success``, and the distance estimate saturates near 100 mm as
+    kilolib's calibration tables do (``sim_backend.world.comms``). ``period_ticks``,
+    ``distance_estimate`` and ``delivery`` default to the world's rules.
+    """
 
     radius_mm: float = Field(70.0, gt=0)
     msg_success: float = Field(1.0, ge=0, le=1)
     distance_noise_mm: float = Field(0.0, ge=0)
     distance_coefficient: float = Field(1.0, gt=0)
-    period_ticks: int = Field(16, ge=1)
-    inbox_size: int = Field(8, ge=1, le=64, description="messages a robot can take per tick")
+    period_ticks: int | None = Field(
+        None, ge=1, description="ticks between a robot's transmit slots (16 ours, 15 Kilombo's)"
+    )
+    inbox_size: int = Field(8, ge=1, le=64, description="messages a robot can take per step")
+    comm_model: Literal["disc", "measured"] = "disc"
+    distance_estimate: RuleChoice | None = Field(
+        None, description="ours: never below 33 mm; Kilombo's: floored at 0, an 8-bit value"
+    )
+    delivery: RuleChoice | None = Field(
+        None, description="ours: CRC checked, inbox_size per step; Kilombo's: unchecked, all"
+    )
 
 
 class ContactConfig(_Strict):
-    """Body contacts: overlaps are resolved every tick."""
+    """Body contacts: ours resolve every overlap each step (33 mm bodies); Kilombo's move each
+    pair of its 34 mm bodies apart by 1 mm each per step (``model``, default: the rules')."""
 
+    model: RuleChoice | None = None
     push_displacement: float = Field(
         1.0, ge=0, description="share of a stopped robot relative to a moving one in a contact"
     )
     iterations: int = Field(50, ge=1, le=500)
 
 
-class WorldConfig(_Strict):
-    """Everything that defines a Kilobot world but the controller."""
+TimeStep = Annotated[float, Field(gt=0, le=1)] | Literal["tick"]
 
+
+class WorldConfig(_Strict):
+    """Everything that defines a Kilobot world but the controller.
+
+    ``rules`` names the model's rule set, ours (``"station"``) or Kilombo's (``"kilombo"``);
+    every rule that differs is also a field of its own (``motion.model``, ``contacts.model``,
+    ``arena.walls``, ``time_step_s``, ``comms.period_ticks``, ``comms.distance_estimate``,
+    ``comms.delivery``) that, when set, overrides the rule set (see ``sim_backend.world.rules``).
+    ``time_step_s``: ``"tick"`` runs every robot's loop once per kilo_tick (ours); seconds run
+    it once per step of that length, with kilo_ticks = floor(t x 31) (Kilombo's, 0.02 s).
+    """
+
+    rules: RuleChoice = "station"
+    time_step_s: TimeStep | None = None
     robots: int = Field(30, ge=1, le=10_000)
     arena: ArenaConfig = ArenaConfig()
     formation: FormationConfig = FormationConfig()

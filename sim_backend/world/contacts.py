@@ -1,9 +1,12 @@
-"""Body contacts and walls: overlapping robots are pushed apart every tick, robots stay in.
+"""Body contacts and walls: overlapping robots are pushed apart every step, robots stay in.
 
-An overlap is split between the two robots; a stopped robot takes ``push_displacement``
-times the share of a moving one, so a moving robot pushes a stopped one (the thesis reports
-searchers pushing successful robots off the spot). Passes repeat until no overlap is left
-(or the configured number of passes).
+Our rule (``resolve_contacts``): an overlap is split between the two robots; a stopped robot
+takes ``push_displacement`` times the share of a moving one, so a moving robot pushes a
+stopped one (the thesis reports searchers pushing successful robots off the spot). Passes
+repeat until no overlap is left (or the configured number of passes). Kilombo's rule
+(``push_pairs``): one pass over the pairs, each overlapping pair moving apart by 1 mm each
+along the centre line, a still robot (both motors off) by ``push_displacement`` when the
+other's motors are on; overlaps may remain. Walls are optional (Kilombo has none).
 """
 
 from __future__ import annotations
@@ -23,11 +26,11 @@ SWEEP_MARGIN_MM = 2.0  # slack for robots moved since the sort along x
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _separate(i, j, x, y, flags, diameter, push, half_w, half_h):
+def _separate(i, j, x, y, flags, diameter, push, half_w, half_h, walls):
     """Push robots i and j apart if they overlap; returns the overlap found (mm).
 
-    A robot that the push would drive through a wall stays put and the other takes the whole
-    separation (a robot pinned against a wall cannot give way)."""
+    With walls, a robot that the push would drive through a wall stays put and the other
+    takes the whole separation (a robot pinned against a wall cannot give way)."""
     dx = x[j] - x[i]
     dy = y[j] - y[i]
     d2 = dx * dx + dy * dy
@@ -47,14 +50,15 @@ def _separate(i, j, x, y, flags, diameter, push, half_w, half_h):
     push_apart = overlap * OVER_RELAXATION
     si = push_apart * wi / total
     sj = push_apart * wj / total
-    lim_x = half_w - 0.5 * diameter
-    lim_y = half_h - 0.5 * diameter
-    pinned_i = abs(x[i] - si * ux) > lim_x or abs(y[i] - si * uy) > lim_y
-    pinned_j = abs(x[j] + sj * ux) > lim_x or abs(y[j] + sj * uy) > lim_y
-    if pinned_i and not pinned_j:
-        si, sj = 0.0, push_apart
-    elif pinned_j and not pinned_i:
-        si, sj = push_apart, 0.0
+    if walls:
+        lim_x = half_w - 0.5 * diameter
+        lim_y = half_h - 0.5 * diameter
+        pinned_i = abs(x[i] - si * ux) > lim_x or abs(y[i] - si * uy) > lim_y
+        pinned_j = abs(x[j] + sj * ux) > lim_x or abs(y[j] + sj * uy) > lim_y
+        if pinned_i and not pinned_j:
+            si, sj = 0.0, push_apart
+        elif pinned_j and not pinned_i:
+            si, sj = push_apart, 0.0
     x[i] -= si * ux
     y[i] -= si * uy
     x[j] += sj * ux
@@ -102,8 +106,8 @@ def _next_pass(flags):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def resolve_contacts(x, y, flags, diameter, push, half_w, half_h, passes, use_grid, cols, rows, cell_of, start, order):  # fmt: skip
-    """Resolve overlaps and walls in place, pass after pass until none is left.
+def resolve_contacts(x, y, flags, diameter, push, half_w, half_h, passes, use_grid, cols, rows, cell_of, start, order, walls=True):  # fmt: skip
+    """Resolve overlaps (and walls, if any) in place, pass after pass until none is left.
 
     Neighbours come from the grid cells of ``build_grid`` or, for few robots, from a sweep
     along x over ``order`` (a permutation kept sorted from tick to tick; ``cell_of`` then
@@ -113,7 +117,8 @@ def resolve_contacts(x, y, flags, diameter, push, half_w, half_h, passes, use_gr
     n = x.size
     for i in range(n):
         flags[i] = (flags[i] & MOVING) | ACTIVE
-    _walls(x, y, half_w, half_h, 0.5 * diameter, flags)
+    if walls:
+        _walls(x, y, half_w, half_h, 0.5 * diameter, flags)
     if not use_grid:
         sort_by_x(x, order)
         for a in range(n):
@@ -136,7 +141,8 @@ def resolve_contacts(x, y, flags, diameter, push, half_w, half_h, passes, use_gr
                             if j == i or (flags[j] & ACTIVE and j < i):
                                 continue
                             worst = max(
-                                worst, _separate(i, j, x, y, flags, diameter, push, half_w, half_h)
+                                worst,
+                                _separate(i, j, x, y, flags, diameter, push, half_w, half_h, walls),
                             )
             else:
                 a = cell_of[i]
@@ -146,18 +152,71 @@ def resolve_contacts(x, y, flags, diameter, push, half_w, half_h, passes, use_gr
                         break
                     if flags[j] & ACTIVE and j < i:
                         continue
-                    worst = max(worst, _separate(i, j, x, y, flags, diameter, push, half_w, half_h))
+                    worst = max(
+                        worst, _separate(i, j, x, y, flags, diameter, push, half_w, half_h, walls)
+                    )
                 for b in range(a - 1, -1, -1):
                     j = order[b]
                     if x[i] - x[j] >= reach:
                         break
                     if flags[j] & ACTIVE and j < i:
                         continue
-                    worst = max(worst, _separate(i, j, x, y, flags, diameter, push, half_w, half_h))
-        clamped = _walls(x, y, half_w, half_h, 0.5 * diameter, flags)
+                    worst = max(
+                        worst, _separate(i, j, x, y, flags, diameter, push, half_w, half_h, walls)
+                    )
+        clamped = _walls(x, y, half_w, half_h, 0.5 * diameter, flags) if walls else 0.0
         if worst <= OVERLAP_TOLERANCE_MM and clamped <= OVERLAP_TOLERANCE_MM:
             return
         _next_pass(flags)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _push_pair(i, j, x, y, motors, diameter, push):
+    """Kilombo's separation of one pair: 1 mm each, a still robot pushed by ``push``."""
+    dx = x[j] - x[i]
+    dy = y[j] - y[i]
+    if dx * dx + dy * dy >= diameter * diameter:
+        return
+    d = math.sqrt(dx * dx + dy * dy)
+    ux, uy = (dx / d, dy / d) if d > 1e-6 else (1.0, 0.0)
+    on_i = motors[i, 0] != 0 or motors[i, 1] != 0
+    on_j = motors[j, 0] != 0 or motors[j, 1] != 0
+    pi = push if (on_j and not on_i) else 1.0
+    pj = push if (on_i and not on_j) else 1.0
+    x[i] -= pi * ux
+    y[i] -= pi * uy
+    x[j] += pj * ux
+    y[j] += pj * uy
+
+
+@numba.njit(cache=True, error_model="numpy")
+def push_pairs(x, y, motors, diameter, push, half_w, half_h, walls, use_grid, cols, rows, cell_of, start, order):  # fmt: skip
+    """Kilombo's collision rule, in place: every pair once (i before j), then the walls.
+
+    Few robots: pairs in Kilombo's order (i ascending, then j ascending). Many: the pairs of
+    the grid cells of ``build_grid`` (i ascending, its neighbours cell by cell)."""
+    n = x.size
+    if use_grid:
+        for i in range(n):
+            c = cell_of[i]
+            cx = c % cols
+            cy = c // cols
+            for ny in range(max(cy - 1, 0), min(cy + 2, rows)):
+                for nx in range(max(cx - 1, 0), min(cx + 2, cols)):
+                    nc = ny * cols + nx
+                    for k in range(start[nc], start[nc + 1]):
+                        j = order[k]
+                        if j > i:
+                            _push_pair(i, j, x, y, motors, diameter, push)
+    else:
+        for i in range(n):
+            for j in range(i + 1, n):
+                _push_pair(i, j, x, y, motors, diameter, push)
+    if walls:
+        radius = 0.5 * diameter
+        for i in range(n):
+            x[i] = min(max(x[i], -half_w + radius), half_w - radius)
+            y[i] = min(max(y[i], -half_h + radius), half_h - radius)
 
 
 @numba.njit(cache=True, error_model="numpy")

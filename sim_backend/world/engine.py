@@ -1,11 +1,15 @@
-"""The compiled per-tick kernels of the world: sense (light, messages), then act (motion, contacts).
+"""The compiled per-step kernels of the world: sense (light, messages), then act (motion, contacts).
 
-A tick of run r: ``sense_run`` builds the spatial grid from the poses at the start of the
-tick, reads every robot's light sensor and delivers the messages offered this tick; the
-controller decides; ``act_run`` moves every robot by its motor values and resolves contacts
-and walls. ``run_fused`` loops both around a compiled per-robot controller kernel for many
-ticks; ``sense_all`` / ``act_all`` serve controllers stepped from Python. Both paths consume
-each run's random stream in the same order, so they give identical results.
+A step of run r: ``sense_run`` builds the spatial grid from the poses at the start of the
+step, reads every robot's light sensor and delivers the messages whose slot the message
+tick reaches; the controller runs its loop once; ``act_run`` moves every robot by its motor
+values and resolves contacts (and walls). A step is one kilo_tick under our rules, and its
+message tick is the step's own; a timed step (Kilombo's) lasts ``time_step_s``, its loops
+see kilo_ticks = floor(t x 31), and its messages go out at the end of the step, with the
+step's tick, for the next loops (``message_tick``). ``run_fused`` loops both around a
+compiled per-robot controller kernel for many steps; ``sense_all`` / ``act_all`` serve
+controllers stepped from Python. Both paths consume each run's random stream in the same
+order, so they give identical results.
 """
 
 from __future__ import annotations
@@ -16,39 +20,55 @@ import numba
 import numpy as np
 
 from sim_backend.world.comms import deliver_messages
-from sim_backend.world.contacts import resolve_contacts
+from sim_backend.world.contacts import push_pairs, resolve_contacts
 from sim_backend.world.grid import build_grid
 from sim_backend.world.light import CALLABLE, field_at, quantise
-from sim_backend.world.motion import advance_pose
+from sim_backend.world.motion import advance_pose, advance_pose_kilombo
+from sim_backend.world.packing import (
+    I_COLS,
+    I_CONTACTS,
+    I_FIELD,
+    I_MOTORS,
+    I_PASSES,
+    I_ROWS,
+    I_TIMED,
+    I_USE_GRID,
+    I_WALLS,
+    KILOMBO,
+    W_CELL,
+    W_COS_LEG,
+    W_DIAMETER,
+    W_HALF_H,
+    W_HALF_W,
+    W_LIGHT_NOISE,
+    W_PIVOT,
+    W_PUSH,
+    W_SENSOR_OFFSET,
+    W_SIN_LEG,
+    W_TICKS_PER_STEP,
+    tick_of,
+)
 from sim_backend.world.rng import normal
 
-# Float parameters (wp) and integer parameters (ip) of a world, packed for the kernels.
-(
-    W_HALF_W,
-    W_HALF_H,
-    W_DIAMETER,
-    W_PUSH,
-    W_RADIUS,
-    W_P_SUCCESS,
-    W_DIST_NOISE,
-    W_DIST_COEFF,
-    W_LIGHT_NOISE,
-    W_SENSOR_OFFSET,
-    W_CELL,
-    W_PIVOT,
-    W_COS_LEG,
-    W_SIN_LEG,
-) = range(14)
-N_WP = 14
-I_PERIOD, I_PASSES, I_USE_GRID, I_COLS, I_ROWS, I_FIELD = range(6)
-N_IP = 6
 TWO_PI = 2.0 * math.pi
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def message_tick(step, wp, ip):
+    """The kilo_ticks against which step ``step``'s deliveries test the transmit slots: the
+    step's own, or (timed steps) the previous step's, whose end sent them (-1: none)."""
+    timed = ip[I_TIMED] != 0
+    if not timed:
+        return step
+    if step == 0:
+        return -1
+    return tick_of(step - 1, wp[W_TICKS_PER_STEP], True)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def sense_run(
     r,
-    tick,
+    msg_tick,
     x,
     y,
     th,
@@ -59,7 +79,7 @@ def sense_run(
     wp,
     ip,
     rng,
-    phase,
+    next_slot,
     offers,
     out_msg,
     out_type,
@@ -73,7 +93,7 @@ def sense_run(
     start,
     order,
 ):
-    """Run r at the start of a tick: grid, light readings, message deliveries."""
+    """Run r at the start of a step: grid, light readings, message deliveries."""
     xr, yr = x[r], y[r]
     n = xr.size
     use_grid = ip[I_USE_GRID] != 0
@@ -106,8 +126,7 @@ def sense_run(
             value += noise * normal(rng, r)
         light[r, i] = quantise(value)
     deliver_messages(
-        tick, r, xr, yr, phase[r], ip[I_PERIOD], offers[r], out_msg[r], out_type[r],
-        wp[W_RADIUS], wp[W_P_SUCCESS], wp[W_DIST_NOISE], wp[W_DIST_COEFF], rng,
+        msg_tick, r, xr, yr, next_slot[r], offers[r], out_msg[r], out_type[r], wp, ip, rng,
         inbox_count[r], inbox_data[r], inbox_type[r], inbox_dist[r], inbox_crc[r],
         use_grid, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r], order[r],
     )  # fmt: skip
@@ -115,30 +134,46 @@ def sense_run(
 
 @numba.njit(cache=True, error_model="numpy")
 def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order):
-    """Run r at the end of a tick: move every robot by its motors, then contacts and walls."""
+    """Run r at the end of a step: move every robot by its motors, then contacts and walls."""
     n = x.shape[1]
+    kilombo_motors = ip[I_MOTORS] == KILOMBO
     for i in range(n):
-        nx, ny, nth, nc, ns, mv = advance_pose(
-            x[r, i], y[r, i], th[r, i], ct[r, i], st[r, i], motors[r, i, 0], motors[r, i, 1],
-            profiles, r, i, wp[W_PIVOT], wp[W_COS_LEG], wp[W_SIN_LEG],
-        )  # fmt: skip
+        if kilombo_motors:
+            nx, ny, nth, nc, ns, mv = advance_pose_kilombo(
+                x[r, i], y[r, i], th[r, i], ct[r, i], st[r, i], motors[r, i, 0], motors[r, i, 1],
+                profiles, r, i, wp[W_PIVOT], wp[W_COS_LEG], wp[W_SIN_LEG],
+            )  # fmt: skip
+        else:
+            nx, ny, nth, nc, ns, mv = advance_pose(
+                x[r, i], y[r, i], th[r, i], ct[r, i], st[r, i], motors[r, i, 0], motors[r, i, 1],
+                profiles, r, i, wp[W_PIVOT], wp[W_COS_LEG], wp[W_SIN_LEG],
+            )  # fmt: skip
         if nth > math.pi:
             nth -= TWO_PI
         elif nth <= -math.pi:
             nth += TWO_PI
         x[r, i], y[r, i], th[r, i], ct[r, i], st[r, i] = nx, ny, nth, nc, ns
         moving[r, i] = 1 if mv else 0
-    resolve_contacts(
-        x[r], y[r], moving[r], wp[W_DIAMETER], wp[W_PUSH], wp[W_HALF_W], wp[W_HALF_H],
-        ip[I_PASSES], ip[I_USE_GRID] != 0, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r], order[r],
-    )  # fmt: skip
+    walls = ip[I_WALLS] != 0
+    if ip[I_CONTACTS] == KILOMBO:
+        push_pairs(
+            x[r], y[r], motors[r], wp[W_DIAMETER], wp[W_PUSH], wp[W_HALF_W], wp[W_HALF_H], walls,
+            ip[I_USE_GRID] != 0, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r], order[r],
+        )  # fmt: skip
+    else:
+        resolve_contacts(
+            x[r], y[r], moving[r], wp[W_DIAMETER], wp[W_PUSH], wp[W_HALF_W], wp[W_HALF_H],
+            ip[I_PASSES], ip[I_USE_GRID] != 0, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r],
+            order[r], walls,
+        )  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy")
-def sense_all(tick, x, y, th, ct, st, light_true, image, wp, ip, rng, phase, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
-    """sense_run for every run."""
+def sense_all(step, x, y, th, ct, st, light_true, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
+    """sense_run for every run, at the start of step ``step``."""
+    msg_tick = message_tick(step, wp, ip)
     for r in range(x.shape[0]):
-        sense_run(r, tick, x, y, th, ct, st, light_true, image, wp, ip, rng, phase, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+        sense_run(r, msg_tick, x, y, th, ct, st, light_true, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -149,13 +184,17 @@ def act_all(x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, 
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def run_fused(kernel, tick0, ticks, x, y, th, ct, st, image, wp, ip, rng, phase, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving, disp, uid, calibration, cstate, cparams):  # fmt: skip
-    """``ticks`` ticks of every run with a compiled per-robot controller ``kernel``."""
+def run_fused(kernel, step0, steps, x, y, th, ct, st, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving, disp, uid, calibration, cstate, cparams):  # fmt: skip
+    """``steps`` steps of every run with a compiled per-robot controller ``kernel``."""
     runs, n = x.shape
     dummy = np.zeros((1, 1))
+    timed = ip[I_TIMED] != 0
+    per_step = wp[W_TICKS_PER_STEP]
     for r in numba.prange(runs):  # runs are independent: own arrays and random stream
-        for tick in range(tick0, tick0 + ticks):
-            sense_run(r, tick, x, y, th, ct, st, dummy, image, wp, ip, rng, phase, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+        for step in range(step0, step0 + steps):
+            tick = tick_of(step, per_step, timed)
+            msg_tick = message_tick(step, wp, ip)
+            sense_run(r, msg_tick, x, y, th, ct, st, dummy, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
             for i in range(n):
                 tx, state, mt = kernel(
                     tick, r, i, light, inbox_count, inbox_data, inbox_type, inbox_dist,

@@ -3,8 +3,10 @@
 ``World(config, runs)`` draws every run's poses, motor profiles and message phases from the
 run's own generator (seeded by config.seed and the global run index, so chunks of runs are
 independent); ``World(config, poses=...)`` starts from explicit poses (e.g. the camera's).
-``attach(controller)`` resets the program; ``step()`` advances one tick, ``run(ticks)`` many
-(compiled end to end for the built-in controllers). ``state()`` is a frozen snapshot.
+``attach(controller)`` resets the program; ``step()`` advances one step (every robot's loop
+once: one kilo_tick under our rules, ``time_step_s`` under Kilombo's), ``run(ticks)`` until
+kilo_ticks has advanced by ``ticks`` (compiled end to end for the built-in controllers).
+``state()`` is a frozen snapshot. The rules come from ``sim_backend.world.rules``.
 """
 
 from __future__ import annotations
@@ -17,13 +19,16 @@ import numpy as np
 
 from sim_backend.controllers.interface import MSG_BYTES, Action, Controller, Robots, Sensing
 from sim_backend.world import engine
-from sim_backend.world.config import BODY_DIAMETER_MM, TICKS_PER_SECOND, WorldConfig
+from sim_backend.world import packing as pk
+from sim_backend.world.comms import MEASURED_RANGE_MM
+from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from sim_backend.world.errors import WorldRunError
 from sim_backend.world.formation import check_poses, initial_poses
 from sim_backend.world.grid import ALL_PAIRS_BELOW, GridShape
 from sim_backend.world.light import CALLABLE, LightField, image_field
 from sim_backend.world.motion import sample_profiles
 from sim_backend.world.rng import kernel_states, setup_generator
+from sim_backend.world.rules import resolve_rules
 
 
 @dataclass(frozen=True)
@@ -81,7 +86,8 @@ class World:
         n = config.robots
         self.runs, self.robots, self.first_run = runs, n, first_run
         self.field = field if field is not None else load_light_field(config)
-        self.diameter = BODY_DIAMETER_MM
+        self.rules = resolve_rules(config)
+        self.diameter = self.rules.body_diameter_mm
         rngs = [setup_generator(config.seed, first_run + r) for r in range(runs)]
         if poses is None:
             start = np.stack(
@@ -95,23 +101,26 @@ class World:
         self.y = np.ascontiguousarray(start[..., 1])
         self.th = np.ascontiguousarray(start[..., 2])
         self.ct, self.st = np.cos(self.th), np.sin(self.th)
-        profiles = sample_profiles(config.motion, rngs, n)
+        profiles = sample_profiles(config.motion, rngs, n, self.rules)
         self.profiles = profiles.table
         self.calibration = profiles.calibration
-        period = config.comms.period_ticks
+        period = self.rules.period_ticks
         self.phase = np.stack([g.integers(0, period, n) for g in rngs]).astype(np.int64)
+        self.next_slot = self.phase.copy()  # each robot's next transmit slot (kilo_ticks)
         self.program_rngs = tuple(rngs)
         self.rng = kernel_states(config.seed, first_run, runs)
         self.uid = np.broadcast_to(np.arange(n, dtype=np.int32), (runs, n)).copy()
-        self.tick = 0
+        self.tick = 0  # kilo_ticks of the next step
+        self.steps = 0  # steps run so far (loops of every robot)
         self._allocate(profiles.pivot_radius_mm, profiles.leg_angle_rad)
         self.controller: Controller | None = None
 
     def _allocate(self, pivot_radius: float, leg_angle: float) -> None:
         """Scratch and output arrays, and the packed kernel parameters."""
-        c = self.config
-        runs, n, k = self.runs, self.robots, c.comms.inbox_size
-        reach = max(c.comms.radius_mm, self.diameter) + 2.0
+        c, rules = self.config, self.rules
+        runs, n, k = self.runs, self.robots, rules.inbox_size
+        radius = MEASURED_RANGE_MM if c.comms.comm_model == "measured" else c.comms.radius_mm
+        reach = max(radius, self.diameter) + 2.0
         shape = GridShape.for_arena(c.arena.width_mm, c.arena.height_mm, reach)
         use_grid = n >= ALL_PAIRS_BELOW
         cells = shape.cols * shape.rows if use_grid else 0
@@ -130,28 +139,36 @@ class World:
         self.out_type = np.zeros((runs, n), np.uint8)
         self.moving = np.zeros((runs, n), np.int8)  # contact flags: bit 0 = moved this tick
         self.disp = np.zeros((runs, n), np.int8)
-        wp = np.zeros(engine.N_WP)
-        wp[engine.W_HALF_W] = c.arena.width_mm / 2
-        wp[engine.W_HALF_H] = c.arena.height_mm / 2
-        wp[engine.W_DIAMETER] = self.diameter
-        wp[engine.W_PUSH] = c.contacts.push_displacement
-        wp[engine.W_RADIUS] = c.comms.radius_mm
-        wp[engine.W_P_SUCCESS] = c.comms.msg_success
-        wp[engine.W_DIST_NOISE] = c.comms.distance_noise_mm
-        wp[engine.W_DIST_COEFF] = c.comms.distance_coefficient
-        wp[engine.W_LIGHT_NOISE] = c.light.noise_sd
-        wp[engine.W_SENSOR_OFFSET] = c.light.sensor_offset_mm
-        wp[engine.W_CELL] = shape.cell_mm
-        wp[engine.W_PIVOT] = pivot_radius
-        wp[engine.W_COS_LEG] = np.cos(leg_angle)
-        wp[engine.W_SIN_LEG] = np.sin(leg_angle)
-        ip = np.zeros(engine.N_IP, np.int64)
-        ip[engine.I_PERIOD] = c.comms.period_ticks
-        ip[engine.I_PASSES] = c.contacts.iterations
-        ip[engine.I_USE_GRID] = int(use_grid)
-        ip[engine.I_COLS] = shape.cols
-        ip[engine.I_ROWS] = shape.rows
-        ip[engine.I_FIELD] = self.field.code
+        wp = np.zeros(pk.N_WP)
+        wp[pk.W_HALF_W] = c.arena.width_mm / 2
+        wp[pk.W_HALF_H] = c.arena.height_mm / 2
+        wp[pk.W_DIAMETER] = self.diameter
+        wp[pk.W_PUSH] = c.contacts.push_displacement
+        wp[pk.W_RADIUS] = c.comms.radius_mm
+        wp[pk.W_P_SUCCESS] = c.comms.msg_success
+        wp[pk.W_DIST_NOISE] = c.comms.distance_noise_mm
+        wp[pk.W_DIST_COEFF] = c.comms.distance_coefficient
+        wp[pk.W_LIGHT_NOISE] = c.light.noise_sd
+        wp[pk.W_SENSOR_OFFSET] = c.light.sensor_offset_mm
+        wp[pk.W_CELL] = shape.cell_mm
+        wp[pk.W_PIVOT] = pivot_radius
+        wp[pk.W_COS_LEG] = np.cos(leg_angle)
+        wp[pk.W_SIN_LEG] = np.sin(leg_angle)
+        wp[pk.W_TICKS_PER_STEP] = rules.ticks_per_step
+        ip = np.zeros(pk.N_IP, np.int64)
+        ip[pk.I_PERIOD] = rules.period_ticks
+        ip[pk.I_PASSES] = c.contacts.iterations
+        ip[pk.I_USE_GRID] = int(use_grid)
+        ip[pk.I_COLS] = shape.cols
+        ip[pk.I_ROWS] = shape.rows
+        ip[pk.I_FIELD] = self.field.code
+        ip[pk.I_TIMED] = int(rules.time_step_s is not None)
+        ip[pk.I_MOTORS] = pk.RULE_CODES[rules.motors]
+        ip[pk.I_CONTACTS] = pk.RULE_CODES[rules.contacts]
+        ip[pk.I_WALLS] = int(rules.walls)
+        ip[pk.I_DISTANCE] = pk.RULE_CODES[rules.distance_estimate]
+        ip[pk.I_DELIVERY] = pk.RULE_CODES[rules.delivery]
+        ip[pk.I_MEASURED] = int(c.comms.comm_model == "measured")
         self.wp, self.ip = wp, ip
         self.image = np.ascontiguousarray(self.field.image, dtype=float)
 
@@ -186,11 +203,11 @@ class World:
         return self.field.values(self.x + off * np.cos(self.th), self.y + off * np.sin(self.th))
 
     def step(self) -> None:
-        """One tick through the controller's Python ``step`` (any controller)."""
+        """One step through the controller's Python ``step`` (any controller)."""
         controller = self._require_controller()
         engine.sense_all(
-            self.tick, self.x, self.y, self.th, self.ct, self.st, self._sensor_truth(), self.image, self.wp, self.ip,
-            self.rng, self.phase, self.offers, self.out_msg, self.out_type, self.light,
+            self.steps, self.x, self.y, self.th, self.ct, self.st, self._sensor_truth(), self.image, self.wp, self.ip,
+            self.rng, self.next_slot, self.offers, self.out_msg, self.out_type, self.light,
             self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
             self.cell_of, self.start, self.order,
         )  # fmt: skip
@@ -217,7 +234,17 @@ class World:
             self.start,
             self.order,
         )
-        self.tick += 1
+        self._advance(1)
+
+    def _advance(self, steps: int) -> None:
+        """Count ``steps`` more steps and set the kilo_ticks of the next one."""
+        self.steps += steps
+        self.tick = self._tick_of(self.steps)
+
+    def _tick_of(self, step: int) -> int:
+        """kilo_ticks during ``step`` (as the kernels compute it)."""
+        timed = self.ip[pk.I_TIMED] != 0
+        return int(pk.tick_of(step, self.wp[pk.W_TICKS_PER_STEP], timed)) if timed else step
 
     def _apply(self, action: Action) -> None:
         """Copy a controller's outputs into the world, refusing wrong shapes."""
@@ -242,22 +269,27 @@ class World:
         self.disp[:] = action.state
 
     def run(self, ticks: int, *, fused: bool = True) -> None:
-        """Advance ``ticks`` ticks, compiled end to end when the controller allows it."""
+        """Run every step before kilo_ticks reaches ``tick + ticks``, compiled end to end
+        when the controller allows it."""
         controller = self._require_controller()
+        timed = self.ip[pk.I_TIMED] != 0
+        steps = pk.steps_to_reach(
+            self.steps, self.tick + ticks, float(self.wp[pk.W_TICKS_PER_STEP]), bool(timed)
+        )
         runner = controller.fused_runner() if fused and self.field.code != CALLABLE else None
         if runner is None:
-            for _ in range(ticks):
+            for _ in range(steps):
                 self.step()
             return
         kernel, cstate, cparams = runner
         engine.run_fused(
-            kernel, self.tick, ticks, self.x, self.y, self.th, self.ct, self.st, self.image, self.wp, self.ip,
-            self.rng, self.phase, self.offers, self.out_msg, self.out_type, self.light,
+            kernel, self.steps, steps, self.x, self.y, self.th, self.ct, self.st, self.image, self.wp, self.ip,
+            self.rng, self.next_slot, self.offers, self.out_msg, self.out_type, self.light,
             self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
             self.cell_of, self.start, self.order, self.motors, self.profiles, self.moving,
             self.disp, self.uid, self.calibration, cstate, cparams,
         )  # fmt: skip
-        self.tick += ticks
+        self._advance(steps)
 
     def _require_controller(self) -> Controller:
         if self.controller is None:

@@ -1,0 +1,69 @@
+"""The layout of a world's parameters packed for the compiled kernels: floats (wp), ints (ip).
+
+Rule codes (``STATION``, ``KILOMBO``) select ours or Kilombo's rule in a kernel, and
+``tick_of`` gives the kilo_ticks of a step, the same way in Python and in the kernels.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+(
+    W_HALF_W,
+    W_HALF_H,
+    W_DIAMETER,
+    W_PUSH,
+    W_RADIUS,
+    W_P_SUCCESS,
+    W_DIST_NOISE,
+    W_DIST_COEFF,
+    W_LIGHT_NOISE,
+    W_SENSOR_OFFSET,
+    W_CELL,
+    W_PIVOT,
+    W_COS_LEG,
+    W_SIN_LEG,
+    W_TICKS_PER_STEP,
+) = range(15)
+N_WP = 15
+(
+    I_PERIOD,
+    I_PASSES,
+    I_USE_GRID,
+    I_COLS,
+    I_ROWS,
+    I_FIELD,
+    I_TIMED,
+    I_MOTORS,
+    I_CONTACTS,
+    I_WALLS,
+    I_DISTANCE,
+    I_DELIVERY,
+    I_MEASURED,
+) = range(13)
+N_IP = 13
+STATION, KILOMBO = 0, 1
+RULE_CODES = {"station": STATION, "kilombo": KILOMBO}
+TICK_EPSILON = 1e-9  # so that k x 0.62 = 31.000... is tick 31, not 30
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def tick_of(step, ticks_per_step, timed):
+    """kilo_ticks during ``step``: the step itself, or floor(step x dt x 31) when timed."""
+    if not timed:
+        return step
+    return int(math.floor(step * ticks_per_step + TICK_EPSILON))
+
+
+def steps_to_reach(step: int, tick: int, ticks_per_step: float, timed: bool) -> int:
+    """The number of steps from ``step`` on that run before kilo_ticks reaches ``tick``."""
+    if not timed:
+        return max(0, tick - step)
+    end = max(step, int(math.ceil(tick / ticks_per_step)) - 1)
+    while end > step and tick_of(end - 1, ticks_per_step, True) >= tick:
+        end -= 1
+    while tick_of(end, ticks_per_step, True) < tick:
+        end += 1
+    return end - step
