@@ -22,6 +22,10 @@ Rules, per tick (``tick`` classification, as the published code does):
 - collisions: a neighbour's message closer than 40 mm (and not succeeded): the lower uid
   goes forward, the other stops for that tick.
 Messages (type NORMAL): reading u16 (low byte first), uid u16, collision-wait, success.
+The kernel runs once per loop of the robot's program, with the loop's kilo_ticks: steps end
+by kilo_ticks, while the success counters ("300 ticks") advance once per loop, as a counter
+in loop() does; under Kilombo's time step (several loops per kilo_tick) they fill sooner in
+seconds, as in Kilombo. Option ``count="ticks"`` advances them by the kilo_ticks elapsed.
 """
 
 from __future__ import annotations
@@ -55,13 +59,13 @@ INITIAL_READING = 1023
 (
     F_LAST_DIFF, F_LAST_DIFF_TICK, F_BEST, F_NBEST, F_COUNT, F_SUCCESS, F_SUCCESS_TICK,
     F_MOTION, F_STEP_END, F_TURN_DIR, F_NONE_STEPS, F_PREV_WORSE, F_PREV_DECISION,
-    F_LAST_READING, F_CLASS, F_TURN_AROUND,
-) = range(16)  # fmt: skip
-N_FIELDS = 16
+    F_LAST_READING, F_CLASS, F_TURN_AROUND, F_LAST_TICK,
+) = range(17)  # fmt: skip
+N_FIELDS = 17
 FIELD_NAMES = (
     "last_diff", "last_diff_tick", "best", "nbest", "count", "success", "success_tick",
     "motion", "step_end", "turn_dir", "none_steps", "prev_worse", "prev_decision",
-    "last_reading", "class", "turn_around",
+    "last_reading", "class", "turn_around", "last_tick",
 )  # fmt: skip
 # Parameters (int64).
 (
@@ -73,8 +77,9 @@ FIELD_NAMES = (
     P_CUMULATIVE_FROM,
     P_COLLISION_MM,
     P_UID0_ONLY,
-) = range(8)
-N_PARAMS = 8
+    P_COUNT_TICKS,
+) = range(9)
+N_PARAMS = 9
 
 
 class PVMConfig(BaseModel):
@@ -93,6 +98,11 @@ class PVMConfig(BaseModel):
     transmitters: Literal["all", "uid0"] = Field(
         "all", description="uid0: the published code's quirk"
     )
+    count: Literal["loops", "ticks"] = Field(
+        "loops",
+        description="success counters advance once per loop (a counter in loop(), as Kilombo "
+        "runs it when several loops see one kilo_tick) or by the kilo_ticks elapsed",
+    )
 
     def params(self) -> np.ndarray:
         """The kernel's parameter vector."""
@@ -105,6 +115,7 @@ class PVMConfig(BaseModel):
         p[P_CUMULATIVE_FROM] = self.cumulative_from_tick
         p[P_COLLISION_MM] = self.collision_mm
         p[P_UID0_ONLY] = int(self.transmitters == "uid0")
+        p[P_COUNT_TICKS] = int(self.count == "ticks")
         return p
 
 
@@ -186,19 +197,23 @@ def pvm_kernel(
         state_a[r, i, F_LAST_DIFF_TICK] = tick
     else:
         cls = NONE
+    elapsed = 1
+    if p[P_COUNT_TICKS] != 0:
+        elapsed = tick - state_a[r, i, F_LAST_TICK]
+        state_a[r, i, F_LAST_TICK] = tick
     if alg == PVM:
-        state_a[r, i, F_COUNT] = 1 if differing else state_a[r, i, F_COUNT] + 1
+        state_a[r, i, F_COUNT] = 1 if differing else state_a[r, i, F_COUNT] + elapsed
     elif alg == CPVM:
         if best_changed:
             state_a[r, i, F_COUNT] = 0
         state_a[r, i, F_COUNT] = (
-            state_a[r, i, F_COUNT] + 1 if reading == state_a[r, i, F_BEST] else 0
+            state_a[r, i, F_COUNT] + elapsed if reading == state_a[r, i, F_BEST] else 0
         )
     else:
         if nbest_changed:
             state_a[r, i, F_COUNT] = 0
         if reading == state_a[r, i, F_NBEST]:
-            state_a[r, i, F_COUNT] += 1
+            state_a[r, i, F_COUNT] += elapsed
         elif alg == SCPVM or tick < p[P_CUMULATIVE_FROM]:
             state_a[r, i, F_COUNT] = 0
     if (not differing and state_a[r, i, F_COUNT] >= p[P_SUCCESS_TICKS]) or join:
@@ -312,6 +327,7 @@ def initial_state(robots: Robots, config: PVMConfig) -> np.ndarray:
     st[..., F_PREV_DECISION] = INITIAL_READING
     st[..., F_LAST_READING] = INITIAL_READING
     st[..., F_SUCCESS_TICK] = -1
+    st[..., F_LAST_TICK] = -1
     if config.initial_turn == "random":
         turn = np.array([LEFT if g.random() < 0.5 else RIGHT for g in robots.rngs], np.int32)
     else:

@@ -7,6 +7,8 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from sim_backend.controllers.pvm import ALGORITHMS
+from sim_backend.world.config import WorldConfig
+from sim_backend.world.rules import PresetName
 
 FIELD_DURATION_S = {"parabolic": 500.0, "rastrigin": 1500.0}
 NEAR_MIN_MM = 66.0  # two body diameters
@@ -35,7 +37,12 @@ HEADLINE_CONDITIONS = (
 
 
 class StudyConfig(BaseModel):
-    """The thesis's robot-level study (defaults: 4 algorithms x 4 conditions x 100 runs)."""
+    """The thesis's robot-level study (defaults: 4 algorithms x 4 conditions x 100 runs).
+
+    Each condition's world is ``world`` (e.g. a TOML or kilombo.json file's) under
+    ``preset`` (None: the world's own rules and figures) with the study's robots, seed and
+    field and the condition's distance noise and message success.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -49,9 +56,11 @@ class StudyConfig(BaseModel):
     )
     samples: int = Field(101, ge=2)
     seed: int = 0
-    preset: Literal["thesis", "kilobot"] = "thesis"
+    preset: PresetName | None = "thesis"
+    world: WorldConfig = WorldConfig()
     transmitters: Literal["all", "uid0"] = "all"
     classify: Literal["tick", "step"] = "tick"
+    count: Literal["loops", "ticks"] = "loops"
     chunk_runs: int = Field(25, ge=1, description="runs per chunk (results do not depend on it)")
 
     @property

@@ -15,27 +15,21 @@ import pandas as pd
 
 from sim_backend.controllers.pvm import PVMConfig, PVMController
 from sim_backend.study.config import NEAR_MIN_MM, Condition, StudyConfig
-from sim_backend.world.config import (
-    TICKS_PER_SECOND,
-    CommsConfig,
-    LightConfig,
-    MotionConfig,
-    WorldConfig,
-)
+from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from sim_backend.world.light import rastrigin_minima
+from sim_backend.world.rules import apply_preset
 from sim_backend.world.world import World
 
 
 def world_config(study: StudyConfig, condition: Condition) -> WorldConfig:
     """The world of one condition of the study."""
-    return WorldConfig(
-        robots=study.robots,
-        motion=MotionConfig(preset=study.preset),
-        light=LightConfig(field=study.field),
-        comms=CommsConfig(
-            msg_success=condition.msg_success, distance_noise_mm=condition.distance_noise
-        ),
-        seed=study.seed,
+    world = study.world if study.preset is None else apply_preset(study.world, study.preset)
+    comms = world.comms.model_copy(
+        update=dict(msg_success=condition.msg_success, distance_noise_mm=condition.distance_noise)
+    )
+    light = world.light.model_copy(update=dict(field=study.field))
+    return world.model_copy(
+        update=dict(robots=study.robots, seed=study.seed, comms=comms, light=light)
     )
 
 
@@ -69,7 +63,12 @@ def run_chunk(
     """Runs first_run .. first_run+runs-1 of one algorithm and condition."""
     world = World(world_config(study, condition), runs=runs, first_run=first_run)
     controller = PVMController(
-        PVMConfig(algorithm=algorithm, transmitters=study.transmitters, classify=study.classify)
+        PVMConfig(
+            algorithm=algorithm,
+            transmitters=study.transmitters,
+            classify=study.classify,
+            count=study.count,
+        )
     )
     world.attach(controller)
     ticks = sample_ticks(study)

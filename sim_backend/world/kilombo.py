@@ -1,9 +1,11 @@
 """Importing a Kilombo ``kilombo.json`` as a world configuration.
 
-Simulation keys map onto ``WorldConfig`` (nBots, formation, randSeed, commsRadius,
-msgSuccessRate, distanceNoise, distanceCoefficient, speed, speedVariation, turnRate,
-turnOffsetVariation, turnSlopeVariation, pushDisplacement); simulationTime becomes the
-trial's duration; timeStep, stateFileName and stateFileSteps are kept as information.
+The imported world runs under Kilombo's rules (``sim_backend.world.rules``, the ``kilombo``
+preset) unless ours are asked for. Simulation keys map onto ``WorldConfig`` (nBots,
+formation, randSeed, commsRadius, msgSuccessRate, distanceNoise, distanceCoefficient, speed,
+speedVariation, turnRate, turnOffsetVariation, turnSlopeVariation, pushDisplacement, and
+timeStep under Kilombo's rules); simulationTime becomes the trial's duration; under our
+rules timeStep is kept as information, as are stateFileName and stateFileSteps.
 Display-only keys are accepted and ignored; any other key is an error naming it.
 """
 
@@ -33,6 +35,7 @@ from sim_backend.world.config import (
     WorldConfig,
     validation_message,
 )
+from sim_backend.world.rules import apply_preset
 
 DISPLAY_KEYS = frozenset(
     {
@@ -62,7 +65,7 @@ class KilomboFile(BaseModel):
     formation: StrictStr | None = None
     randSeed: StrictInt | None = None
     simulationTime: Number | None = Field(None, gt=0)
-    timeStep: Number | None = Field(None, gt=0)
+    timeStep: Number | None = Field(None, gt=0, le=1)
     commsRadius: Number | None = Field(None, gt=0)
     msgSuccessRate: Number | None = Field(None, ge=0, le=1)
     distanceNoise: Number | None = Field(None, ge=0)
@@ -104,8 +107,11 @@ def _check_keys(path: Path, data: dict) -> dict:
     return simulation
 
 
-def load_kilombo(path: str | Path, base: WorldConfig | None = None) -> KilomboImport:
-    """Read a kilombo.json onto ``base`` (default: the thesis world)."""
+def load_kilombo(
+    path: str | Path, base: WorldConfig | None = None, rules: str = "kilombo"
+) -> KilomboImport:
+    """Read a kilombo.json onto ``base`` (default: the thesis world) under Kilombo's rules,
+    or under ours with ``rules="station"`` (``base``'s own)."""
     path = Path(path)
     try:
         data = json.loads(path.read_text())
@@ -122,8 +128,11 @@ def load_kilombo(path: str | Path, base: WorldConfig | None = None) -> KilomboIm
         raise ConfigError(
             f"{path}: formation: unknown formation {parsed.formation!r} (choose from {', '.join(FORMATIONS)})"
         )
+    world = base or WorldConfig()
+    if rules == "kilombo":
+        world = apply_preset(world, "kilombo")
     return KilomboImport(
-        world=_to_world(parsed, base or WorldConfig()),
+        world=_to_world(parsed, world),
         duration_s=None if parsed.simulationTime is None else float(parsed.simulationTime),
         time_step_s=None if parsed.timeStep is None else float(parsed.timeStep),
         state_file=parsed.stateFileName,
@@ -162,8 +171,12 @@ def _to_world(k: KilomboFile, base: WorldConfig) -> WorldConfig:
     formation = base.formation.model_dump()
     if k.formation is not None:
         formation["kind"] = FORMATIONS[k.formation]
+    time_step = base.time_step_s
+    if k.timeStep is not None and base.rules == "kilombo":
+        time_step = float(k.timeStep)
     return base.model_copy(
         update=dict(
+            time_step_s=time_step,
             robots=k.nBots if k.nBots is not None else base.robots,
             seed=k.randSeed if k.randSeed is not None else base.seed,
             motion=MotionConfig(**motion),

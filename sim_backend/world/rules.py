@@ -57,6 +57,16 @@ RULE_SETS: dict[str, dict[str, object]] = {
         delivery="kilombo",
     ),
 }
+# Where each rule is set in a WorldConfig: (section or None for the top level, field).
+RULE_FIELDS: dict[str, tuple[str | None, str]] = {
+    "motors": ("motion", "model"),
+    "contacts": ("contacts", "model"),
+    "walls": ("arena", "walls"),
+    "time_step_s": (None, "time_step_s"),
+    "period_ticks": ("comms", "period_ticks"),
+    "distance_estimate": ("comms", "distance_estimate"),
+    "delivery": ("comms", "delivery"),
+}
 PIVOT_RADIUS_MM = {"station": 16.5, "kilombo": 17.0}
 BODY_MM = {"station": BODY_DIAMETER_MM, "kilombo": KILOMBO_BODY_DIAMETER_MM}
 
@@ -90,29 +100,41 @@ class Rules:
         return 1.0 if self.time_step_s is None else self.time_step_s * TICKS_PER_SECOND
 
 
+def rule_field(config: WorldConfig, key: str):
+    """The value ``config`` sets for one rule (None: its rule set's)."""
+    section, name = RULE_FIELDS[key]
+    return getattr(config if section is None else getattr(config, section), name)
+
+
+def set_rule(config: WorldConfig, key: str, value) -> WorldConfig:
+    """``config`` with one rule set explicitly (the others unchanged)."""
+    section, name = RULE_FIELDS[key]
+    if section is None:
+        return config.model_copy(update={name: value})
+    part = getattr(config, section).model_copy(update={name: value})
+    return config.model_copy(update={section: part})
+
+
 def resolve_rules(config: WorldConfig) -> Rules:
     """The rules of ``config``: its rule set's, overridden by the fields it sets."""
-    base = RULE_SETS[config.rules]
-
-    def pick(value, key):
-        return base[key] if value is None else value
-
-    motors = pick(config.motion.model, "motors")
-    contacts = pick(config.contacts.model, "contacts")
-    delivery = pick(config.comms.delivery, "delivery")
-    step = pick(config.time_step_s, "time_step_s")
+    chosen = dict(RULE_SETS[config.rules])
+    for key in RULE_FIELDS:
+        value = rule_field(config, key)
+        if value is not None:
+            chosen[key] = value
     pivot = config.motion.pivot_radius_mm
+    step = chosen["time_step_s"]
     return Rules(
-        motors=motors,
-        contacts=contacts,
-        walls=pick(config.arena.walls, "walls"),
+        motors=chosen["motors"],
+        contacts=chosen["contacts"],
+        walls=bool(chosen["walls"]),
         time_step_s=None if step == "tick" else float(step),
-        period_ticks=pick(config.comms.period_ticks, "period_ticks"),
-        distance_estimate=pick(config.comms.distance_estimate, "distance_estimate"),
-        delivery=delivery,
-        pivot_radius_mm=PIVOT_RADIUS_MM[motors] if pivot is None else pivot,
-        body_diameter_mm=BODY_MM[contacts],
-        inbox_size=KILOMBO_INBOX if delivery == "kilombo" else config.comms.inbox_size,
+        period_ticks=int(chosen["period_ticks"]),
+        distance_estimate=chosen["distance_estimate"],
+        delivery=chosen["delivery"],
+        pivot_radius_mm=PIVOT_RADIUS_MM[chosen["motors"]] if pivot is None else pivot,
+        body_diameter_mm=BODY_MM[chosen["contacts"]],
+        inbox_size=KILOMBO_INBOX if chosen["delivery"] == "kilombo" else config.comms.inbox_size,
     )
 
 
@@ -121,10 +143,3 @@ def apply_preset(config: WorldConfig, name: str) -> WorldConfig:
     rules, figures = PRESETS[name]
     motion = config.motion.model_copy(update={"preset": figures})
     return config.model_copy(update={"rules": rules, "motion": motion})
-
-
-def preset_of(config: WorldConfig) -> str:
-    """The preset name that describes ``config``'s rule set and figures (for labels)."""
-    if config.rules == "kilombo":
-        return "kilombo"
-    return config.motion.preset

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 FIELD_IMAGE_MM_PER_PX = 2.0
+DEFAULT_DURATION_S = 60.0
 
 
 def register(subparsers) -> None:
@@ -41,9 +42,19 @@ def register(subparsers) -> None:
     run_parser.add_argument(
         "--robots", type=int, default=None, help="default 30 (or the world file's)"
     )
-    run_parser.add_argument("--duration", type=float, default=60.0, help="seconds")
+    run_parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="seconds (default 60, or the kilombo file's simulationTime)",
+    )
     run_parser.add_argument("--seed", type=int, default=None)
-    run_parser.add_argument("--preset", choices=["thesis", "kilobot"], default=None)
+    run_parser.add_argument(
+        "--preset",
+        choices=["thesis", "kilobot", "kilombo"],
+        default=None,
+        help="thesis or kilobot (our rules) or kilombo (Kilombo's rules; a --kilombo file's default)",
+    )
     run_parser.add_argument("--distance-noise", type=float, default=None, help="mm")
     run_parser.add_argument("--msg-success", type=float, default=None, help="0..1")
     run_parser.add_argument("--transmitters", choices=["all", "uid0"], default="all")
@@ -61,31 +72,43 @@ def register(subparsers) -> None:
     run_parser.set_defaults(handler=run)
 
 
-def build_world_config(args: argparse.Namespace):
-    """The world configuration: a TOML or kilombo.json file, then the command-line overrides."""
+def base_world(world: str | None, kilombo: str | None, preset: str | None):
+    """The world of a --world TOML or --kilombo file (or the default), under --preset if
+    given; returns it and the file's duration (None if it has none). A kilombo.json runs
+    under Kilombo's rules unless --preset names one of ours."""
     from sim_backend.world.config import WorldConfig, load_world_config
     from sim_backend.world.kilombo import load_kilombo
+    from sim_backend.world.rules import PRESETS, apply_preset
 
-    if args.world and args.kilombo:
+    if world and kilombo:
         from station.errors import StationError
 
         raise StationError("--world and --kilombo both given: choose one")
-    duration = args.duration
-    if args.world:
-        config = load_world_config(args.world)
-    elif args.kilombo:
-        imported = load_kilombo(args.kilombo)
-        config = imported.world
-        duration = imported.duration_s if imported.duration_s is not None else duration
+    duration = None
+    if world:
+        config = load_world_config(world)
+    elif kilombo:
+        rules = PRESETS[preset][0] if preset is not None else "kilombo"
+        imported = load_kilombo(kilombo, rules=rules)
+        config, duration = imported.world, imported.duration_s
     else:
         config = WorldConfig()
+    if preset is not None:
+        config = apply_preset(config, preset)
+    return config, duration
+
+
+def build_world_config(args: argparse.Namespace):
+    """The world configuration: a TOML or kilombo.json file, then the command-line overrides."""
+    from sim_backend.world.config import WorldConfig
+
+    config, file_duration = base_world(args.world, args.kilombo, args.preset)
+    duration = args.duration if args.duration is not None else (file_duration or DEFAULT_DURATION_S)
     data = config.model_dump()
     if args.robots is not None:
         data["robots"] = args.robots
     if args.seed is not None:
         data["seed"] = args.seed
-    if args.preset is not None:
-        data["motion"]["preset"] = args.preset
     if args.field is not None:
         data["light"]["field"] = args.field
     if args.light_map is not None:

@@ -23,24 +23,45 @@ def register(subparsers) -> None:
         description=(
             "Runs every algorithm under every condition (distance noise mm : message success), "
             "100 runs of 30 robots, 500 s on the parabolic well (1500 s on Rastrigin); writes "
-            "runs.parquet, samples.parquet, summary.csv, summary.md and figures/ under --out."
+            "runs.parquet, samples.parquet, summary.csv, summary.md and figures/ under --out. "
+            "With --world or --kilombo the study runs in that file's world (its robots, seed, "
+            "duration and, without --conditions, its noise and message success); an option "
+            "given on the command line wins over the file. --sensitivity reruns the study "
+            "switching one rule at a time between our rules and Kilombo's and writes "
+            "sensitivity.csv and sensitivity.md."
         ),
     )
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--field", choices=["parabolic", "rastrigin"], default="parabolic")
+    parser.add_argument(
+        "--field", choices=["parabolic", "rastrigin"], default=None, help="default: parabolic"
+    )
     parser.add_argument("--algorithms", default="pvm,cpvm,s-cpvm,cs-cpvm", help="comma-separated")
     parser.add_argument(
         "--conditions",
-        default="0:1.0,10:1.0,0:0.8,10:0.8",
+        default=None,
         help="comma-separated NOISE_MM:MSG_SUCCESS pairs (default: the four headline conditions)",
     )
-    parser.add_argument("--robots", type=int, default=30)
+    parser.add_argument("--robots", type=int, default=None, help="default 30 (or the file's)")
     parser.add_argument(
         "--runs", type=int, default=None, help="runs per algorithm and condition (100)"
     )
-    parser.add_argument("--duration", type=float, default=None, help="seconds (500 / 1500)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--preset", choices=["thesis", "kilobot"], default="thesis")
+    parser.add_argument(
+        "--duration", type=float, default=None, help="seconds (500 / 1500, or the file's)"
+    )
+    parser.add_argument("--seed", type=int, default=None, help="default 0 (or the file's)")
+    parser.add_argument(
+        "--preset",
+        choices=["thesis", "kilobot", "kilombo"],
+        default=None,
+        help="thesis (default) or kilobot: our rules; kilombo: Kilombo's rules",
+    )
+    parser.add_argument("--world", default=None, help="world configuration (TOML)")
+    parser.add_argument("--kilombo", default=None, help="import a kilombo.json as the world")
+    parser.add_argument(
+        "--sensitivity",
+        action="store_true",
+        help="switch one rule at a time to the other rule set's and tabulate the success rates",
+    )
     parser.add_argument(
         "--transmitters",
         choices=["all", "uid0"],
@@ -52,6 +73,12 @@ def register(subparsers) -> None:
         choices=["tick", "step"],
         default="tick",
         help="measurement classes every tick or once per step",
+    )
+    parser.add_argument(
+        "--count",
+        choices=["loops", "ticks"],
+        default="loops",
+        help="success counters advance once per loop (default) or by kilo_ticks elapsed",
     )
     parser.add_argument("--quick", action="store_true", help="smoke test: 4 runs of 40 s")
     parser.set_defaults(handler=run)
@@ -97,27 +124,49 @@ def parse_conditions(text: str):
     return tuple(conditions)
 
 
-def build_config(args: argparse.Namespace):
-    """The StudyConfig the options ask for."""
-    from sim_backend.study.config import StudyConfig
+HEADLINE = "0:1.0,10:1.0,0:0.8,10:0.8"
 
+
+def build_config(args: argparse.Namespace):
+    """The StudyConfig the options ask for: a world file's settings, then the options given."""
+    from sim_backend.study.config import Condition, StudyConfig
+    from station.commands.sim import base_world
+
+    has_file = bool(args.world or args.kilombo)
+    world, file_duration = base_world(args.world, args.kilombo, args.preset)
     runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else 100)
-    duration = (
-        args.duration
-        if args.duration is not None
-        else (QUICK["duration_s"] if args.quick else None)
-    )
+    duration = args.duration
+    if duration is None:
+        duration = QUICK["duration_s"] if args.quick else file_duration
+    if args.conditions is not None or not has_file:
+        conditions = parse_conditions(args.conditions or HEADLINE)
+    else:
+        conditions = (
+            Condition(
+                distance_noise=world.comms.distance_noise_mm, msg_success=world.comms.msg_success
+            ),
+        )
+    field = args.field
+    if field is None:
+        field = world.light.field if has_file else "parabolic"
+        if field not in ("parabolic", "rastrigin"):
+            raise StudyOptionError(
+                f"{args.world or args.kilombo}: light.field {field!r}: the study runs on the "
+                "parabolic or the rastrigin field (choose with --field)"
+            )
     return StudyConfig(
         algorithms=parse_algorithms(args.algorithms),
-        conditions=parse_conditions(args.conditions),
-        field=args.field,
-        robots=args.robots,
+        conditions=conditions,
+        field=field,
+        robots=args.robots if args.robots is not None else world.robots if has_file else 30,
         runs=runs,
         duration_s=duration,
-        seed=args.seed,
-        preset=args.preset,
+        seed=args.seed if args.seed is not None else world.seed if has_file else 0,
+        preset=None,
+        world=world,
         transmitters=args.transmitters,
         classify=args.classify,
+        count=args.count,
     )
 
 
@@ -133,6 +182,8 @@ def run(args: argparse.Namespace) -> int:
     config = build_config(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.sensitivity:
+        return run_sensitivity_table(config, out)
     with tqdm(
         total=total_robot_ticks(config),
         unit="robot-ticks",
@@ -152,6 +203,37 @@ def run(args: argparse.Namespace) -> int:
         )
         print(
             f"kilostation swarm-study: interrupted; kept {runs} finished runs in {out}",
+            file=sys.stderr,
+        )
+        return 130
+    return 0
+
+
+def run_sensitivity_table(config, out) -> int:
+    """The sensitivity table of ``config`` under ``out``; an interruption keeps the finished
+    variants."""
+    from tqdm import tqdm
+
+    from sim_backend.study.sensitivity import (
+        run_sensitivity,
+        total_sensitivity_ticks,
+        write_sensitivity,
+    )
+
+    with tqdm(
+        total=total_sensitivity_ticks(config),
+        unit="robot-ticks",
+        unit_scale=True,
+        desc="swarm-study --sensitivity",
+        file=sys.stderr,
+        disable=None,
+    ) as bar:
+        result = run_sensitivity(config, progress=bar.update)
+    written = write_sensitivity(result, config, out)
+    print(f"swarm-study: wrote {len(written)} files under {out} (sensitivity.md, sensitivity.csv)")
+    if not result.complete:
+        print(
+            f"kilostation swarm-study: interrupted; kept {len(result.results)} finished variants in {out}",
             file=sys.stderr,
         )
         return 130
