@@ -34,9 +34,10 @@ def world_config(study: StudyConfig, condition: Condition) -> WorldConfig:
 
 
 def sample_ticks(study: StudyConfig) -> np.ndarray:
-    """The ticks at which the swarm is sampled: the start, then evenly to the end."""
+    """The ticks at which the swarm is sampled: the start, then evenly to the end (each tick
+    once: a study shorter than its samples has fewer)."""
     total = int(round(study.duration * TICKS_PER_SECOND))
-    return np.rint(np.linspace(0, total, study.samples)).astype(np.int64)
+    return np.unique(np.rint(np.linspace(0, total, study.samples)).astype(np.int64))
 
 
 def field_minima(field: str) -> np.ndarray:

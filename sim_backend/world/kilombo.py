@@ -35,7 +35,7 @@ from sim_backend.world.config import (
     WorldConfig,
     validation_message,
 )
-from sim_backend.world.rules import apply_preset
+from sim_backend.world.rules import apply_preset, resolve_rules
 
 DISPLAY_KEYS = frozenset(
     {
@@ -185,3 +185,31 @@ def _to_world(k: KilomboFile, base: WorldConfig) -> WorldConfig:
             formation=FormationConfig(**formation),
         )
     )
+
+
+def kilombo_settings(world: WorldConfig, duration_s: float | None = None) -> dict:
+    """The kilombo.json simulation keys of a world (its resolved figures and time step), so
+    that ``load_kilombo`` of them gives the same world under Kilombo's rules."""
+    from sim_backend.world.motion import motion_figures
+
+    figures = motion_figures(world.motion)
+    step = resolve_rules(world).time_step_s
+    settings = {
+        "nBots": world.robots,
+        "formation": world.formation.kind,
+        "randSeed": world.seed,
+        "timeStep": step if step is not None else 1.0 / 31,
+        "commsRadius": world.comms.radius_mm,
+        "msgSuccessRate": world.comms.msg_success,
+        "distanceNoise": world.comms.distance_noise_mm,
+        "distanceCoefficient": world.comms.distance_coefficient,
+        "speed": figures["speed_mm_s"],
+        "speedVariation": figures["speed_mm_s"] * figures["speed_spread"],
+        "turnRate": figures["turn_deg_s"],
+        "turnOffsetVariation": figures["offset_spread"],
+        "turnSlopeVariation": figures["slope_spread"],
+        "pushDisplacement": world.contacts.push_displacement,
+    }
+    if duration_s is not None:
+        settings["simulationTime"] = duration_s
+    return settings

@@ -255,3 +255,107 @@ def test_sim_run_with_a_world_file_and_an_image_light_map(tmp_path):
     expected = np.where(first["x_mm"] > 2, int(200 * 1023 / 255), 0)
     near_edge = np.abs(first["x_mm"]) < 12
     assert (first["light"].to_numpy()[~near_edge] == expected[~near_edge]).all()
+
+
+def test_swarm_study_runs_in_a_kilombo_users_world_and_options_win(tmp_path):
+    import json
+
+    path = tmp_path / "kilombo.json"
+    path.write_text(
+        json.dumps(
+            {
+                "nBots": 7,
+                "randSeed": 5,
+                "simulationTime": 6,
+                "timeStep": 0.05,
+                "distanceNoise": 5,
+                "msgSuccessRate": 0.9,
+                "commsRadius": 80,
+                "GUI": 0,
+            }
+        )
+    )
+    out = tmp_path / "k"
+    assert main(["swarm-study", "--out", str(out), "--kilombo", str(path), "--algorithms", "pvm", "--runs", "2"]) == 0  # fmt: skip
+    study = json.loads((out / "study.json").read_text())
+    assert (study["robots"], study["seed"], study["duration_s"]) == (7, 5, 6.0)
+    assert study["conditions"] == [{"distance_noise": 5.0, "msg_success": 0.9}]
+    world = study["world"]
+    assert (world["rules"], world["time_step_s"], world["comms"]["radius_mm"]) == (
+        "kilombo",
+        0.05,
+        80.0,
+    )
+    summary = pd.read_csv(out / "summary.csv")
+    assert summary[["robots", "runs", "distance_noise", "msg_success"]].values.tolist() == [
+        [7, 2, 5.0, 0.9]
+    ]
+    out2 = tmp_path / "k2"
+    args = ["swarm-study", "--out", str(out2), "--kilombo", str(path), "--algorithms", "pvm", "--runs", "1"]  # fmt: skip
+    assert main([*args, "--robots", "4", "--duration", "3", "--conditions", "0:1", "--preset", "thesis"]) == 0  # fmt: skip
+    study = json.loads((out2 / "study.json").read_text())
+    assert (study["robots"], study["duration_s"], study["world"]["rules"]) == (4, 3.0, "station")
+    assert study["conditions"] == [{"distance_noise": 0.0, "msg_success": 1.0}]
+    assert study["world"]["time_step_s"] is None  # a file's timeStep is Kilombo's rule only
+
+
+def test_swarm_study_preset_kilombo_and_a_world_file(tmp_path):
+    import json
+
+    world = tmp_path / "world.toml"
+    world.write_text("robots = 6\nseed = 2\n[comms]\nmsg_success = 0.7\n")
+    out = tmp_path / "w"
+    assert main(["swarm-study", "--out", str(out), "--world", str(world), "--preset", "kilombo", "--algorithms", "cpvm", "--runs", "1", "--duration", "4"]) == 0  # fmt: skip
+    study = json.loads((out / "study.json").read_text())
+    assert (study["robots"], study["world"]["rules"]) == (6, "kilombo")
+    assert study["conditions"] == [{"distance_noise": 0.0, "msg_success": 0.7}]
+
+
+def test_swarm_study_sensitivity_writes_its_table(tmp_path):
+    out = tmp_path / "s"
+    args = ["swarm-study", "--out", str(out), "--sensitivity", "--algorithms", "pvm,s-cpvm"]
+    assert main([*args, "--conditions", "0:1,10:0.8", *QUICK_SMALL]) == 0
+    table = pd.read_csv(out / "sensitivity.csv")
+    variants = list(dict.fromkeys(table["variant"]))
+    assert variants == [
+        "baseline",
+        "motors",
+        "contacts",
+        "walls",
+        "time_step_s",
+        "period_ticks",
+        "distance_estimate",
+        "delivery",
+        "transmitters",
+        "comm_model",
+        "count",
+        "kilombo",
+    ]
+    # per variant: 2 algorithms x (2 conditions + pooled)
+    assert table.groupby("variant").size().eq(6).all()
+    pooled = table[table["condition"] == "all"]
+    base = pooled[pooled["variant"] == "baseline"].set_index("algorithm")
+    assert (base["change_pct"] == 0).all()
+    for _, rows in pooled.groupby("variant"):
+        rows = rows.set_index("algorithm")
+        assert np.allclose(rows["change_pct"], rows["success_pct"] - base["success_pct"])
+    assert table["success_pct"].between(0, 100).all() and (table["se_pct"] >= 0).all()
+    markdown = (out / "sensitivity.md").read_text()
+    assert "| switch | pvm % (change) | s-cpvm % (change) |" in markdown
+    assert markdown.count("\n| ") == 13  # header and 12 variants
+    for name in ("baseline", "kilombo", "transmitters"):
+        summary = pd.read_csv(out / "variants" / name / "summary.csv")
+        assert list(summary.columns) == SUMMARY_COLUMNS and len(summary) == 4
+
+
+def test_sim_run_takes_kilombos_rules_for_a_kilombo_file_unless_a_preset_says(tmp_path):
+    from station.commands.sim import base_world
+
+    path = tmp_path / "kilombo.json"
+    path.write_text('{"nBots": 6, "timeStep": 0.04}')
+    world, _ = base_world(None, str(path), None)
+    assert (world.rules, world.time_step_s) == ("kilombo", 0.04)
+    world, _ = base_world(None, str(path), "kilobot")
+    assert (world.rules, world.motion.preset, world.time_step_s) == ("station", "kilobot", None)
+    world, _ = base_world(None, None, "kilombo")
+    assert world.rules == "kilombo"

@@ -5,10 +5,21 @@ import json
 import numpy as np
 import pytest
 
-from sim_backend.world.config import ConfigError, FormationConfig, WorldConfig, load_world_config
+from sim_backend.controllers.pvm import PVMConfig, PVMController
+from sim_backend.world.config import (
+    CommsConfig,
+    ConfigError,
+    ContactConfig,
+    FormationConfig,
+    MotionConfig,
+    WorldConfig,
+    load_world_config,
+)
 from sim_backend.world.errors import FormationError
 from sim_backend.world.formation import initial_poses
-from sim_backend.world.kilombo import load_kilombo
+from sim_backend.world.kilombo import kilombo_settings, load_kilombo
+from sim_backend.world.motion import motion_figures
+from sim_backend.world.rules import apply_preset, resolve_rules
 from sim_backend.world.world import World
 
 
@@ -135,3 +146,41 @@ def test_kilombo_bad_json_and_bad_formation(tmp_path):
     path.write_text(json.dumps({"formation": "spiral"}))
     with pytest.raises(ConfigError, match="formation: unknown formation 'spiral'"):
         load_kilombo(path)
+
+
+def test_kilombo_import_runs_under_kilombos_rules_unless_ours_are_asked(tmp_path):
+    path = tmp_path / "kilombo.json"
+    path.write_text(json.dumps({"nBots": 5, "timeStep": 0.05}))
+    imported = load_kilombo(path).world
+    assert imported.rules == "kilombo" and imported.time_step_s == 0.05
+    ours = load_kilombo(path, rules="station")
+    assert ours.world.rules == "station" and ours.world.time_step_s is None
+    assert ours.time_step_s == 0.05  # kept as information
+
+
+def test_the_kilombo_preset_round_trips_through_kilombo_json(tmp_path):
+    world = apply_preset(
+        WorldConfig(
+            robots=12,
+            seed=9,
+            comms=CommsConfig(msg_success=0.8, distance_noise_mm=5, radius_mm=80),
+            motion=MotionConfig(speed_mm_s=8.0, speed_spread=0.125, offset_spread=1.5),
+            contacts=ContactConfig(push_displacement=0.5),
+            time_step_s=0.025,
+        ),
+        "kilombo",
+    )
+    path = tmp_path / "kilombo.json"
+    path.write_text(json.dumps(kilombo_settings(world, duration_s=30.0)))
+    imported = load_kilombo(path)
+    assert imported.duration_s == 30.0
+    assert resolve_rules(imported.world) == resolve_rules(world)
+    assert motion_figures(imported.world.motion) == motion_figures(world.motion)
+    a, b = World(world, runs=2), World(imported.world, runs=2)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.profiles, b.profiles)
+    assert np.array_equal(a.phase, b.phase) and np.array_equal(a.calibration, b.calibration)
+    controllers = [PVMController(PVMConfig(algorithm="s-cpvm")) for _ in range(2)]
+    for w, c in zip((a, b), controllers, strict=True):
+        w.attach(c)
+        w.run(200)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.th, b.th)
