@@ -165,15 +165,31 @@ class SensitivityResult:
     complete: bool
 
 
+# The order variants run in: those that explain most first, so that an interrupted table
+# keeps them (the table lists them in the order of ``variants``).
+RUN_FIRST = ("baseline", "station", "kilombo", "transmitters", "time_step_s", "count")
+
+
+def _run_order(names: list[str]) -> list[str]:
+    first = [name for name in RUN_FIRST if name in names]
+    return first + [name for name in names if name not in first]
+
+
 def run_sensitivity(
-    study: StudyConfig, progress: Callable[[int], None] | None = None
+    study: StudyConfig,
+    progress: Callable[[int], None] | None = None,
+    finished: Callable[[SensitivityResult], None] | None = None,
 ) -> SensitivityResult:
-    """Run every variant (an interruption keeps the finished ones) and tabulate them."""
+    """Run every variant and tabulate them; ``finished`` gets the table so far after each
+    variant, and an interruption keeps the finished ones."""
+    planned = variants(study)
+    by_name = {variant.name: variant for variant in planned}
     results: dict[str, StudyResult] = {}
-    tables = []
+    tables: dict[str, pd.DataFrame] = {}
     base_fractions = None
     complete = True
-    for variant in variants(study):
+    for name in _run_order(list(by_name)):
+        variant = by_name[name]
         try:
             result = run_study(variant.study, progress)
         except KeyboardInterrupt:
@@ -182,18 +198,28 @@ def run_sensitivity(
         if not result.complete:
             complete = False
             break
-        results[variant.name] = result
+        results[name] = result
         fractions = run_fractions(result.runs)
         if base_fractions is None:
             base_fractions = fractions
         table = compare(fractions, base_fractions)
         table.insert(0, "switch", variant.label)
-        table.insert(0, "variant", variant.name)
-        tables.append(table)
+        table.insert(0, "variant", name)
+        tables[name] = table
+        if finished is not None and len(tables) < len(planned):
+            finished(_collect(planned, tables, results, False))
     if not tables:
         raise KeyboardInterrupt
+    return _collect(planned, tables, results, complete)
+
+
+def _collect(planned, tables, results, complete) -> SensitivityResult:
+    """The finished variants' rows in the table's order."""
+    order = [variant.name for variant in planned if variant.name in tables]
     return SensitivityResult(
-        table=pd.concat(tables, ignore_index=True), results=results, complete=complete
+        table=pd.concat([tables[name] for name in order], ignore_index=True),
+        results={name: results[name] for name in order},
+        complete=complete,
     )
 
 

@@ -210,8 +210,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_sensitivity_table(config, out) -> int:
-    """The sensitivity table of ``config`` under ``out``; an interruption keeps the finished
-    variants."""
+    """The sensitivity table of ``config`` under ``out``, rewritten as each variant finishes;
+    an interruption keeps the finished variants."""
     from tqdm import tqdm
 
     from sim_backend.study.sensitivity import (
@@ -228,7 +228,11 @@ def run_sensitivity_table(config, out) -> int:
         file=sys.stderr,
         disable=None,
     ) as bar:
-        result = run_sensitivity(config, progress=bar.update)
+        result = run_sensitivity(
+            config,
+            progress=bar.update,
+            finished=lambda partial: write_sensitivity(partial, config, out),
+        )
     written = write_sensitivity(result, config, out)
     print(f"swarm-study: wrote {len(written)} files under {out} (sensitivity.md, sensitivity.csv)")
     if not result.complete:
