@@ -1,8 +1,9 @@
 """The controller interface: what a robot program for the simulated Kilobot world implements.
 
 A controller drives every robot of every Monte-Carlo run at once. Arrays are shaped
-(runs, robots, ...). Like kilolib's ``loop()``, ``step`` runs once per kilo_tick (31 per
-second); it sees only what a Kilobot can sense, never positions:
+(runs, robots, ...). Like kilolib's ``loop()``, ``step`` runs once per loop: once per
+kilo_tick (31 per second) under our rules, once per 0.02 s step under Kilombo's, where
+several loops see the same ``tick``; it sees only what a Kilobot can sense, never positions:
 
 ``reset(robots)``
     called once before tick 0 with a ``Robots`` description: each robot's ``uid`` and its

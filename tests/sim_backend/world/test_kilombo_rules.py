@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim_backend.controllers.pvm import PVMConfig, PVMController
 from sim_backend.world.comms import estimate_distance
@@ -14,7 +16,7 @@ from sim_backend.world.config import (
     WorldConfig,
 )
 from sim_backend.world.light import LightField
-from sim_backend.world.packing import tick_of
+from sim_backend.world.packing import steps_to_reach, tick_of
 from sim_backend.world.rules import apply_preset, resolve_rules
 from sim_backend.world.world import World
 from tests.sim_backend.world.helpers import Scripted
@@ -244,3 +246,18 @@ def test_compiled_and_stepped_kilombo_worlds_agree():
     stepped.run(300, fused=False)
     assert np.array_equal(fused.x, stepped.x) and np.array_equal(fused.th, stepped.th)
     assert np.array_equal(cf.cstate, cs.cstate) and fused.steps == stepped.steps == 484
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    step_s=st.floats(0.001, 1.0),
+    start=st.integers(0, 5000),
+    ticks=st.integers(0, 3000),
+)
+def test_a_run_stops_at_the_first_step_whose_tick_reaches_the_target(step_s, start, ticks):
+    per_step = step_s * 31
+    target = tick_of(start, per_step, True) + ticks
+    steps = steps_to_reach(start, target, per_step, True)
+    end = start + steps
+    assert tick_of(end, per_step, True) >= target
+    assert steps == 0 or tick_of(end - 1, per_step, True) < target
