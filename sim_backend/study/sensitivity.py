@@ -167,7 +167,16 @@ class SensitivityResult:
 
 # The order variants run in: those that explain most first, so that an interrupted table
 # keeps them (the table lists them in the order of ``variants``).
-RUN_FIRST = ("baseline", "station", "kilombo", "transmitters", "time_step_s", "count")
+RUN_FIRST = (
+    "baseline",
+    "station",
+    "kilombo",
+    "transmitters",
+    "walls",
+    "time_step_s",
+    "contacts",
+    "count",
+)
 
 
 def _run_order(names: list[str]) -> list[str]:
