@@ -210,8 +210,12 @@ def push_pairs(x, y, motors, diameter, push, half_w, half_h, walls, use_grid, co
                             _push_pair(i, j, x, y, motors, diameter, push)
     else:
         for i in range(n):
+            xi = x[i]
             for j in range(i + 1, n):
-                _push_pair(i, j, x, y, motors, diameter, push)
+                dx = x[j] - xi
+                if dx < diameter and dx > -diameter:  # farther apart along x: cannot touch
+                    _push_pair(i, j, x, y, motors, diameter, push)
+                    xi = x[i]
     if walls:
         radius = 0.5 * diameter
         for i in range(n):
