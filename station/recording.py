@@ -122,7 +122,11 @@ def tracking_blueprint() -> rr.blueprint.Blueprint:
 
 
 class Trails:
-    """The last ``length`` positions (mm) of every robot by uid, as a ring of arrays."""
+    """The last ``length`` positions (mm) of every robot by uid, as a ring of arrays.
+
+    A frame in which a robot is missing or has no position (lost: NaN) is a gap: its trail
+    is broken there, never drawn straight across the time it was not tracked.
+    """
 
     def __init__(self, uids: np.ndarray, length: int = 60) -> None:
         self.uids = np.sort(np.asarray(uids, dtype=np.int64))
@@ -140,14 +144,17 @@ class Trails:
         self._next += 1
 
     def strips(self) -> tuple[list[np.ndarray], np.ndarray]:
-        """One line strip (k, 2) per robot with at least two known points, and their uids."""
+        """One line strip (k, 2) per unbroken stretch of at least two known points, oldest
+        first, and the uid of each (a robot with gaps has several strips)."""
         order = (np.arange(self.points.shape[1]) + self._next) % self.points.shape[1]
         ordered = self.points[:, order]
-        valid = ~np.isnan(ordered[:, :, 0])
-        counts = valid.sum(axis=1)
-        pieces = np.split(ordered[valid], np.cumsum(counts)[:-1])
-        keep = np.flatnonzero(counts >= 2)
-        return [pieces[i] for i in keep], self.uids[keep]
+        known = ~np.isnan(ordered).any(axis=2)
+        starts = known & ~np.pad(known, ((0, 0), (1, 0)))[:, :-1]  # a stretch begins here
+        segment = np.cumsum(starts.ravel())[known.ravel()] - 1  # stretch of each known point
+        pieces = np.split(ordered[known], np.flatnonzero(np.diff(segment)) + 1)
+        owners = np.nonzero(starts)[0]
+        keep = np.flatnonzero(np.bincount(segment, minlength=len(owners)) >= 2)
+        return [pieces[i] for i in keep], self.uids[owners[keep]]
 
 
 def log_tracked_frame(
@@ -231,12 +238,14 @@ class TrialLogger:
         root: str = "/sim",
         trail_samples: int = TRAIL_SAMPLES,
         body_radius_mm: float = 16.5,
+        uids: np.ndarray | None = None,
     ) -> None:
         self.stream = stream
         self.root = root.rstrip("/")
         self.trail_samples = trail_samples
         self.radius = body_radius_mm
-        self._trails: Trails | None = None
+        # trails for every robot of ``uids``, or (None) of the first sample's robots
+        self._trails = None if uids is None else Trails(np.asarray(uids), trail_samples)
         palette = _state_palette(len(state_names))
         stream.log(
             f"{self.root}/arena",
@@ -293,8 +302,7 @@ class TrialLogger:
         self._trails.push(uid, np.asarray(x_mm), np.asarray(y_mm))
         strips, strip_uids = self._trails.strips()
         if strips:
-            order = np.argsort(uid)
-            strip_classes = classes[order][np.searchsorted(uid[order], strip_uids)]
+            strip_classes = _classes_of(strip_uids, uid, classes)
             self.stream.log(
                 f"{self.root}/arena/trails",
                 rr.LineStrips2D(
@@ -305,6 +313,15 @@ class TrialLogger:
             )
         if best_light is not None:
             self.stream.log(f"{self.root}/best_light", rr.Scalars(float(best_light)))
+
+
+def _classes_of(wanted: np.ndarray, uid: np.ndarray, classes: np.ndarray) -> np.ndarray:
+    """The class of each ``wanted`` uid in this sample (0 for a robot not in it, e.g. lost)."""
+    if len(uid) == 0:
+        return np.zeros(len(wanted), dtype=classes.dtype)
+    order = np.argsort(uid)
+    at = np.minimum(np.searchsorted(uid[order], wanted), len(uid) - 1)
+    return np.where(uid[order][at] == wanted, classes[order][at], 0).astype(classes.dtype)
 
 
 def _state_palette(count: int) -> list[tuple[int, int, int]]:

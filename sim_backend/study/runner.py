@@ -1,20 +1,24 @@
 """Running the study: each algorithm x condition in chunks of runs, sampled 101 times.
 
 Every run is seeded by (seed, global run index), so the same runs come out whatever the
-chunk size, and the same initial swarm meets every algorithm and condition. A finished
-chunk is kept when the study is interrupted.
+chunk size, and the same initial swarm meets every algorithm and condition. A stop request
+(the caller's ``stop()``, e.g. a first Ctrl-C) is honoured between samples: the finished
+chunks are kept, the unfinished one is dropped.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from sim_backend.controllers.interface import Controller
 from sim_backend.controllers.pvm import PVMConfig, PVMController
 from sim_backend.study.config import NEAR_MIN_MM, Condition, StudyConfig
+from sim_backend.study.summary import KEYS
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from sim_backend.world.light import rastrigin_minima
 from sim_backend.world.rules import apply_preset
@@ -53,6 +57,39 @@ class ChunkResult:
     samples: pd.DataFrame
 
 
+def entry_label(entry: str) -> str:
+    """How an entry appears in the results: an algorithm's name, a C program's file name."""
+    return Path(entry).name if entry.endswith(".c") else entry
+
+
+def controller_for(study: StudyConfig, entry: str) -> Controller:
+    """The controller of one entry: a vectorised algorithm, or a C program in the native
+    runtime (a thesis controller's source with the study's options and its success rule)."""
+    if not entry.endswith(".c"):
+        return PVMController(
+            PVMConfig(
+                algorithm=entry,
+                transmitters=study.transmitters,
+                classify=study.classify,
+                count=study.count,
+            )
+        )
+    from sim_backend.native import NativeController
+    from sim_backend.native.thesis import SOURCES, native_pvm_controller
+    from sim_backend.programs.builds import FIRMWARE
+
+    path = Path(entry).resolve()
+    for algorithm, file in SOURCES.items():
+        if path == (FIRMWARE / file).resolve():
+            return native_pvm_controller(
+                algorithm=algorithm,
+                transmitters=study.transmitters,
+                classify=study.classify,
+                count=study.count,
+            )
+    return NativeController(path)
+
+
 def run_chunk(
     study: StudyConfig,
     algorithm: str,
@@ -60,23 +97,20 @@ def run_chunk(
     first_run: int,
     runs: int,
     progress: Callable[[int], None] | None = None,
-) -> ChunkResult:
-    """Runs first_run .. first_run+runs-1 of one algorithm and condition."""
+    stop: Callable[[], bool] | None = None,
+) -> ChunkResult | None:
+    """Runs first_run .. first_run+runs-1 of one entry (algorithm or C program) and condition;
+    None if ``stop()`` turned true between two samples (the unfinished chunk is dropped)."""
     world = World(world_config(study, condition), runs=runs, first_run=first_run)
-    controller = PVMController(
-        PVMConfig(
-            algorithm=algorithm,
-            transmitters=study.transmitters,
-            classify=study.classify,
-            count=study.count,
-        )
-    )
+    controller = controller_for(study, algorithm)
     world.attach(controller)
     ticks = sample_ticks(study)
     best = np.empty((runs, ticks.size))
     mean = np.empty((runs, ticks.size))
     succeeded = np.empty((runs, ticks.size), np.int64)
     for k, tick in enumerate(ticks):
+        if stop is not None and stop():
+            return None
         if tick > world.tick:
             world.run(int(tick - world.tick))
             if progress is not None:
@@ -84,11 +118,21 @@ def run_chunk(
         truth = world.true_light()
         best[:, k] = truth.min(axis=1)
         mean[:, k] = truth.mean(axis=1)
-        succeeded[:, k] = controller.success()[0].sum(axis=1)
+        succeeded[:, k] = _declared(controller, world)[0].sum(axis=1)
+    label = entry_label(algorithm)
     return ChunkResult(
-        runs=_final_rows(study, algorithm, condition, world, controller, first_run),
-        samples=_sample_rows(algorithm, condition, first_run, ticks, best, mean, succeeded),
+        runs=_final_rows(study, label, condition, world, controller, first_run),
+        samples=_sample_rows(label, condition, first_run, ticks, best, mean, succeeded),
     )
+
+
+def _declared(controller: Controller, world: World) -> tuple[np.ndarray, np.ndarray]:
+    """Declared success and its tick per robot (none for a program that declares none)."""
+    declared = controller.success()
+    if declared is None:
+        shape = (world.runs, world.robots)
+        return np.zeros(shape, bool), np.full(shape, -1, np.int64)
+    return declared
 
 
 def _labels(frame: pd.DataFrame, algorithm: str, condition: Condition) -> pd.DataFrame:
@@ -101,7 +145,7 @@ def _labels(frame: pd.DataFrame, algorithm: str, condition: Condition) -> pd.Dat
 def _final_rows(study, algorithm, condition, world, controller, first_run) -> pd.DataFrame:
     """One row per run and robot: final pose, declared success and when, nearest minimum."""
     runs, n = world.runs, world.robots
-    success, success_tick = controller.success()
+    success, success_tick = _declared(controller, world)
     minima = field_minima(study.field)
     dx = world.x[..., None] - minima[:, 0]
     dy = world.y[..., None] - minima[:, 1]
@@ -151,38 +195,56 @@ class StudyResult:
     runs: pd.DataFrame
     samples: pd.DataFrame
     complete: bool
+    runs_total: int  # runs the study asked for: algorithms x conditions x runs
+
+    @property
+    def runs_finished(self) -> int:
+        """Runs that finished (each algorithm x condition x run index counted once)."""
+        return int(self.runs.groupby(KEYS)["run"].nunique().sum())
 
 
-def run_study(study: StudyConfig, progress: Callable[[int], None] | None = None) -> StudyResult:
-    """Every algorithm x condition, in chunks; an interruption keeps the finished chunks."""
+def run_study(
+    study: StudyConfig,
+    progress: Callable[[int], None] | None = None,
+    stop: Callable[[], bool] | None = None,
+) -> StudyResult | None:
+    """Every algorithm x condition, in chunks; when ``stop()`` turns true the study ends at the
+    next sample and keeps the finished chunks (None when none had finished)."""
     finals: list[pd.DataFrame] = []
     samples: list[pd.DataFrame] = []
     complete = True
-    try:
-        for algorithm in study.algorithms:
-            for condition in study.conditions:
-                for first in range(0, study.runs, study.chunk_runs):
-                    size = min(study.chunk_runs, study.runs - first)
-                    chunk = run_chunk(study, algorithm, condition, first, size, progress)
-                    finals.append(chunk.runs)
-                    samples.append(chunk.samples)
-    except KeyboardInterrupt:
-        complete = False
+    for algorithm, condition, first in _chunks(study):
+        size = min(study.chunk_runs, study.runs - first)
+        chunk = run_chunk(study, algorithm, condition, first, size, progress, stop)
+        if chunk is None:
+            complete = False
+            break
+        finals.append(chunk.runs)
+        samples.append(chunk.samples)
     if not finals:
-        if not complete:
-            raise KeyboardInterrupt
-        raise RuntimeError("the study has no runs")
+        return None
     return StudyResult(
         runs=pd.concat(finals, ignore_index=True),
         samples=pd.concat(samples, ignore_index=True),
         complete=complete,
+        runs_total=len(study.entries) * len(study.conditions) * study.runs,
     )
+
+
+def _chunks(study: StudyConfig) -> list[tuple[str, Condition, int]]:
+    """(algorithm, condition, first run) of every chunk, in the order they run."""
+    return [
+        (algorithm, condition, first)
+        for algorithm in study.entries
+        for condition in study.conditions
+        for first in range(0, study.runs, study.chunk_runs)
+    ]
 
 
 def total_robot_ticks(study: StudyConfig) -> int:
     """The study's size in robot-ticks (for progress bars)."""
     return (
-        len(study.algorithms)
+        len(study.entries)
         * len(study.conditions)
         * study.runs
         * study.robots

@@ -188,9 +188,10 @@ def run_sensitivity(
     study: StudyConfig,
     progress: Callable[[int], None] | None = None,
     finished: Callable[[SensitivityResult], None] | None = None,
-) -> SensitivityResult:
+    stop: Callable[[], bool] | None = None,
+) -> SensitivityResult | None:
     """Run every variant and tabulate them; ``finished`` gets the table so far after each
-    variant, and an interruption keeps the finished ones."""
+    variant; when ``stop()`` turns true the finished variants are kept (None: none had)."""
     planned = variants(study)
     by_name = {variant.name: variant for variant in planned}
     results: dict[str, StudyResult] = {}
@@ -199,12 +200,8 @@ def run_sensitivity(
     complete = True
     for name in _run_order(list(by_name)):
         variant = by_name[name]
-        try:
-            result = run_study(variant.study, progress)
-        except KeyboardInterrupt:
-            complete = False
-            break
-        if not result.complete:
+        result = run_study(variant.study, progress, stop)
+        if result is None or not result.complete:
             complete = False
             break
         results[name] = result
@@ -218,7 +215,7 @@ def run_sensitivity(
         if finished is not None and len(tables) < len(planned):
             finished(_collect(planned, tables, results, False))
     if not tables:
-        raise KeyboardInterrupt
+        return None
     return _collect(planned, tables, results, complete)
 
 

@@ -7,7 +7,8 @@ values and resolves contacts (and walls). A step is one kilo_tick under our rule
 message tick is the step's own; a timed step (Kilombo's) lasts ``time_step_s``, its loops
 see kilo_ticks = floor(t x 31), and its messages go out at the end of the step, with the
 step's tick, for the next loops (``message_tick``). ``run_fused`` loops both around a
-compiled per-robot controller kernel for many steps; ``sense_all`` / ``act_all`` serve
+compiled per-robot controller kernel for many steps (``run_fused_c`` around a C
+program's per-run entry points); ``sense_all`` / ``act_all`` serve
 controllers stepped from Python. Both paths consume each run's random stream in the same
 order, so they give identical results.
 """
@@ -19,6 +20,7 @@ import math
 import numba
 import numpy as np
 
+from sim_backend.world.ccall import call_c
 from sim_backend.world.comms import deliver_messages
 from sim_backend.world.contacts import push_pairs, resolve_contacts
 from sim_backend.world.grid import build_grid
@@ -204,3 +206,22 @@ def run_fused(kernel, step0, steps, x, y, th, ct, st, image, wp, ip, rng, next_s
                 disp[r, i] = state
                 out_type[r, i] = mt
             act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order)
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def run_fused_c(step_fns, after_fns, io, copy_of_run, step0, steps, x, y, th, ct, st, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving):  # fmt: skip
+    """``steps`` steps of every run with a C program: one call per run per step (interface.CRunner)."""
+    runs = x.shape[0]
+    dummy = np.zeros((1, 1))
+    timed = ip[I_TIMED] != 0
+    per_step = wp[W_TICKS_PER_STEP]
+    for r in numba.prange(runs):  # runs are independent; each C library copy takes its lock
+        c = copy_of_run[r]
+        for step in range(step0, step0 + steps):
+            tick = tick_of(step, per_step, timed)
+            msg_tick = message_tick(step, wp, ip)
+            sense_run(r, msg_tick, x, y, th, ct, st, dummy, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+            call_c(step_fns[c], io, r, tick)
+            act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order)
+            if after_fns[c] != 0:
+                call_c(after_fns[c], io, r, tick)

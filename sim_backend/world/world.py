@@ -5,8 +5,9 @@ run's own generator (seeded by config.seed and the global run index, so chunks o
 independent); ``World(config, poses=...)`` starts from explicit poses (e.g. the camera's).
 ``attach(controller)`` resets the program; ``step()`` advances one step (every robot's loop
 once: one kilo_tick under our rules, ``time_step_s`` under Kilombo's), ``run(ticks)`` until
-kilo_ticks has advanced by ``ticks`` (compiled end to end for the built-in controllers).
-``state()`` is a frozen snapshot. The rules come from ``sim_backend.world.rules``.
+kilo_ticks has advanced by ``ticks`` (compiled end to end for the built-in controllers and for
+C programs, which the world calls once per run per step). ``state()`` is a frozen snapshot.
+The rules come from ``sim_backend.world.rules``.
 """
 
 from __future__ import annotations
@@ -17,9 +18,19 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_backend.controllers.interface import MSG_BYTES, Action, Controller, Robots, Sensing
+from sim_backend.controllers.interface import (
+    MSG_BYTES,
+    Action,
+    Controller,
+    CRunner,
+    Robots,
+    Sensing,
+    TickBuffers,
+)
 from sim_backend.world import engine
 from sim_backend.world import packing as pk
+from sim_backend.world.actions import check_action, check_ticks
+from sim_backend.world.ccall import c_step_runs
 from sim_backend.world.comms import MEASURED_RANGE_MM
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from sim_backend.world.errors import WorldRunError
@@ -114,6 +125,7 @@ class World:
         self.steps = 0  # steps run so far (loops of every robot)
         self._allocate(profiles.pivot_radius_mm, profiles.leg_angle_rad)
         self.controller: Controller | None = None
+        self.c_runner: CRunner | None = None
 
     def _allocate(self, pivot_radius: float, leg_angle: float) -> None:
         """Scratch and output arrays, and the packed kernel parameters."""
@@ -175,9 +187,46 @@ class World:
     def attach(self, controller: Controller) -> None:
         """Reset ``controller`` for these robots; it drives every later tick."""
         controller.reset(
-            Robots(uid=self.uid.copy(), calibration=self.calibration.copy(), rngs=self.program_rngs)
+            Robots(
+                uid=self.uid.copy(),
+                calibration=self.calibration.copy(),
+                rngs=self.program_rngs,
+                tx_phase=self.phase.copy(),
+                tx_period=self.rules.period_ticks,
+            )
         )
+        runner = controller.c_runner(self.tick_buffers())
+        if runner is not None and self.rules.time_step_s is not None:
+            raise WorldRunError(
+                f"controller {controller.name!r}: a C program runs one loop per kilo_tick; "
+                f"time_step_s = {self.rules.time_step_s} (several loops per tick) is not "
+                'supported for C programs yet: use time_step_s = "tick"'
+            )
         self.controller = controller
+        self.c_runner = runner
+
+    def tick_buffers(self) -> TickBuffers:
+        """The world's per-tick arrays, for a C program to read and write in place."""
+        return TickBuffers(
+            light=self.light,
+            inbox_count=self.inbox_count,
+            inbox_data=self.inbox_data,
+            inbox_type=self.inbox_type,
+            inbox_distance=self.inbox_dist,
+            inbox_crc=self.inbox_crc,
+            motors=self.motors,
+            message=self.out_msg,
+            message_type=self.out_type,
+            transmit=self.offers,
+            state=self.disp,
+            x_mm=self.x,
+            y_mm=self.y,
+            cos_theta=self.ct,
+            sin_theta=self.st,
+            tx_phase=self.phase,
+            tx_period=self.rules.period_ticks,
+            sensor_offset_mm=np.array([self.config.light.sensor_offset_mm], dtype=float),
+        )
 
     def state(self) -> WorldState:
         """A frozen copy of the world's state."""
@@ -203,7 +252,7 @@ class World:
         return self.field.values(self.x + off * np.cos(self.th), self.y + off * np.sin(self.th))
 
     def step(self) -> None:
-        """One step through the controller's Python ``step`` (any controller)."""
+        """One step through the controller's Python ``step`` (or its C entry points)."""
         controller = self._require_controller()
         engine.sense_all(
             self.steps, self.x, self.y, self.th, self.ct, self.st, self._sensor_truth(), self.image, self.wp, self.ip,
@@ -211,6 +260,9 @@ class World:
             self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
             self.cell_of, self.start, self.order,
         )  # fmt: skip
+        if self.c_runner is not None:
+            self._step_c(self.c_runner)
+            return
         sensing = Sensing(
             light=self.light.copy(),
             inbox_count=self.inbox_count.copy(),
@@ -219,22 +271,14 @@ class World:
             inbox_distance=self.inbox_dist.copy(),
         )
         self._apply(controller.step(self.tick, sensing))
-        engine.act_all(
-            self.x,
-            self.y,
-            self.th,
-            self.ct,
-            self.st,
-            self.motors,
-            self.profiles,
-            self.wp,
-            self.ip,
-            self.moving,
-            self.cell_of,
-            self.start,
-            self.order,
-        )
+        self._act()
         self._advance(1)
+
+    def _act(self) -> None:
+        engine.act_all(
+            self.x, self.y, self.th, self.ct, self.st, self.motors, self.profiles, self.wp, self.ip,
+            self.moving, self.cell_of, self.start, self.order,
+        )  # fmt: skip
 
     def _advance(self, steps: int) -> None:
         """Count ``steps`` more steps and set the kilo_ticks of the next one."""
@@ -246,22 +290,17 @@ class World:
         timed = self.ip[pk.I_TIMED] != 0
         return int(pk.tick_of(step, self.wp[pk.W_TICKS_PER_STEP], timed)) if timed else step
 
+    def _step_c(self, runner: CRunner) -> None:
+        """The rest of a step for a C program: its step, the motion, its after-motion hook."""
+        io = runner.io.ctypes.data
+        c_step_runs(runner.step, io, runner.copy_of_run, self.tick)
+        self._act()
+        c_step_runs(runner.after_motion, io, runner.copy_of_run, self.tick)
+        self._advance(1)
+
     def _apply(self, action: Action) -> None:
-        """Copy a controller's outputs into the world, refusing wrong shapes."""
-        runs, n = self.runs, self.robots
-        expected = {
-            "motors": (runs, n, 2),
-            "message": (runs, n, MSG_BYTES),
-            "message_type": (runs, n),
-            "transmit": (runs, n),
-            "state": (runs, n),
-        }
-        for name, shape in expected.items():
-            got = np.shape(getattr(action, name))
-            if got != shape:
-                raise WorldRunError(
-                    f"controller {self.controller.name!r}: Action.{name} has shape {got}, expected {shape}"
-                )
+        """Copy a controller's outputs into the world, refusing wrong shapes and values."""
+        check_action(action, self.controller.name, self.runs, self.robots)
         self.motors[:] = action.motors
         self.out_msg[:] = action.message
         self.out_type[:] = action.message_type
@@ -269,13 +308,17 @@ class World:
         self.disp[:] = action.state
 
     def run(self, ticks: int, *, fused: bool = True) -> None:
-        """Run every step before kilo_ticks reaches ``tick + ticks``, compiled end to end
-        when the controller allows it."""
+        """Run every step before kilo_ticks reaches ``tick + ticks`` (a non-negative integer),
+        compiled end to end when the controller allows it."""
+        ticks = check_ticks(ticks)
         controller = self._require_controller()
         timed = self.ip[pk.I_TIMED] != 0
         steps = pk.steps_to_reach(
             self.steps, self.tick + ticks, float(self.wp[pk.W_TICKS_PER_STEP]), bool(timed)
         )
+        if self.c_runner is not None and fused and self.field.code != CALLABLE:
+            self._run_c(self.c_runner, steps)
+            return
         runner = controller.fused_runner() if fused and self.field.code != CALLABLE else None
         if runner is None:
             for _ in range(steps):
@@ -288,6 +331,17 @@ class World:
             self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
             self.cell_of, self.start, self.order, self.motors, self.profiles, self.moving,
             self.disp, self.uid, self.calibration, cstate, cparams,
+        )  # fmt: skip
+        self._advance(steps)
+
+    def _run_c(self, runner: CRunner, steps: int) -> None:
+        """``steps`` steps compiled end to end around a C program's entry points."""
+        engine.run_fused_c(
+            runner.step, runner.after_motion, runner.io.ctypes.data, runner.copy_of_run,
+            self.steps, steps, self.x, self.y, self.th, self.ct, self.st, self.image, self.wp, self.ip,
+            self.rng, self.next_slot, self.offers, self.out_msg, self.out_type, self.light,
+            self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
+            self.cell_of, self.start, self.order, self.motors, self.profiles, self.moving,
         )  # fmt: skip
         self._advance(steps)
 

@@ -5,10 +5,35 @@ from __future__ import annotations
 import argparse
 import difflib
 import sys
+from pathlib import Path
 
 from station.errors import StationError
+from station.options import (
+    MAX_WORLD_ROBOTS,
+    integer,
+    non_negative_float,
+    positive_int,
+    positive_seconds,
+    probability,
+    seed,
+)
 
 QUICK = dict(runs=4, duration_s=40.0)
+# Study fields -> the option that sets them (for errors that name what the user typed).
+OPTIONS = {
+    "algorithms": "--algorithms",
+    "programs": "--program",
+    "conditions": "--conditions",
+    "field": "--field",
+    "robots": "--robots",
+    "runs": "--runs",
+    "duration_s": "--duration",
+    "seed": "--seed",
+    "preset": "--preset",
+    "transmitters": "--transmitters",
+    "classify": "--classify",
+    "count": "--count",
+}
 
 
 class StudyOptionError(StationError):
@@ -23,7 +48,8 @@ def register(subparsers) -> None:
         description=(
             "Runs every algorithm under every condition (distance noise mm : message success), "
             "100 runs of 30 robots, 500 s on the parabolic well (1500 s on Rastrigin); writes "
-            "runs.parquet, samples.parquet, summary.csv, summary.md and figures/ under --out. "
+            "runs.parquet, samples.parquet, summary.csv, summary.md and figures/ under --out "
+            "(made if missing; those files are replaced, others left alone). "
             "With --world or --kilombo the study runs in that file's world (its robots, seed, "
             "duration and, without --conditions, its noise and message success); an option "
             "given on the command line wins over the file. --sensitivity reruns the study "
@@ -31,24 +57,46 @@ def register(subparsers) -> None:
             "sensitivity.csv and sensitivity.md."
         ),
     )
-    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument(
         "--field", choices=["parabolic", "rastrigin"], default=None, help="default: parabolic"
     )
-    parser.add_argument("--algorithms", default="pvm,cpvm,s-cpvm,cs-cpvm", help="comma-separated")
+    parser.add_argument(
+        "--algorithms",
+        default=None,
+        help="comma-separated (default: all four, or none when --program is given)",
+    )
+    parser.add_argument(
+        "--program",
+        action="append",
+        default=[],
+        metavar="FILE.c",
+        help="a C program to study too, run from its source by the native runtime "
+        "(e.g. firmware/cs_cpvm.c); repeatable",
+    )
     parser.add_argument(
         "--conditions",
+        type=conditions,
         default=None,
-        help="comma-separated NOISE_MM:MSG_SUCCESS pairs (default: the four headline conditions)",
-    )
-    parser.add_argument("--robots", type=int, default=None, help="default 30 (or the file's)")
-    parser.add_argument(
-        "--runs", type=int, default=None, help="runs per algorithm and condition (100)"
+        help="comma-separated NOISE_MM:MSG_SUCCESS pairs (default: the four headline "
+        "conditions, or a world file's own)",
     )
     parser.add_argument(
-        "--duration", type=float, default=None, help="seconds (500 / 1500, or the file's)"
+        "--robots",
+        type=integer(1, MAX_WORLD_ROBOTS),
+        default=None,
+        help="default 30 (or the file's)",
     )
-    parser.add_argument("--seed", type=int, default=None, help="default 0 (or the file's)")
+    parser.add_argument(
+        "--runs", type=positive_int, default=None, help="runs per algorithm and condition (100)"
+    )
+    parser.add_argument(
+        "--duration",
+        type=positive_seconds,
+        default=None,
+        help="seconds (500 / 1500, or the file's)",
+    )
+    parser.add_argument("--seed", type=seed, default=None, help="default 0 (or the file's)")
     parser.add_argument(
         "--preset",
         choices=["thesis", "kilobot", "kilombo"],
@@ -103,25 +151,35 @@ def parse_algorithms(text: str) -> tuple[str, ...]:
     return names
 
 
-def parse_conditions(text: str):
-    """Conditions from NOISE:SUCCESS pairs."""
-    from sim_backend.study.config import Condition
-
-    conditions = []
+def conditions(text: str) -> tuple[tuple[float, float], ...]:
+    """An argparse ``type=``: NOISE_MM:MSG_SUCCESS pairs (noise >= 0, success in 0..1)."""
+    pairs = []
     for part in (p.strip() for p in text.split(",") if p.strip()):
         noise, sep, success = part.partition(":")
         try:
             if not sep:
-                raise ValueError
-            condition = Condition(distance_noise=float(noise), msg_success=float(success))
-        except ValueError:
-            raise StudyOptionError(
-                f"--conditions: {part!r} is not NOISE_MM:MSG_SUCCESS with noise >= 0 and success in 0..1"
+                raise argparse.ArgumentTypeError
+            pairs.append((non_negative_float(noise), probability(success)))
+        except argparse.ArgumentTypeError:
+            raise argparse.ArgumentTypeError(
+                f"{part!r} is not NOISE_MM:MSG_SUCCESS with noise >= 0 and success in 0..1"
             ) from None
-        conditions.append(condition)
-    if not conditions:
-        raise StudyOptionError("--conditions: no condition given")
-    return tuple(conditions)
+    if not pairs:
+        raise argparse.ArgumentTypeError("no condition given")
+    return tuple(pairs)
+
+
+def parse_programs(paths: list[str]) -> tuple[str, ...]:
+    """C program paths from --program (each must be an existing .c file)."""
+    from pathlib import Path
+
+    programs = []
+    for text in paths:
+        path = Path(text).expanduser()
+        if path.suffix != ".c" or not path.is_file():
+            raise StudyOptionError(f"--program: {text} is not a C program file (FILE.c)")
+        programs.append(str(path.resolve()))
+    return tuple(programs)
 
 
 HEADLINE = "0:1.0,10:1.0,0:0.8,10:0.8"
@@ -131,17 +189,26 @@ def build_config(args: argparse.Namespace):
     """The StudyConfig the options ask for: a world file's settings, then the options given."""
     from sim_backend.study.config import Condition, StudyConfig
     from station.commands.sim import base_world
+    from station.options import build_model
 
+    programs = parse_programs(args.program)
+    if args.algorithms is not None:
+        algorithms = parse_algorithms(args.algorithms)
+    else:
+        algorithms = () if programs else parse_algorithms("pvm,cpvm,s-cpvm,cs-cpvm")
     has_file = bool(args.world or args.kilombo)
-    world, file_duration = base_world(args.world, args.kilombo, args.preset)
+    world, file_duration, _ = base_world(args.world, args.kilombo, args.preset)
     runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else 100)
     duration = args.duration
     if duration is None:
         duration = QUICK["duration_s"] if args.quick else file_duration
     if args.conditions is not None or not has_file:
-        conditions = parse_conditions(args.conditions or HEADLINE)
+        pairs = args.conditions if args.conditions is not None else conditions(HEADLINE)
+        study_conditions = tuple(
+            Condition(distance_noise=noise, msg_success=success) for noise, success in pairs
+        )
     else:
-        conditions = (
+        study_conditions = (
             Condition(
                 distance_noise=world.comms.distance_noise_mm, msg_success=world.comms.msg_success
             ),
@@ -154,9 +221,10 @@ def build_config(args: argparse.Namespace):
                 f"{args.world or args.kilombo}: light.field {field!r}: the study runs on the "
                 "parabolic or the rastrigin field (choose with --field)"
             )
-    return StudyConfig(
-        algorithms=parse_algorithms(args.algorithms),
-        conditions=conditions,
+    values = dict(
+        algorithms=algorithms,
+        programs=programs,
+        conditions=study_conditions,
         field=field,
         robots=args.robots if args.robots is not None else world.robots if has_file else 30,
         runs=runs,
@@ -168,44 +236,50 @@ def build_config(args: argparse.Namespace):
         classify=args.classify,
         count=args.count,
     )
+    return build_model(StudyConfig, values, options=OPTIONS)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the study and write its outputs; an interruption writes the finished runs."""
-    from pathlib import Path
-
+    """Run the study and write its outputs; a first Ctrl-C ends it at the next sample and
+    writes the finished runs (exit 130), a second stops at once."""
     from tqdm import tqdm
 
     from sim_backend.study.output import write_outputs
     from sim_backend.study.runner import run_study, total_robot_ticks
+    from station.interrupts import EXIT_INTERRUPTED, StopRequest
+    from station.outputs import prepare_output_dir
 
     config = build_config(args)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_output_dir(args.out, "--out")
     if args.sensitivity:
         return run_sensitivity_table(config, out)
-    with tqdm(
-        total=total_robot_ticks(config),
-        unit="robot-ticks",
-        unit_scale=True,
-        desc="swarm-study",
-        file=sys.stderr,
-        disable=None,
-    ) as bar:
-        result = run_study(config, progress=bar.update)
+    with (
+        StopRequest("writing the runs finished so far") as stop,
+        tqdm(
+            total=total_robot_ticks(config),
+            unit="robot-ticks",
+            unit_scale=True,
+            desc="swarm-study",
+            file=sys.stderr,
+            disable=None,
+        ) as bar,
+    ):
+        result = run_study(config, progress=bar.update, stop=stop)
+    if result is None:
+        print(
+            "kilostation swarm-study: interrupted before any run finished; nothing written",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     written = write_outputs(result, config, out)
     print(f"swarm-study: wrote {len(written)} files under {out}")
     if not result.complete:
-        runs = (
-            result.runs.groupby(["algorithm", "distance_noise", "msg_success"])["run"]
-            .nunique()
-            .sum()
-        )
         print(
-            f"kilostation swarm-study: interrupted; kept {runs} finished runs in {out}",
+            f"kilostation swarm-study: interrupted; kept {result.runs_finished} of "
+            f"{result.runs_total} runs in {out} (summary and figures cover those)",
             file=sys.stderr,
         )
-        return 130
+        return EXIT_INTERRUPTED
     return 0
 
 
@@ -219,20 +293,31 @@ def run_sensitivity_table(config, out) -> int:
         total_sensitivity_ticks,
         write_sensitivity,
     )
+    from station.interrupts import EXIT_INTERRUPTED, StopRequest
 
-    with tqdm(
-        total=total_sensitivity_ticks(config),
-        unit="robot-ticks",
-        unit_scale=True,
-        desc="swarm-study --sensitivity",
-        file=sys.stderr,
-        disable=None,
-    ) as bar:
+    with (
+        StopRequest("writing the variants finished so far") as stop,
+        tqdm(
+            total=total_sensitivity_ticks(config),
+            unit="robot-ticks",
+            unit_scale=True,
+            desc="swarm-study --sensitivity",
+            file=sys.stderr,
+            disable=None,
+        ) as bar,
+    ):
         result = run_sensitivity(
             config,
             progress=bar.update,
             finished=lambda partial: write_sensitivity(partial, config, out),
+            stop=stop,
         )
+    if result is None:
+        print(
+            "kilostation swarm-study: interrupted before any variant finished; nothing written",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     written = write_sensitivity(result, config, out)
     print(f"swarm-study: wrote {len(written)} files under {out} (sensitivity.md, sensitivity.csv)")
     if not result.complete:
@@ -240,5 +325,5 @@ def run_sensitivity_table(config, out) -> int:
             f"kilostation swarm-study: interrupted; kept {len(result.results)} finished variants in {out}",
             file=sys.stderr,
         )
-        return 130
+        return EXIT_INTERRUPTED
     return 0

@@ -125,12 +125,15 @@ def test_config_file_and_its_errors(tmp_path):
     [
         (["--functions", "rastrign"], "did you mean 'rastrigin'"),
         (["--algorithms", "gpso"], "--algorithms: unknown name 'gpso'"),
-        (["--noise", "0,-0.5"], "--noise: a noise level must be >= 0"),
-        (["--noise", "low"], "--noise: 'low' is not a number"),
-        (["--runs", "0"], "runs: Input should be greater than or equal to 1"),
+        (
+            ["--noise", "0,-0.5"],
+            "argument --noise: must be comma-separated numbers, each a number >= 0",
+        ),
+        (["--noise", "low"], "argument --noise: must be comma-separated numbers"),
+        (["--runs", "0"], "argument --runs: must be an integer >= 1, got '0'"),
         (["--setting", "lab"], "invalid choice: 'lab'"),
-        (["--config", "absent.toml"], "absent.toml: no such file"),
-        (["--workers", "0"], "--workers must be at least 1"),
+        (["--config", "absent.toml"], "absent.toml: No such file"),
+        (["--workers", "0"], "argument --workers: must be an integer >= 1"),
     ],
 )
 def test_bad_options_give_one_clear_line(tmp_path, capsys, options, message):
@@ -183,6 +186,9 @@ def test_console_script_runs_and_reports_where_outputs_are(tmp_path):
 def test_ctrl_c_keeps_the_finished_runs(tmp_path, workers):
     """Interrupt a long study once its progress bar shows finished runs: they are written."""
     script = Path(sys.executable).with_name("kilostation")
+    stale = tmp_path / "figures" / "sphere.png"  # an earlier study's chart in the same folder
+    stale.parent.mkdir()
+    stale.write_bytes(b"old")
     process = subprocess.Popen(
         [
             str(script),
@@ -225,3 +231,7 @@ def test_ctrl_c_keeps_the_finished_runs(tmp_path, workers):
     assert 0 < len(runs) < 160
     assert len(pd.read_csv(tmp_path / "summary.csv")) >= 1
     assert "Traceback" not in err
+    assert "interrupt: writing the runs finished so far" in err
+    markdown = (tmp_path / "summary.md").read_text()
+    assert f"**Interrupted**: {len(runs)} of 160 runs finished" in markdown
+    assert not stale.exists() and (tmp_path / "figures" / "rastrigin.png").is_file()

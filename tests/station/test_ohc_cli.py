@@ -159,16 +159,48 @@ def test_upload_ctrl_c_cancels_with_stop(wire, tmp_path, capsys):
     assert "interrupted: sent STOP" in capsys.readouterr().err
 
 
+def test_upload_time_counts_pages_after_boot(wire, tmp_path, capsys):
+    """--time shorter than the BOOT phase: the pages still go out, for --time after BOOT."""
+    path = hex_file(tmp_path / "p.hex", bytes(300))
+    argv = ["ohc", "upload", str(path), "--port", wire.port, "--time", "0.3", "--gap-ms", "20"]
+    assert main([*argv, "--bootload-s", "0.5"]) == 0
+    packets = wire.packets()
+    boot = ForwardMsg(Message.command(MessageType.BOOT))
+    assert packets[0] == boot and packets[-1] == Stop()
+    pages = [p for p in packets if isinstance(p, BootPage)]
+    assert len(pages) >= 3 and {p.page for p in pages} == {0, 1, 2}
+    out = capsys.readouterr().out
+    assert re.search(r"[1-9]\d* complete passes", out), out
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragments"),
+    [
+        (["--time", "0.1"], ["--time 0.1 s cannot fit one pass of p.hex", "--gap-ms", "0.52 s"]),
+        (["--time", "0.3", "--gap-ms", "200"], ["--time 0.3 s", "200 ms apart (--gap-ms)"]),
+    ],
+)
+def test_upload_option_errors_name_the_option_and_send_nothing(
+    wire, tmp_path, capsys, argv, fragments
+):
+    path = hex_file(tmp_path / "p.hex", bytes(300))  # 3 pages: 4 packets a pass
+    assert main(["ohc", "upload", str(path), "--port", wire.port, *argv]) == 2
+    one_line_error(capsys.readouterr().err, *fragments)
+    assert wire.packets() == []
+
+
 @pytest.mark.parametrize(
     ("argv", "fragments"),
     [
         (["send", "zz"], ["'zz' is not hex bytes"]),
         (["send", "00" * 10], ["at most 9 data bytes"]),
-        (["send", "01", "--type", "200"], ["user message type must be in 0..127"]),
-        (["run", "--duration", "-1"], ["duration must be >= 0"]),
-        (["calib", "straight", "60", "300"], ["motor value must be in 0..255"]),
-        (["calib", "uid", "70000"], ["robot uid must be in 0..65535"]),
-        (["upload", "x.hex", "--passes", "0"], ["number of passes must be in"]),
+        (["send", "01", "--type", "200"], ["--type: must be a user message type in 0..127"]),
+        (["run", "--duration", "-1"], ["--duration: must be a number of seconds in 0.."]),
+        (["calib", "straight", "60", "300"], ["right: must be a motor value in 0..255"]),
+        (["calib", "uid", "70000"], ["uid: must be a robot uid in 0..65535"]),
+        (["upload", "x.hex", "--passes", "0"], ["--passes: must be a number of passes in 1.."]),
+        (["upload", "x.hex", "--time", "0"], ["--time: must be a number of seconds > 0"]),
+        (["upload", "x.hex", "--gap-ms", "20000"], ["--gap-ms: must be a number of milliseconds"]),
         (["blink"], ["invalid choice: 'blink'"]),
     ],
 )
