@@ -22,11 +22,13 @@ COMMAND_MODULES: tuple[str, ...] = (
     "station.commands.demo",
     "station.commands.pso_study",
     "station.commands.swarm_study",
+    "station.commands.sweep",
     "station.commands.sim",
     "station.commands.trial",
     "station.commands.programs",
     "station.commands.ohc",
     "station.commands.virtual_lab",
+    "station.commands.panel",
     "station.commands.track",
     "station.commands.calibrate",
 )

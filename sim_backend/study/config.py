@@ -60,7 +60,7 @@ class StudyConfig(BaseModel):
     )
     seed: int = Field(0, ge=0, description="numpy takes no negative seeds")
     preset: PresetName | None = "thesis"
-    world: WorldConfig = WorldConfig()
+    world: WorldConfig = WorldConfig()  # the rest of each condition's world (arena, comms, ...)
     transmitters: Literal["all", "uid0"] = "all"
     classify: Literal["tick", "step"] = "tick"
     count: Literal["loops", "ticks"] = "loops"

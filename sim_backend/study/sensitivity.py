@@ -9,7 +9,9 @@ variant runs the same seeds, so its runs pair with the baseline's. The success r
 algorithm is the mean over runs of the share of robots that declared success (averaged over
 the conditions for the pooled rows); its Monte-Carlo standard error, and that of the change
 against the baseline (from the paired per-run differences), are over runs, since robots of
-one run do not succeed independently.
+one run do not succeed independently. The variants' chunks run through one executor; with
+an output folder each variant keeps its finished chunks under ``variants/NAME/parts``, so the
+table run again computes only the chunks missing.
 """
 
 from __future__ import annotations
@@ -21,8 +23,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sim_backend.executors.base import Executor
+from sim_backend.executors.parts import PARTS_FOLDER, PartStore
 from sim_backend.study.config import StudyConfig
-from sim_backend.study.runner import StudyResult, run_study, total_robot_ticks
+from sim_backend.study.runner import (
+    RESULT_TABLES,
+    StudyResult,
+    finished_robot_ticks,
+    run_study,
+    total_robot_ticks,
+)
 from sim_backend.study.summary import markdown_table, summarise
 from sim_backend.world.rules import RULE_FIELDS, RULE_SETS, apply_preset, resolve_rules, set_rule
 
@@ -184,14 +194,29 @@ def _run_order(names: list[str]) -> list[str]:
     return first + [name for name in names if name not in first]
 
 
+def variant_store(out: Path, variant: Variant) -> PartStore:
+    """The part store of one variant under the table's folder (other settings refused)."""
+    return PartStore.open(
+        out / "variants" / variant.name / PARTS_FOLDER,
+        variant.study.model_dump(mode="json"),
+        RESULT_TABLES,
+        what=f"--out {out}: variant {variant.name}",
+    )
+
+
 def run_sensitivity(
     study: StudyConfig,
     progress: Callable[[int], None] | None = None,
     finished: Callable[[SensitivityResult], None] | None = None,
     stop: Callable[[], bool] | None = None,
+    *,
+    executor: Executor | None = None,
+    out: Path | None = None,
 ) -> SensitivityResult | None:
-    """Run every variant and tabulate them; ``finished`` gets the table so far after each
-    variant; when ``stop()`` turns true the finished variants are kept (None: none had)."""
+    """Run every variant on ``executor`` (default: this process) and tabulate them; with
+    ``out``, each variant's finished chunks are kept there and reused. ``finished`` gets the
+    table so far after each variant; when ``stop()`` turns true the finished variants are
+    kept (None: none had)."""
     planned = variants(study)
     by_name = {variant.name: variant for variant in planned}
     results: dict[str, StudyResult] = {}
@@ -200,7 +225,8 @@ def run_sensitivity(
     complete = True
     for name in _run_order(list(by_name)):
         variant = by_name[name]
-        result = run_study(variant.study, progress, stop)
+        store = None if out is None else variant_store(out, variant)
+        result = run_study(variant.study, progress, stop, executor=executor, store=store)
         if result is None or not result.complete:
             complete = False
             break
@@ -232,6 +258,15 @@ def _collect(planned, tables, results, complete) -> SensitivityResult:
 def total_sensitivity_ticks(study: StudyConfig) -> int:
     """The size of every variant together in robot-ticks (for progress bars)."""
     return len(variants(study)) * total_robot_ticks(study)
+
+
+def finished_sensitivity_ticks(study: StudyConfig, out: Path) -> int:
+    """The robot-ticks of the variants' chunks already under ``out`` (a resumed table's head
+    start)."""
+    return sum(
+        finished_robot_ticks(variant.study, variant_store(out, variant))
+        for variant in variants(study)
+    )
 
 
 def sensitivity_markdown(table: pd.DataFrame) -> str:

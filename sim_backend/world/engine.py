@@ -16,9 +16,17 @@ order, so they give identical results.
 from __future__ import annotations
 
 import math
+import os
 
-import numba
-import numpy as np
+# The parallel kernels run on numba's OpenMP layer. By default its idle threads spin between
+# two parallel calls, and a world sampled every few ticks makes thousands of short calls:
+# spinning then costs twice to four times the kernels' own CPU, and more wall time on a
+# loaded machine. Passive waiting (unless the user chose otherwise) is read when OpenMP
+# starts, at the first parallel call, after this import.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
 
 from sim_backend.world.ccall import call_c
 from sim_backend.world.comms import deliver_messages
@@ -185,7 +193,9 @@ def act_all(x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, 
         act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order)
 
 
-@numba.njit(cache=True, parallel=True, error_model="numpy")
+# Not cached: its ``kernel`` argument is a dispatcher, which numba's cache cannot match across
+# processes (each process added an entry, and re-saving the grown index could fail).
+@numba.njit(parallel=True, error_model="numpy")
 def run_fused(kernel, step0, steps, x, y, th, ct, st, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving, disp, uid, calibration, cstate, cparams):  # fmt: skip
     """``steps`` steps of every run with a compiled per-robot controller ``kernel``."""
     runs, n = x.shape

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from station.errors import StationError
+from station.executors import add_executor_options
 from station.options import (
     MAX_WORLD_ROBOTS,
     integer,
@@ -49,12 +50,15 @@ def register(subparsers) -> None:
             "Runs every algorithm under every condition (distance noise mm : message success), "
             "100 runs of 30 robots, 500 s on the parabolic well (1500 s on Rastrigin); writes "
             "runs.parquet, samples.parquet, summary.csv, summary.md and figures/ under --out "
-            "(made if missing; those files are replaced, others left alone). "
+            "(made if missing; those files are replaced, others left alone), and each finished "
+            "chunk of runs under --out/parts: the same command again computes only the chunks "
+            "missing (a folder of other settings is refused). "
             "With --world or --kilombo the study runs in that file's world (its robots, seed, "
             "duration and, without --conditions, its noise and message success); an option "
             "given on the command line wins over the file. --sensitivity reruns the study "
             "switching one rule at a time between our rules and Kilombo's and writes "
-            "sensitivity.csv and sensitivity.md."
+            "sensitivity.csv and sensitivity.md (each variant's chunks under "
+            "--out/variants/NAME/parts, resumed the same way)."
         ),
     )
     parser.add_argument("--out", required=True, type=Path, help="output folder")
@@ -103,8 +107,10 @@ def register(subparsers) -> None:
         default=None,
         help="thesis (default) or kilobot: our rules; kilombo: Kilombo's rules",
     )
-    parser.add_argument("--world", default=None, help="world configuration (TOML)")
-    parser.add_argument("--kilombo", default=None, help="import a kilombo.json as the world")
+    parser.add_argument("--world", type=Path, default=None, help="world configuration (TOML)")
+    parser.add_argument(
+        "--kilombo", type=Path, default=None, help="import a kilombo.json as the world"
+    )
     parser.add_argument(
         "--sensitivity",
         action="store_true",
@@ -129,6 +135,7 @@ def register(subparsers) -> None:
         help="success counters advance once per loop (default) or by kilo_ticks elapsed",
     )
     parser.add_argument("--quick", action="store_true", help="smoke test: 4 runs of 40 s")
+    add_executor_options(parser)
     parser.set_defaults(handler=run)
 
 
@@ -197,7 +204,7 @@ def build_config(args: argparse.Namespace):
     else:
         algorithms = () if programs else parse_algorithms("pvm,cpvm,s-cpvm,cs-cpvm")
     has_file = bool(args.world or args.kilombo)
-    world, file_duration, _ = base_world(args.world, args.kilombo, args.preset)
+    world, file_duration, source = base_world(args.world, args.kilombo, args.preset)
     runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else 100)
     duration = args.duration
     if duration is None:
@@ -236,7 +243,14 @@ def build_config(args: argparse.Namespace):
         classify=args.classify,
         count=args.count,
     )
-    return build_model(StudyConfig, values, options=OPTIONS)
+    # A value the file gave is named by its key after the file, not by an option not typed.
+    typed = {"robots": args.robots, "seed": args.seed, "duration_s": args.duration}
+    options = {
+        field: option
+        for field, option in OPTIONS.items()
+        if not (has_file and field in typed and typed[field] is None)
+    }
+    return build_model(StudyConfig, values, options=options, source=source)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -245,18 +259,28 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from sim_backend.study.output import write_outputs
-    from sim_backend.study.runner import run_study, total_robot_ticks
+    from sim_backend.study.runner import (
+        RESULT_TABLES,
+        finished_robot_ticks,
+        run_study,
+        total_robot_ticks,
+    )
+    from station.executors import make_executor, study_parts
     from station.interrupts import EXIT_INTERRUPTED, StopRequest
     from station.outputs import prepare_output_dir
 
     config = build_config(args)
+    executor = make_executor(args)
     out = prepare_output_dir(args.out, "--out")
     if args.sensitivity:
-        return run_sensitivity_table(config, out)
+        return run_sensitivity_table(config, out, executor)
+    store = study_parts(out, config, RESULT_TABLES)
     with (
+        executor,
         StopRequest("writing the runs finished so far") as stop,
         tqdm(
             total=total_robot_ticks(config),
+            initial=finished_robot_ticks(config, store),
             unit="robot-ticks",
             unit_scale=True,
             desc="swarm-study",
@@ -264,7 +288,7 @@ def run(args: argparse.Namespace) -> int:
             disable=None,
         ) as bar,
     ):
-        result = run_study(config, progress=bar.update, stop=stop)
+        result = run_study(config, bar.update, stop, executor=executor, store=store)
     if result is None:
         print(
             "kilostation swarm-study: interrupted before any run finished; nothing written",
@@ -283,22 +307,26 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_sensitivity_table(config, out) -> int:
-    """The sensitivity table of ``config`` under ``out``, rewritten as each variant finishes;
-    an interruption keeps the finished variants."""
+def run_sensitivity_table(config, out, executor) -> int:
+    """The sensitivity table of ``config`` under ``out`` on ``executor``, rewritten as each
+    variant finishes; an interruption keeps the finished variants (and their chunks)."""
     from tqdm import tqdm
 
     from sim_backend.study.sensitivity import (
+        finished_sensitivity_ticks,
         run_sensitivity,
         total_sensitivity_ticks,
         write_sensitivity,
     )
     from station.interrupts import EXIT_INTERRUPTED, StopRequest
 
+    head_start = finished_sensitivity_ticks(config, out)  # refuses other settings up front
     with (
+        executor,
         StopRequest("writing the variants finished so far") as stop,
         tqdm(
             total=total_sensitivity_ticks(config),
+            initial=head_start,
             unit="robot-ticks",
             unit_scale=True,
             desc="swarm-study --sensitivity",
@@ -311,6 +339,8 @@ def run_sensitivity_table(config, out) -> int:
             progress=bar.update,
             finished=lambda partial: write_sensitivity(partial, config, out),
             stop=stop,
+            executor=executor,
+            out=out,
         )
     if result is None:
         print(

@@ -16,9 +16,10 @@
   rmse_mm, max_distance_mm, median_spread_mm, distance_to_spread}],
   member_shares (runs x robots), series: {t_s, robots_inside, median_distance_mm,
   median_spread_mm} (the swarm's median over robots).
-- ``motion``: robots: [{uid, sim_segments, and for each of ``straight`` (mm/s), ``left``
-  and ``right`` (pivots, deg/s): <kind>_rate, <kind>_segments, <kind>_assumed,
-  <kind>_error, <kind>_sim_rate}], median_error: {straight, left, right}.
+- ``motion``: robots: [{uid, sim_segments, moved_mm and sim_moved_mm (farthest from the
+  first known position: the real robot, its copies' median), and for each of ``straight``
+  (mm/s), ``left`` and ``right`` (pivots, deg/s): <kind>_rate, <kind>_segments,
+  <kind>_assumed, <kind>_error, <kind>_sim_rate}], median_error: {straight, left, right}.
 - ``successes``: radius_mm, still_s, still_mm, real: {count, first_s, half_s,
   robot_times_s: {uid: s or null}}, ensemble: {count, first_s, half_s} (lists, one per run),
   percentiles: {count, first_s, half_s}.
@@ -28,6 +29,8 @@
 - ``final_positions``: uids, real_mm ([x, y] per uid), wasserstein_mm (the real run's mean
   W1 to the simulated runs), baseline_mm (each simulated run's), baseline_median_mm, p_value.
 - ``files``: the names of the other outputs, relative to match.json.
+- ``trial``: what the caller says about the trial that was matched (``trial match``: the
+  program, the ensemble's runs, start and motion model, where the runs are kept); {} if none.
 Series hold at most ``settings.series_points`` evenly strided grid samples.
 """
 
@@ -35,8 +38,10 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -82,7 +87,9 @@ def _records(uid: np.ndarray, **columns: np.ndarray) -> list[dict]:
     return [{"uid": row[0], **dict(zip(names, row[1:], strict=True))} for row in table]
 
 
-def result_dict(result: MatchResult, files: dict[str, str] | None = None) -> dict:
+def result_dict(
+    result: MatchResult, files: dict[str, str] | None = None, trial: Mapping[str, Any] | None = None
+) -> dict:
     """Every number of a comparison under the documented keys (module docstring)."""
     a, env, mot, sw = result.aligned, result.envelope, result.motion, result.swarm
     rows = thinned(len(a.t_s), result.settings.series_points)
@@ -138,7 +145,13 @@ def result_dict(result: MatchResult, files: dict[str, str] | None = None) -> dic
             },
         },
         "motion": {
-            "robots": _records(mot.uid, sim_segments=mot.sim_segments, **_motion_columns(mot)),
+            "robots": _records(
+                mot.uid,
+                sim_segments=mot.sim_segments,
+                moved_mm=mot.moved_mm,
+                sim_moved_mm=mot.sim_moved_mm,
+                **_motion_columns(mot),
+            ),
             "median_error": {name: _nanmedian(getattr(mot, name).error) for name in MOTION_KINDS},
         },
         "successes": {
@@ -188,6 +201,7 @@ def result_dict(result: MatchResult, files: dict[str, str] | None = None) -> dic
             "p_value": final.test.p_value,
         },
         "files": files or {},
+        "trial": dict(trial or {}),
     }
     return plain(data)
 
@@ -255,7 +269,9 @@ def _num(value: float, digits: int = 1) -> str:
     return "n/a" if not np.isfinite(value) else f"{value:.{digits}f}"
 
 
-def report_markdown(result: MatchResult, figures: dict[str, str]) -> str:
+def report_markdown(
+    result: MatchResult, figures: dict[str, str], trial: Mapping[str, Any] | None = None
+) -> str:
     """report.md: the summary, the checks, the swarm's figures and the per-robot table."""
     a, sw = result.aligned, result.swarm
     succ = sw.successes
@@ -306,6 +322,8 @@ def report_markdown(result: MatchResult, figures: dict[str, str]) -> str:
     for name, file in figures.items():
         lines += [f"## {titles.get(name, name)}", "", f"![{name}]({file})", ""]
     lines += ["## Robots", "", *_robot_table(result), ""]
+    if trial:
+        lines += ["## Trial", "", *(f"- {key}: {value}" for key, value in trial.items()), ""]
     return "\n".join(lines)
 
 
@@ -315,8 +333,10 @@ def write_outputs(
     *,
     recording: bool = True,
     recording_id: str = "match",
+    trial: Mapping[str, Any] | None = None,
 ) -> MatchFiles:
-    """Write match.json, report.md, figures/*.png and (unless told not to) match.rrd."""
+    """Write match.json, report.md, figures/*.png and (unless told not to) match.rrd;
+    ``trial`` (plain values) goes into match.json and report.md as said of the trial."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures = write_figures(result, out / "figures")
@@ -326,7 +346,7 @@ def write_outputs(
     if rrd is not None:
         files["recording"] = rrd.name
     json_path = out / "match.json"
-    json_path.write_text(json.dumps(result_dict(result, files), indent=1, allow_nan=False))
+    json_path.write_text(json.dumps(result_dict(result, files, trial), indent=1, allow_nan=False))
     report = out / "report.md"
-    report.write_text(report_markdown(result, relative))
+    report.write_text(report_markdown(result, relative, trial))
     return MatchFiles(json=json_path, report=report, figures=figures, recording=rrd)

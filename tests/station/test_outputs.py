@@ -15,11 +15,14 @@ WRITERS = {
     ("demo",): [],
     ("pso-study",): ["--quick"],
     ("swarm-study",): ["--quick"],
+    ("sweep",): ["{sweep}"],
     ("sim", "run"): ["--robots", "3", "--duration", "1"],
     ("track",): ["--camera", "{frames}", "--calibration", "{calibration}", "--roster", "{roster}"],
     ("calibrate", "arena"): ["--camera", "{frames}"],
     ("calibrate", "intrinsics"): ["--camera", "{frames}"],
     ("trial", "run"): ["{spec}", "--backend", "sim"],
+    ("trial", "match"): ["{spec}", "--real", "virtual"],
+    ("panel",): ["--backend", "sim"],
 }
 # Outputs with another name than --out (each one file), with what else the command needs.
 OTHER_OUTPUTS = {(("virtual-lab",), "--describe"): ["--no-camera"]}
@@ -47,8 +50,10 @@ def inputs(tmp_path_factory):
     calibration.save(root / "arena.json")
     (root / "roster.toml").write_text("[[robot]]\ntag = 1\nuid = 1\n")
     (root / "trial.toml").write_text('program = "pvm"\nduration_s = 2\n')
+    (root / "sweep.toml").write_text("[grid]\nrobots = [3, 4]\n")
     return {
         "spec": root / "trial.toml",
+        "sweep": root / "sweep.toml",
         "frames": root / "frames",
         "calibration": root / "arena.json",
         "roster": root / "roster.toml",

@@ -1,6 +1,7 @@
 """The live virtual lab through its real pty: pyserial and the OHC link drive robots in a world."""
 
 import contextlib
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -39,6 +40,12 @@ def running_lab(scale: float = 20.0, **options):
         yield lab, link
 
 
+# At a high time scale 130 ms of lab time is a few wall milliseconds, which a loaded machine's
+# scheduling can exceed (a pty has no wire timing): a wider gap and more passes keep the
+# uploads whole, as the station does at high scales.
+UPLOAD = UploadConfig(passes=4, packet_gap_s=0.3, bootload_s=0.5)
+
+
 def command(kind: MessageType) -> Message:
     return Message.command(kind)
 
@@ -60,7 +67,7 @@ def everyone_in(lab, state: str) -> bool:
 
 def test_an_uploaded_program_runs_pause_stops_it_and_run_resumes(tmp_path):
     with running_lab() as (lab, link):
-        upload(link, builtin_registry().get("cpvm").program, UploadConfig(passes=2, bootload_s=0.5))
+        upload(link, builtin_registry().get("cpvm").program, UPLOAD)
         with lab.lock:
             assert lab.live.program_names() == ["cpvm"] * 8
         start = lab.poses()
@@ -86,7 +93,7 @@ def test_an_unknown_image_leaves_the_robots_idle_and_status_says_so(tmp_path):
     hexfile.write_hex_file(str(tmp_path / "foreign.hex"))
     program = load_hex(tmp_path / "foreign.hex")
     with running_lab() as (lab, link):
-        upload(link, program, UploadConfig(passes=2, bootload_s=0.5))
+        upload(link, program, UPLOAD)
         start = lab.poses()
         link.broadcast(command(MessageType.RUN), 0.5)
         lab.clock.sleep(4.0)
@@ -245,3 +252,30 @@ def test_bad_options_name_the_option():
         LiveLabConfig(robots=2, poses=((0.0, 0.0, 0.0),))
     with pytest.raises(ValueError, match="time_scale"):
         LiveLabConfig(time_scale=0)
+
+
+@pytest.mark.parametrize("truths", [True, False], ids=["physical", "plain world"])
+def test_an_injected_fault_stops_or_slows_that_robot_and_no_other(truths):
+    faults = {3: 0.0, 5: 0.5}  # dead motors, half speed
+    drives = {}
+    for label, injected in (("sound", {}), ("faulty", faults)):
+        with running_lab(world=SPREAD_OUT, truths=truths, faults=injected) as (lab, link):
+            table = lab.truths.motor_table if truths else lab.live.world.profiles[0]
+            straight = common_value(SimpleNamespace(motor_table=table))
+            link.broadcast(calib_straight(straight, straight).to_message(), 0.3)
+            start = lab.poses()
+            lab.clock.sleep(2.0)
+            drives[label] = moved(start, lab.poses())
+    sound, faulty = drives["sound"], drives["faulty"]
+    assert sound.min() > 3.0, sound
+    assert faulty[2] < 0.1  # uid 3 (row 2) never moves
+    assert faulty[4] == pytest.approx(0.5 * sound[4], rel=0.15)  # uid 5 at half speed
+    others = [row for row in range(8) if row not in (2, 4)]
+    assert np.allclose(faulty[others], sound[others], rtol=0.1)
+
+
+def test_faults_name_robots_the_lab_has_and_a_share_it_can_take():
+    with pytest.raises(ValueError, match=r"faults: no robot has uid\(s\) \[9\]"):
+        LiveLabConfig(robots=8, faults={9: 0.0})
+    with pytest.raises(ValueError, match="faults: each share must be 0..2"):
+        LiveLabConfig(robots=8, faults={1: -0.5})
