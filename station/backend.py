@@ -15,7 +15,8 @@ What a backend offers, every time in lab seconds of ``backend.clock``:
 - robot commands broadcast for a duration, then the broadcast stopped: ``run``, ``pause``
   (kilogui's Pause: WAKEUP, robots go IDLE), ``sleep``, ``wakeup``, ``reset``, ``voltage``,
   ``charge``, and ``bootload`` (BOOT, before an upload); ``stop_broadcast()``;
-- ``calibrate(payload)`` (the CALIB modes and SAVE) and ``send_message(type, data)``;
+- ``calibrate(payload)`` (the CALIB modes and SAVE), ``read_uid(bit)`` (READUID) and
+  ``send_message(type, data)``;
 - ``toggle_led()``: the OHC's own LED (a link check a person can see; ``port`` is None for a
   backend without an OHC, which refuses it);
 - ``observe(duration_s, every_s=...)``: timestamped pose batches (uid, x_mm, y_mm,
@@ -45,7 +46,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ohc_protocol.calib import CalibPayload
+from ohc_protocol.calib import CalibPayload, readuid_message
 from ohc_protocol.clock import WALL_CLOCK, LabClock
 from ohc_protocol.errors import OHCError
 from ohc_protocol.messages import Message, MessageType, user_message
@@ -270,6 +271,21 @@ class Backend(ABC):
         self._sent_broadcast(
             f"CALIB {payload.mode.name} data {message.data.hex(' ')}", duration_s, keep
         )
+        self._broadcast(message, duration_s, keep)
+
+    def read_uid(
+        self, bit: int, duration_s: float = DEFAULT_COMMAND_S, *, keep: bool = False
+    ) -> None:
+        """Broadcast READUID for uid ``bit`` (0..15): robots with the bit set turn left (and
+        keep turning after the broadcast), the others stand still."""
+        self._check_open()
+        _check_seconds("read-uid duration", duration_s)
+        try:
+            message = readuid_message(bit)
+        except OHCError as error:
+            raise BackendError(str(error)) from None
+        self._stopped = False
+        self._sent_broadcast(f"READUID bit {bit}", duration_s, keep)
         self._broadcast(message, duration_s, keep)
 
     def send_message(

@@ -9,6 +9,17 @@ the registered program with that image's hash, and an unknown image runs nothing
 backend says so). ``observe`` yields the world's poses at a camera rate, or, with
 ``tracked=True``, what the virtual camera and the tracker make of them.
 
+``profiles`` (a lab folder) makes the robots the measured ones: the lab's robot profiles give
+their motors, their IR response and reception, and the values and tables in their EEPROM
+(``calibration.sim_profiles``); the uids are the profiles' unless given.
+``physical=True`` makes the robots the virtual lab's physical ones: hidden per-robot truths
+(motors, drift, senses) drawn from the world's seed (``backend.truths``, for tests), and the
+factory EEPROMs the virtual OHC's robots have. A tracked backend films the robots with the
+``tags`` stuck on them and tracks them by a ``roster`` (tag -> uid; default: the tags on the
+robots with their uids), as the real backend does: a roster of tags alone (uid = tag) follows
+robots whose uids are not known yet. ``tag_offsets_deg`` says how each tag was stuck on its
+robot (robot heading = tag heading + offset, as a roster's heading offset; default 0).
+
 Time: unpaced (the default) the clock is the world's own: ``now()`` is the world's time and
 every wait advances the world, as fast as it computes. ``paced=True`` runs the world on a
 ``LabClock`` (``time_scale`` times real time), advanced to the clock whenever it is looked at.
@@ -23,6 +34,7 @@ import math
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,11 +42,15 @@ import numpy as np
 from ohc_protocol.clock import LabClock
 from ohc_protocol.messages import Message
 from ohc_protocol.program import Program
+from sim_backend.errors import SimError
 from sim_backend.programs import ProgramRegistry, load_registry
 from sim_backend.virtual_lab.camera import ArenaScene, CameraModel, Imaging, VirtualCamera
 from sim_backend.virtual_lab.camera import WorldState as CameraScene
+from sim_backend.virtual_lab.debug_pty import DebugPty, wire
 from sim_backend.virtual_lab.live import LiveWorld
 from sim_backend.virtual_lab.states import SLEEPING
+from sim_backend.virtual_lab.swarm import Swarm
+from sim_backend.virtual_lab.truths import PhysicalTruths, draw_truths
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from station.backend import (
     Backend,
@@ -104,7 +120,9 @@ class SimBackend(Backend):
     the program ``registry``, ``controller_options`` for every program's simulator
     controller, the clock (``paced``, ``time_scale``), the camera rate ``camera_fps`` and
     ``tracked`` (observations through the virtual ``camera`` with ``imaging`` and the tracker,
-    whose tag ``detector`` is aruco, apriltag3 or auto).
+    whose tag ``detector`` is aruco, apriltag3 or auto; ``tags`` on the robots, default
+    0..robots-1, and the tracker's ``roster``), ``physical`` (robots with the virtual lab's
+    hidden truths) and ``profiles`` (robots as a lab measured them; see the module docstring).
     """
 
     name = "sim"
@@ -124,21 +142,38 @@ class SimBackend(Backend):
         camera: CameraModel | None = None,
         imaging: Imaging | None = None,
         detector: str = "auto",
+        tags: Sequence[int] | None = None,
+        roster: Roster | None = None,
+        tag_offsets_deg: Sequence[float] | None = None,
+        physical: bool = False,
+        profiles: str | Path | None = None,
         notify: Callable[[str], None] | None = None,
     ) -> None:
         world = world or WorldConfig()
+        measured = _load_profiles(profiles)
+        if measured is not None and uids is None:
+            uids = sorted(measured)
         uid_list = list(range(1, world.robots + 1)) if uids is None else [int(u) for u in uids]
         if not (isinstance(camera_fps, int | float) and 0 < camera_fps <= 1000):
             raise BackendError(f"sim backend: camera_fps must be in (0, 1000], got {camera_fps!r}")
+        if not tracked and (tags, roster, tag_offsets_deg) != (None, None, None):
+            raise BackendError("sim backend: tags, a roster and tag offsets need tracked=True")
         self._registry = _with_options(registry or load_registry(), controller_options or {})
         self._lock = threading.RLock()  # the world: one thread at a time advances or reads it
         self._view: CameraView | None = None
+        if physical and measured is not None:
+            raise BackendError("sim backend: physical robots or measured profiles, not both")
+        swarm, self.truths = _physical_swarm(uid_list, world.seed) if physical else (None, None)
+        if measured is not None:
+            swarm, self.truths = _measured_swarm(measured, uid_list, world.seed)
         self._live = LiveWorld(
             world,
             uid_list,
             self._registry,
             poses=_checked_poses(poses, len(uid_list)),
+            truths=self.truths,
             seed=world.seed,
+            swarm=swarm,
         )
         self._uid_array = np.asarray(uid_list, dtype=np.int64)
         self._now = 0.0
@@ -153,7 +188,12 @@ class SimBackend(Backend):
         except ValueError as error:
             raise BackendError(f"sim backend: {error}") from None
         super().__init__(clock=clock, notify=notify)
-        self._tracking = _TrackedView(self, camera, imaging, world, detector) if tracked else None
+        self._debug: DebugPty | None = None
+        self._tracking = (
+            _TrackedView(self, camera, imaging, world, detector, tags, roster, tag_offsets_deg)
+            if tracked
+            else None
+        )
 
     # ----- time --------------------------------------------------------------------------
     def _world_now(self) -> float:
@@ -282,7 +322,13 @@ class SimBackend(Backend):
                 return
             k += 1
 
+    def _close(self) -> None:
+        if self._debug is not None:
+            self._debug.close()
+
     def _uids(self) -> tuple[int, ...]:
+        if self._tracking is not None:
+            return tuple(int(u) for u in self._tracking.roster.uids)
         return tuple(int(u) for u in self._uid_array)
 
     def _camera_view(self) -> CameraView | None:
@@ -331,6 +377,25 @@ class SimBackend(Backend):
         )
 
     # ----- for tests and the virtual lab's peers ---------------------------------------------
+    def reach(self, uids: Sequence[int] | None) -> None:
+        """Only the robots ``uids`` hear the OHC from now on (None: every robot), as when a
+        user places some robots under the OHC and the others out of its range."""
+        everyone = np.ones(len(self._uid_array), dtype=bool)
+        with self._lock:
+            self._everyone = everyone if uids is None else np.isin(self._uid_array, list(uids))
+
+    def wire_listener(self, uid: int) -> str:
+        """Wire the robot with ``uid`` to a debug-serial pty, as the virtual lab does; returns
+        its path (closed with the backend)."""
+        with self._lock:
+            if self._debug is not None:
+                self._debug.close()
+            try:
+                self._debug = wire(self._live, uid)
+            except SimError as error:
+                raise BackendError(f"sim backend: {error}") from None
+            return self._debug.path
+
     @property
     def live(self) -> LiveWorld:
         """The simulated swarm (read it; drive it through the interface)."""
@@ -347,40 +412,92 @@ class _TrackedView:
         imaging: Imaging | None,
         world,
         detector: str,
+        tags: Sequence[int] | None,
+        roster: Roster | None,
+        tag_offsets_deg: Sequence[float] | None,
     ) -> None:
         n = len(backend._uid_array)
+        offsets = np.zeros(n) if tag_offsets_deg is None else np.asarray(tag_offsets_deg, float)
+        if offsets.shape != (n,):
+            raise BackendError(f"sim backend: tag_offsets_deg must give {n} angles, one per robot")
+        self.tag_offsets_rad = np.radians(offsets)
         scene = ArenaScene(width_mm=world.arena.width_mm, height_mm=world.arena.height_mm)
-        if n > min(scene.corner_tag_ids):
-            raise BackendError(f"sim backend: at most {min(scene.corner_tag_ids)} robots tracked")
+        self.tags = np.arange(n, dtype=np.int64) if tags is None else np.asarray(tags, np.int64)
+        if self.tags.shape != (n,) or np.unique(self.tags).size != n:
+            raise BackendError(f"sim backend: tags must be {n} distinct tag ids, one per robot")
+        if self.tags.min() < 0 or self.tags.max() >= min(scene.corner_tag_ids):
+            raise BackendError(
+                f"sim backend: robot tags are 0..{min(scene.corner_tag_ids) - 1} "
+                "(higher ids mark the arena's corners)"
+            )
         self.camera = VirtualCamera(
             camera or CameraModel(), scene=scene, imaging=imaging, seed=world.seed
         )
-        self.tags = np.arange(n, dtype=np.int64)
         if detector not in DETECTORS:
             raise BackendError(
                 f"sim backend: unknown detector {detector!r}{did_you_mean(detector, DETECTORS)}"
             )
         config = DetectorConfig(family=scene.family, detector=detector)
         calibration = cleared_arena_calibration(self.camera, config)
-        self.uids = backend._uid_array
-        roster = Roster.from_tags(self.tags.tolist(), self.uids.tolist())
-        self.pipeline = TrackingPipeline(calibration, roster, config)
+        self.roster = roster or Roster.from_tags(self.tags.tolist(), backend._uid_array.tolist())
+        self.pipeline = TrackingPipeline(calibration, self.roster, config)
+        # Each tracked uid's robot row (for what the world knows per robot): by its tag.
+        tag_order = np.argsort(self.tags)
+        at = np.searchsorted(self.tags, self.roster.tags, sorter=tag_order).clip(0, n - 1)
+        rows = np.where(self.tags[tag_order[at]] == self.roster.tags, tag_order[at], -1)
+        self._uid_order = np.argsort(self.roster.uids)
+        self._row_of_uid = rows[self._uid_order]
         self.image: np.ndarray | None = None  # the last frame rendered
         self._frames = 0
 
+    def _rows(self, uids: np.ndarray) -> np.ndarray:
+        """The robot row of each tracked uid (through its tag)."""
+        sorted_uids = self.roster.uids[self._uid_order]
+        return self._row_of_uid[np.searchsorted(sorted_uids, uids)]
+
     def observe(self, t_s, x, y, theta, extras, program_states) -> Observation:
-        image = self.camera.render(CameraScene(x, y, theta, self.tags), self._frames)
+        tag_theta = theta - self.tag_offsets_rad
+        image = self.camera.render(CameraScene(x, y, tag_theta, self.tags), self._frames)
         self.image = image
         tracked = self.pipeline.process(Frame(image, t_s, self._frames))
         self._frames += 1
         poses = tracked.poses
-        rows = _rows_of(self.uids, poses.uid)
+        rows = self._rows(poses.uid)
         return Observation(
             **{f.name: getattr(poses, f.name) for f in dataclasses.fields(poses)},
             program_states=program_states,
             tracked=True,
             **{name: value[rows] for name, value in extras.items()},
         )
+
+
+def _load_profiles(folder: str | Path | None):
+    """A lab folder's profiles by uid (None without a folder); a bad one is a BackendError."""
+    if folder is None:
+        return None
+    from calibration.errors import CalibrationError
+    from calibration.profiles import load_profiles
+
+    try:
+        return load_profiles(folder)
+    except CalibrationError as error:
+        raise BackendError(f"sim backend, --profiles: {error}") from None
+
+
+def _measured_swarm(profiles, uids: list[int], seed: int) -> tuple[Swarm, PhysicalTruths]:
+    """Robots as their profiles describe them (a uid without a profile is refused)."""
+    from calibration.sim_profiles import profiled_swarm
+
+    missing = sorted(set(uids) - set(profiles))
+    if missing:
+        raise BackendError(f"sim backend: no profile for uids {missing}")
+    return profiled_swarm(profiles, uids, seed)
+
+
+def _physical_swarm(uids: list[int], seed: int) -> tuple[Swarm, PhysicalTruths]:
+    """Robots as the virtual lab's OHC powers them on (factory EEPROMs), and their truths."""
+    swarm = Swarm(np.asarray(uids), np.random.default_rng(seed), 8.0)
+    return swarm, draw_truths(swarm.motor_values, seed)
 
 
 def cleared_arena_calibration(
@@ -401,12 +518,6 @@ def cleared_arena_calibration(
         tag_height_mm=scene.tag_height_mm,
         detector=detector or DetectorConfig(family=scene.family),
     )
-
-
-def _rows_of(uids: np.ndarray, wanted: np.ndarray) -> np.ndarray:
-    """Positions in ``uids`` of each of ``wanted`` (all present)."""
-    order = np.argsort(uids)
-    return order[np.searchsorted(uids, wanted, sorter=order)]
 
 
 def _checked_poses(poses: np.ndarray | None, robots: int) -> np.ndarray | None:

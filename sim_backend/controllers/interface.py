@@ -32,6 +32,13 @@ A controller in C (sim_backend/native) provides ``c_runner(buffers)`` instead: g
 world's per-tick arrays (``TickBuffers``), it returns a ``CRunner`` whose C entry points the
 world calls once per run per tick, between sensing and motion, inside its compiled loop.
 
+Two optional hooks serve programs that do more than move and talk (the station's own): after
+each ``step`` the virtual lab asks ``eeprom_writes()`` for the bytes the program wrote to its
+robots' EEPROMs that tick (``EepromWrites``: run, robot, address, value per byte; the lab
+stores them in the robots' EEPROM images, which kilolib reads at the next start) and
+``debug_lines()`` for the text lines the robots printed on their debug serial port
+(``DebugLines``: run, robot, text; the lab forwards the lines of a wired robot).
+
 A minimal program, every robot driving straight and saying its uid::
 
     class Straight(Controller):
@@ -87,6 +94,10 @@ class Sensing:
     inbox_data: np.ndarray  # (runs, robots, K, 9) uint8
     inbox_type: np.ndarray  # (runs, robots, K) uint8
     inbox_distance: np.ndarray  # (runs, robots, K) int16, mm
+    # The raw IR readings kilolib's distance_measurement_t holds, where the world models
+    # them (the virtual lab's physical robots); None elsewhere.
+    inbox_low_gain: np.ndarray | None = None  # (runs, robots, K) int16, 0..1023
+    inbox_high_gain: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -140,6 +151,31 @@ class CRunner:
     keep: tuple = ()  # the objects io points into, kept alive with it
 
 
+@dataclass(frozen=True)
+class EepromWrites:
+    """Bytes written to EEPROM in one tick: arrays (k,) of run, robot, address and value."""
+
+    run: np.ndarray  # int64
+    robot: np.ndarray  # int64
+    address: np.ndarray  # int64, 0..1023
+    value: np.ndarray  # uint8
+
+    def __len__(self) -> int:
+        return int(self.robot.size)
+
+
+@dataclass(frozen=True)
+class DebugLines:
+    """Lines printed on the robots' debug serial ports in one tick (without line endings)."""
+
+    run: np.ndarray  # int64 (k,)
+    robot: np.ndarray  # int64 (k,)
+    text: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.text)
+
+
 class Controller(ABC):
     """A vectorised robot program; see the module docstring for the contract."""
 
@@ -164,4 +200,12 @@ class Controller(ABC):
 
     def success(self) -> tuple[np.ndarray, np.ndarray] | None:
         """Declared success per robot and its tick (-1 if none), if the program declares it."""
+        return None
+
+    def eeprom_writes(self) -> EepromWrites | None:
+        """The EEPROM bytes written in the last ``step``, or None (this program writes none)."""
+        return None
+
+    def debug_lines(self) -> DebugLines | None:
+        """The debug serial lines printed in the last ``step``, or None."""
         return None

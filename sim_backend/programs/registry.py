@@ -258,6 +258,12 @@ THESIS_PROGRAMS = (
     ("s-cpvm", "s_cpvm.c", "S-CPVM: adds neighbours' knowledge (success spreads to within 40 mm)"),
     ("cs-cpvm", "cs_cpvm.c", "CS-CPVM: as S-CPVM, with cumulative success from tick 3500"),
 )
+# Station programs the virtual lab runs as vectorised Python stand-ins of their C source
+# (they write the swarm's EEPROM images; the C source runs with make_c_controller).
+PYTHON_STATION_PROGRAMS = {
+    "calibration": "sim_backend.controllers.calibration:calibration_program",
+    "survey": "sim_backend.controllers.survey:survey_program",
+}
 STATION_PROGRAMS = (
     (
         "calibration",
@@ -303,12 +309,13 @@ def builtin_registry() -> ProgramRegistry:
     for name, file, description in STATION_PROGRAMS:
         hex_path, sha = _image(name, built)
         c_options = {"source": str(FIRMWARE / file), "name": name}
+        python = PYTHON_STATION_PROGRAMS.get(name)
         bundles.append(
             ProgramBundle(
                 name=name,
                 hex_path=hex_path,
-                controller=C_PROGRAM_FACTORY,
-                options=c_options,
+                controller=python or C_PROGRAM_FACTORY,
+                options={} if python else c_options,
                 description=description,
                 c_source=FIRMWARE / file,
                 c_controller=C_PROGRAM_FACTORY,

@@ -10,9 +10,15 @@ Robots act by their kilolib state, tick by tick (31 per second):
   MOVING state does (``Swarm.motors``); the motors' 15 ms spin-up is below one tick and left out;
 - every other state (IDLE, paused, SLEEPING, BOOTLOADER, BATTERY, CHARGING) keeps the motors off.
 
+User messages from the OHC (types below 0x80) reach the programs as kilolib's message_rx
+hands them over: in the inbox of the next tick, after the robots' own messages, at the
+shortest distance (the OHC's strong signal from above). What a program writes to EEPROM
+goes into the robots' EEPROM images (read at the next program start); what it prints on its
+debug serial port goes to ``on_debug_line(row, t_s, text)`` when that is set.
+
 With ``truths`` the robots are physical ones: their motors respond by the truths (the world's
 motor profiles are set from them), the world senses ideally (exact light, every message within
-``truths.IR_RANGE_MM`` with its true distance) and ``senses.py`` turns that into each robot's
+the truths' range with its true distance) and ``senses.py`` turns that into each robot's
 readings. Without truths the world is the configured one, with the factory calibration its
 motion preset gives written to the robots' EEPROM.
 """
@@ -20,7 +26,7 @@ motion preset gives written to the robots' EEPROM.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -35,9 +41,12 @@ from . import bootloader as bl
 from . import eeprom as ee
 from .cohorts import Cohort
 from .senses import Senses
-from .states import RUNNING
+from .states import BOOTLOADER, RUNNING
 from .swarm import Swarm
-from .truths import IR_RANGE_MM, PhysicalTruths
+from .truths import MIN_DISTANCE_MM, PhysicalTruths
+
+DebugSink = Callable[[int, float, str], None]
+OHC_READING = 1023  # the OHC's IR from above saturates both gains
 
 WAKE_INTERVAL_S = 8.0
 EPSILON_TICKS = 1e-9  # so that t_s = k / 31 reaches tick k despite rounding
@@ -84,8 +93,13 @@ class LiveWorld:
         else:
             _install_calibration(swarm, self.world.calibration[0])
         self._senses = None if truths is None else Senses(truths, self.seed)
+        # The distance tables each robot runs with (kilo_init reads them from EEPROM).
+        self.ir_low = ee.read_table(swarm.eeprom, ee.IR_LOW)
+        self.ir_high = ee.read_table(swarm.eeprom, ee.IR_HIGH)
         self._cohorts: list[Cohort] = []
         self._setups = swarm.setups.copy()
+        self._ohc_inbox: list[tuple[np.ndarray, np.ndarray, int]] = []  # (robots, data, type)
+        self.on_debug_line: DebugSink | None = None
         self.world.attach(_KilolibDrive(self))
 
     # ----- time ----------------------------------------------------------------------------
@@ -111,6 +125,10 @@ class LiveWorld:
     def receive(self, message: bytes, mask: np.ndarray, t_s: float) -> None:
         """The robots in ``mask`` hear the OHC's 12-byte IR ``message`` at lab time ``t_s``."""
         self.advance_to(t_s)
+        if message[9] < 0x80 and mask.any():
+            to_programs = mask & (self.swarm.state != BOOTLOADER)
+            data = np.frombuffer(bytes(message[:9]), dtype=np.uint8)
+            self._ohc_inbox.append((to_programs, data, int(message[9])))
         self.swarm.receive(message, mask, t_s)
 
     def install(self, image: bytes, mask: np.ndarray | None = None) -> None:
@@ -180,9 +198,11 @@ class LiveWorld:
         message_type = np.zeros((1, n), np.uint8)
         transmit = np.zeros((1, n), np.bool_)
         state = np.zeros((1, n), np.int8)
+        ohc, self._ohc_inbox = self._ohc_inbox, []
         if self._cohorts:
-            sensing = self._sensed(sensing)
             running = swarm.state == RUNNING
+            ohc = [(robots & running, data, kind) for robots, data, kind in ohc]
+            sensing = _with_ohc_messages(self._sensed(sensing), ohc)
             for cohort in self._cohorts:
                 active = cohort.step(tick, running, sensing)
                 rows = cohort.members[active]
@@ -191,6 +211,7 @@ class LiveWorld:
                 message_type[0, rows] = cohort.message_type[0, active]
                 transmit[0, rows] = cohort.transmit[0, active]
                 state[0, rows] = cohort.state[0, active]
+                self._side_effects(cohort, tick)
         return Action(
             motors=motors,
             message=message,
@@ -199,9 +220,22 @@ class LiveWorld:
             state=state,
         )
 
+    def _side_effects(self, cohort: Cohort, tick: int) -> None:
+        """Store a cohort's EEPROM writes; hand its debug lines to ``on_debug_line``."""
+        if cohort.eeprom is not None:
+            rows, addresses, values = cohort.eeprom
+            self.swarm.eeprom[rows, addresses] = values
+        if cohort.lines is not None and self.on_debug_line is not None:
+            rows, texts = cohort.lines
+            t_s = tick / TICKS_PER_SECOND
+            for row, text in zip(rows, texts, strict=True):
+                self.on_debug_line(int(row), t_s, text)
+
     def _sensed(self, sensing: Sensing) -> Sensing:
         """What the robots' own sensors report (the truths' layer), or the world's sensing."""
-        return sensing if self._senses is None else self._senses.apply(sensing)
+        if self._senses is None:
+            return sensing
+        return self._senses.apply(sensing, self.ir_low, self.ir_high)
 
     def _start_programs(self, tick: int) -> None:
         """Robots whose setup() ran since the last tick start the program in their flash."""
@@ -211,6 +245,8 @@ class LiveWorld:
             return
         self._setups = swarm.setups.copy()
         rows = np.flatnonzero(started)
+        self.ir_low[rows] = ee.read_table(swarm.eeprom[rows], ee.IR_LOW)
+        self.ir_high[rows] = ee.read_table(swarm.eeprom[rows], ee.IR_HIGH)
         for cohort in self._cohorts:
             cohort.alive &= ~np.isin(cohort.members, rows)
         self._cohorts = [c for c in self._cohorts if c.alive.any()]
@@ -220,10 +256,13 @@ class LiveWorld:
             if bundle is None:
                 continue  # an unknown image runs nothing
             members = rows[hashes == digest]
+            period = self.world.config.comms.period_ticks
             robots = Robots(
                 uid=swarm.uid[members][None].astype(np.int32),
                 calibration=swarm.motor_values[members][None].copy(),
                 rngs=(np.random.default_rng([self.seed, 2, tick, int(members[0])]),),
+                tx_phase=((self.world.phase[0, members] - tick) % period)[None],
+                tx_period=period,
             )
             self._cohorts.append(Cohort(bundle, members, tick, bundle.make_controller(), robots))
 
@@ -244,13 +283,51 @@ class _KilolibDrive(Controller):
         return self._live._decide(tick, sensing)
 
 
+def _with_ohc_messages(
+    sensing: Sensing, messages: list[tuple[np.ndarray, np.ndarray, int]]
+) -> Sensing:
+    """The sensing with the OHC's user messages appended to the robots' inboxes."""
+    if not messages:
+        return sensing
+    runs, n, slots, width = sensing.inbox_data.shape
+    extra = len(messages)
+
+    def widened(array: np.ndarray | None, fill: int) -> np.ndarray | None:
+        if array is None:
+            return None
+        out = np.full((*array.shape[:2], slots + extra, *array.shape[3:]), fill, array.dtype)
+        out[:, :, :slots] = array
+        return out
+
+    count = sensing.inbox_count.copy()
+    data, types = widened(sensing.inbox_data, 0), widened(sensing.inbox_type, 0)
+    distance = widened(sensing.inbox_distance, MIN_DISTANCE_MM)
+    low = widened(sensing.inbox_low_gain, OHC_READING)
+    high = widened(sensing.inbox_high_gain, OHC_READING)
+    for robots, payload, msg_type in messages:
+        rows = np.flatnonzero(robots)
+        slot = np.minimum(count[0, rows], slots + extra - 1)
+        data[0, rows, slot] = payload
+        types[0, rows, slot] = msg_type
+        count[0, rows] += 1
+    return Sensing(
+        light=sensing.light,
+        inbox_count=count,
+        inbox_data=data,
+        inbox_type=types,
+        inbox_distance=distance,
+        inbox_low_gain=low,
+        inbox_high_gain=high,
+    )
+
+
 def _physical(config: WorldConfig, robots: int, truths: PhysicalTruths | None) -> WorldConfig:
     """The world's configuration: ``robots`` robots; with truths, ideal sensing for their layer."""
     update: dict = {"robots": robots}
     if truths is not None:
         comms = config.comms.model_copy(
             update={
-                "radius_mm": IR_RANGE_MM,
+                "radius_mm": truths.range_mm,
                 "msg_success": 1.0,
                 "distance_noise_mm": 0.0,
                 "distance_coefficient": 1.0,

@@ -1,14 +1,16 @@
 """Motor response curves per robot and the pose update they cause (pivots about a rear leg).
 
-Our rule: both motors active: the robot drives forward (with its own speed and heading
-drift). One motor active: it pivots about a rear leg; the left motor alone turns it left
-(CCW, about the left leg), the right alone turns it right. A motor value v has effect
-e = (v - offset) / slope and is active only inside the band [0.5, 2] (Kilombo's); rates
-scale with e. Kilombo's rule (``advance_pose_kilombo``, see ``sim_backend.world.rules``):
-e = (v - offset) / 15 x gain in the same band; straight at the robot's speed whatever e;
-the left motor alone turns it clockwise about the right leg, the right motor alone
-counter-clockwise about the left leg (Kilombo's source, mirrored against kilolib's naming).
-Profiles hold rates per step: per tick for ours, scaled when a step is not one tick.
+Our rule: both motors active: the robot drives forward with its own speed and heading drift;
+the drift has a part that grows with the motors' imbalance (``STEER``: the stronger left
+motor turns it left), so a calibration that balances the pair can cancel the rest. One motor
+active: it pivots about a rear leg; the left motor alone turns it left (CCW, about the left
+leg), the right alone turns it right. A motor value v has effect e = (v - offset) / slope and
+is active only inside the band [0.5, 2] (Kilombo's); rates scale with e. Kilombo's rule
+(``advance_pose_kilombo``, see ``sim_backend.world.rules``): e = (v - offset) / 15 x gain in
+the same band; straight at the robot's speed whatever e; the left motor alone turns it
+clockwise about the right leg, the right motor alone counter-clockwise about the left leg
+(Kilombo's source, mirrored against kilolib's naming); no drift, no steer. Profiles hold
+rates per step: per tick for ours, scaled when a step is not one tick.
 """
 
 from __future__ import annotations
@@ -25,10 +27,11 @@ from sim_backend.world.rules import Rules
 BAND_LOW, BAND_HIGH = 0.5, 2.0
 KILOMBO_DIVISOR = 15.0  # Kilombo's motor effect: (value - offset) / 15 x gain
 # Profile columns (per robot): motor offsets and slopes (Kilombo's rule: gains), pivot rates
-# (rad/step at e = 1), straight speed (mm/step; ours at e = 1) and heading drift while
-# straight (rad/step at e = 1; none in Kilombo's rule).
-OFF_L, OFF_R, SLOPE_L, SLOPE_R, TURN_L, TURN_R, SPEED, DRIFT = range(8)
-N_PROFILE = 8
+# (rad/step at e = 1), straight speed (mm/step; ours at e = 1), heading drift while straight
+# (rad/step at e = 1; none in Kilombo's rule) and the heading rate per unit of effect
+# imbalance left - right while straight (rad/step; ours only).
+OFF_L, OFF_R, SLOPE_L, SLOPE_R, TURN_L, TURN_R, SPEED, DRIFT, STEER = range(9)
+N_PROFILE = 9
 # Calibration columns: the values a robot's program uses for its motions.
 CAL_TURN_LEFT, CAL_TURN_RIGHT, CAL_STRAIGHT_LEFT, CAL_STRAIGHT_RIGHT = range(4)
 
@@ -120,6 +123,7 @@ def _station_table(f, draws, drift, ticks_per_step):
     table[..., SPEED] = speed * np.maximum(0.0, 1.0 + f["speed_spread"] * draws[..., 6])
     drift_sd = math.radians(f["drift_deg_s"]) / TICKS_PER_SECOND
     table[..., DRIFT] = drift * drift_sd
+    table[..., STEER] = 0.0  # the presets' robots do not steer by imbalance
     if ticks_per_step != 1.0:
         table[..., TURN_L:] *= ticks_per_step
     calibration = np.empty((*draws.shape[:2], 4), dtype=np.uint8)
@@ -180,7 +184,7 @@ def advance_pose(x, y, th, c, s, left, right, prof, r, i, pivot_radius, cos_leg,
         step = prof[r, i, SPEED] * e
         x += step * c
         y += step * s
-        drift = prof[r, i, DRIFT] * e
+        drift = prof[r, i, DRIFT] * e + prof[r, i, STEER] * (el - er)
         if drift != 0.0:
             th += drift
             c, s = _rotate(c, s, drift)

@@ -72,6 +72,13 @@ def register(subparsers) -> None:
         help="sim: observe through the virtual camera and the tracker",
     )
     run_parser.add_argument(
+        "--profiles",
+        type=Path,
+        default=None,
+        metavar="LAB",
+        help="sim: robots as a lab's calibration measured them (LAB/profiles/<uid>.json)",
+    )
+    run_parser.add_argument(
         "--run", type=non_negative_int, default=0, help="run number written to every row"
     )
     add_detector_option(run_parser)
@@ -92,6 +99,8 @@ def run(args: argparse.Namespace) -> int:
     spec = load_trial_spec(args.spec)
     registry = load_registry(args.programs)
     check_trial_inputs(spec, registry)  # a bad program, light map or roster: before any work
+    if args.profiles is not None:
+        check_profiles(args.backend, args.profiles)
     connection = read_connection(args.lab, args.calibration, args.roster)
     out = prepare_output_dir(args.out, "--out")
     backend = open_trial_backend(
@@ -104,11 +113,22 @@ def run(args: argparse.Namespace) -> int:
         camera=args.camera,
         time_scale=args.time_scale,
         tracked=args.tracked,
+        profiles=args.profiles,
         detector=args.detector,
     )
     with backend:
         result = run_with_progress(backend, spec, out, registry, args.run, "trial run")
     return report(result, "trial run")
+
+
+def check_profiles(backend: str, lab: Path) -> None:
+    """``--profiles``: for the sim backend only, and a lab folder whose profiles all read."""
+    from station.options import OptionError
+    from station.trials.profiles import load_lab_profiles
+
+    if backend != "sim":
+        raise OptionError(f"--profiles is for the sim backend, not the {backend} backend")
+    load_lab_profiles(lab)
 
 
 def run_with_progress(

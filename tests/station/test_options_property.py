@@ -137,6 +137,25 @@ NUMERIC: dict[tuple[tuple[str, ...], str], Takes] = {
     (("calibrate", "intrinsics"), "--square-mm"): POSITIVE,
     (("calibrate", "intrinsics"), "--marker-mm"): POSITIVE,
     (("calibrate", "intrinsics"), "--max-frames"): POSITIVE_INT,
+    **{
+        (("calibrate", procedure), name): takes
+        for procedure in ("roster", "motors", "distance")
+        for name, takes in (
+            ("--time-scale", Takes(False, 0, 1000, low_open=True)),
+            ("--robots", Takes(True, 1, 1000)),
+            ("--seed", COUNT),
+            ("--spacing-mm", POSITIVE),
+        )
+    },
+    (("calibrate", "roster"), "--bits"): Takes(True, 1, 16),
+    (("calibrate", "roster"), "--bit-s"): POSITIVE_SECONDS,
+    (("calibrate", "roster"), "--straight-value"): Takes(True, 1, 255),
+    (("calibrate", "motors"), "--turn-deg-s"): POSITIVE,
+    (("calibrate", "motors"), "--speed-mm-s"): POSITIVE,
+    (("calibrate", "motors"), "--rounds"): Takes(True, 1, 10),
+    (("calibrate", "distance"), "--listener"): Takes(True, 0, 0xFFFE),
+    (("calibrate", "distance"), "--survey-s"): POSITIVE_SECONDS,
+    (("virtual-lab",), "--listener"): Takes(True, 0, 0xFFFF),
 }
 # Numeric arguments with a structured value, each with its own property test below.
 STRUCTURED = {
@@ -171,6 +190,12 @@ FILES = {
     (("trial", "match"), "--programs"): "program",
     (("programs", "list"), "--programs"): "program",
     (("programs", "show"), "--programs"): "program",
+    **{(("calibrate", p), "--lab"): "lab" for p in ("roster", "motors", "distance")},
+    **{
+        (("calibrate", p), "--calibration"): "calibration" for p in ("roster", "motors", "distance")
+    },
+    **{(("calibrate", p), "--roster"): "roster" for p in ("motors", "distance")},
+    **{(("calibrate", p), "--programs"): "program" for p in ("motors", "distance")},
     (("panel",), "--lab"): "lab",
     (("panel",), "--calibration"): "calibration",
     (("panel",), "--roster"): "roster",
@@ -178,7 +203,11 @@ FILES = {
     (("panel",), "--spec"): "trial spec",
 }
 # Arguments that name a folder the command reads (each with its own test below).
-FOLDERS = {(("trial", "match"), "--real-from")}
+FOLDERS = {
+    (("trial", "match"), "--real-from"),
+    (("trial", "match"), "--profiles"),
+    (("trial", "run"), "--profiles"),
+}
 NOT_NUMERIC = (None, hex_bytes)  # names, ports, tag families, camera specs; message bytes
 
 
@@ -237,6 +266,9 @@ REQUIRED = {
     ("ohc", "debug"): ["--port", "p"],
     ("trial", "run"): ["trial.toml", "--backend", "sim", "--out", "o"],
     ("trial", "match"): ["trial.toml", "--real", "virtual", "--out", "o"],
+    ("calibrate", "roster"): ["lab", "--backend", "sim"],
+    ("calibrate", "motors"): ["lab", "--backend", "sim"],
+    ("calibrate", "distance"): ["lab", "--backend", "sim", "--listener", "1"],
 }
 POSITIONALS = {
     ("ohc", "calib", "uid"): ["uid"],
@@ -519,6 +551,8 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
     out = str(root / FILE)
     if command[0] == "trial":
         return argv_for_trial(command[1], name, path, root, out), "--out"
+    if command[0] == "calibrate" and command[1] in ("roster", "motors", "distance"):
+        return argv_for_calibrate(command, name, path, root, out), "LAB"
     if command == ("panel",):
         return argv_for_panel(name, path, root, out), "--out"
     if command == ("sweep",):
@@ -544,6 +578,16 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
     if command == ("swarm-study",):  # the kilombo file's 2 s hold fewer ticks than 101 samples
         argv += ["--duration", "10"]
     return argv, "--out"
+
+
+def argv_for_calibrate(command, name: str, path: Path, root: Path, lab: str) -> list[str]:
+    """A swarm calibration reading ``path`` as ``name``; its lab folder is a file in the way."""
+    argv = [*command, lab, "--backend", "real", "--camera", str(root / "no-cam"), name, str(path)]
+    if command[1] != "roster" and name != "--roster":
+        argv += ["--roster", str(root / "roster.toml")]
+    if command[1] == "distance":
+        argv += ["--listener", "1"]
+    return argv
 
 
 def argv_for_trial(action: str, name: str, path: Path, root: Path, out: str) -> list[str]:
@@ -678,3 +722,27 @@ def test_a_kept_run_that_cannot_be_read_is_one_line_naming_it_before_any_work(ro
         assert status == 2 and err.count("\n") == 1 and "Traceback" not in err, err
         assert str(named) in err, err
         assert not out.exists()  # nothing made before the kept run was read
+
+
+def test_a_profiles_folder_that_cannot_be_read_is_one_line_naming_it_before_any_work(root, capsys):
+    """``trial run --profiles LAB`` and ``trial match --profiles LAB``: no such folder, no
+    profiles in it, a profile that is no JSON."""
+    lab = root / "profiles-lab"
+    spec = str(root / "trial.toml")
+    out = root / "profiles-out"
+    commands = [
+        ["trial", "run", spec, "--backend", "sim", "--out", str(out)],
+        ["trial", "match", spec, "--real", "virtual", "--out", str(out)],
+    ]
+    cases = [(lab, None), (lab / "profiles", b""), (lab / "profiles" / "3.json", b'{"uid": ')]
+    for named, content in cases:
+        if content is not None and named.suffix != ".json":
+            named.mkdir(parents=True)
+        elif content is not None:
+            named.write_bytes(content)
+        for argv in commands:
+            capsys.readouterr()
+            status, err = run_cli([*argv, "--profiles", str(lab)]), capsys.readouterr().err
+            assert status == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+            assert str(named if named.suffix == ".json" else lab) in err, err
+            assert not out.exists()  # nothing made before the profiles were read
