@@ -256,7 +256,7 @@ class LiveWorld:
             if bundle is None:
                 continue  # an unknown image runs nothing
             members = rows[hashes == digest]
-            period = self.world.config.comms.period_ticks
+            period = self.world.rules.period_ticks
             robots = Robots(
                 uid=swarm.uid[members][None].astype(np.int32),
                 calibration=swarm.motor_values[members][None].copy(),
