@@ -8,6 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validat
 
 from sim_backend.controllers.pvm import ALGORITHMS
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
+from sim_backend.world.rules import PresetName
 
 FIELD_DURATION_S = {"parabolic": 500.0, "rastrigin": 1500.0}
 NEAR_MIN_MM = 66.0  # two body diameters
@@ -36,7 +37,12 @@ HEADLINE_CONDITIONS = (
 
 
 class StudyConfig(BaseModel):
-    """The thesis's robot-level study (defaults: 4 algorithms x 4 conditions x 100 runs)."""
+    """The thesis's robot-level study (defaults: 4 algorithms x 4 conditions x 100 runs).
+
+    Each condition's world is ``world`` (e.g. a TOML or kilombo.json file's) under
+    ``preset`` (None: the world's own rules and figures) with the study's robots, seed and
+    field and the condition's distance noise and message success.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
@@ -53,10 +59,11 @@ class StudyConfig(BaseModel):
         None, gt=0, description="default: 500 s parabolic, 1500 s Rastrigin"
     )
     seed: int = Field(0, ge=0, description="numpy takes no negative seeds")
-    preset: Literal["thesis", "kilobot"] = "thesis"
+    preset: PresetName | None = "thesis"
     world: WorldConfig = WorldConfig()  # the rest of each condition's world (arena, comms, ...)
     transmitters: Literal["all", "uid0"] = "all"
     classify: Literal["tick", "step"] = "tick"
+    count: Literal["loops", "ticks"] = "loops"
     chunk_runs: int = Field(25, ge=1, description="runs per chunk (results do not depend on it)")
 
     @field_validator("duration_s")

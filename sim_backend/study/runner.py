@@ -26,31 +26,29 @@ from sim_backend.study.config import NEAR_MIN_MM, Condition, StudyConfig
 from sim_backend.study.summary import KEYS
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from sim_backend.world.light import rastrigin_minima
+from sim_backend.world.rules import apply_preset
 from sim_backend.world.world import World
 
 
 def world_config(study: StudyConfig, condition: Condition) -> WorldConfig:
-    """The world of one condition of the study: ``study.world`` with the study's robots, seed,
-    preset and field and the condition's distance noise and message success."""
-    world = study.world
+    """The world of one condition of the study: ``study.world`` under ``study.preset`` (its
+    rule set and motion figures; None: the world's own) with the study's robots, seed and
+    field and the condition's distance noise and message success."""
+    world = study.world if study.preset is None else apply_preset(study.world, study.preset)
     comms = world.comms.model_copy(
         update=dict(msg_success=condition.msg_success, distance_noise_mm=condition.distance_noise)
     )
+    light = world.light.model_copy(update=dict(field=study.field))
     return world.model_copy(
-        update=dict(
-            robots=study.robots,
-            seed=study.seed,
-            motion=world.motion.model_copy(update=dict(preset=study.preset)),
-            light=world.light.model_copy(update=dict(field=study.field)),
-            comms=comms,
-        )
+        update=dict(robots=study.robots, seed=study.seed, comms=comms, light=light)
     )
 
 
 def sample_ticks(study: StudyConfig) -> np.ndarray:
-    """The ticks at which the swarm is sampled: the start, then evenly to the end."""
+    """The ticks at which the swarm is sampled: the start, then evenly to the end (each tick
+    once: a study shorter than its samples has fewer)."""
     total = int(round(study.duration * TICKS_PER_SECOND))
-    return np.rint(np.linspace(0, total, study.samples)).astype(np.int64)
+    return np.unique(np.rint(np.linspace(0, total, study.samples)).astype(np.int64))
 
 
 def field_minima(field: str) -> np.ndarray:
@@ -76,7 +74,12 @@ def controller_for(study: StudyConfig, entry: str) -> Controller:
     runtime (a thesis controller's source with the study's options and its success rule)."""
     if not entry.endswith(".c"):
         return PVMController(
-            PVMConfig(algorithm=entry, transmitters=study.transmitters, classify=study.classify)
+            PVMConfig(
+                algorithm=entry,
+                transmitters=study.transmitters,
+                classify=study.classify,
+                count=study.count,
+            )
         )
     from sim_backend.native import NativeController
     from sim_backend.native.thesis import SOURCES, native_pvm_controller
@@ -86,7 +89,10 @@ def controller_for(study: StudyConfig, entry: str) -> Controller:
     for algorithm, file in SOURCES.items():
         if path == (FIRMWARE / file).resolve():
             return native_pvm_controller(
-                algorithm=algorithm, transmitters=study.transmitters, classify=study.classify
+                algorithm=algorithm,
+                transmitters=study.transmitters,
+                classify=study.classify,
+                count=study.count,
             )
     return NativeController(path)
 

@@ -9,11 +9,12 @@
     robots = [30, 100]
     comms_radius_mm = [50.0, 70.0, 90.0]
 
-Parameters (``PARAMETERS``): the study's robots, runs, duration_s, seed, field, preset,
-transmitters, classify and algorithm (one; default all four); the condition's distance_noise
-(mm) and msg_success (with neither, the four headline conditions); the world's arena_width_mm,
-arena_height_mm and comms_radius_mm, and any world setting by its path
-(``world.comms.period_ticks``).
+Parameters (``PARAMETERS``): the study's robots, runs, duration_s, seed, field, preset
+(thesis, kilobot or kilombo: the rule set and motion figures), transmitters, classify, count
+and algorithm (one; default all four); the condition's distance_noise (mm) and msg_success
+(with neither, the four headline conditions); the world's arena_width_mm, arena_height_mm and
+comms_radius_mm, and any world setting by its path (``world.comms.period_ticks``, one rule such
+as ``world.contacts.model``), except those the preset sets (``PRESET_PATHS``).
 """
 
 from __future__ import annotations
@@ -43,12 +44,14 @@ STUDY_FIELDS = (
     "preset",
     "transmitters",
     "classify",
+    "count",
 )
 WORLD_ALIASES = {
     "arena_width_mm": "world.arena.width_mm",
     "arena_height_mm": "world.arena.height_mm",
     "comms_radius_mm": "world.comms.radius_mm",
 }
+PRESET_PATHS = ("world.rules", "world.motion.preset")  # set by the point's preset
 MAX_POINTS = 10_000  # a larger grid is a typo
 PARAMETERS = (*STUDY_FIELDS, "algorithm", "distance_noise", "msg_success", *WORLD_ALIASES)
 
@@ -78,6 +81,10 @@ def check_name(name: str, where: str) -> None:
     """Refuse a parameter that is neither a known name nor a world path (did you mean?)."""
     if name in PARAMETERS:
         return
+    if name in PRESET_PATHS:
+        raise SweepSpecError(
+            f"{where}: {name!r} is set by the preset (sweep preset = thesis, kilobot or kilombo)"
+        )
     if name.startswith("world."):
         section, _, key = name.removeprefix("world.").partition(".")
         model = WorldConfig.model_fields.get(section)

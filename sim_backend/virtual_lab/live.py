@@ -114,12 +114,13 @@ class LiveWorld:
         return self.world.tick / TICKS_PER_SECOND
 
     def advance_to(self, t_s: float) -> int:
-        """Step the world tick by tick up to tick floor(t_s * 31); returns the ticks stepped."""
+        """Step the world step by step up to tick floor(t_s * 31) (a timed step is less than
+        a tick); returns the ticks advanced."""
         target = math.floor(t_s * TICKS_PER_SECOND + EPSILON_TICKS)
-        steps = max(0, target - self.world.tick)
-        for _ in range(steps):
+        before = self.world.tick
+        while self.world.tick < target:
             self.world.step()
-        return steps
+        return max(0, self.world.tick - before)
 
     def receive(self, message: bytes, mask: np.ndarray, t_s: float) -> None:
         """The robots in ``mask`` hear the OHC's 12-byte IR ``message`` at lab time ``t_s``."""
@@ -255,7 +256,7 @@ class LiveWorld:
             if bundle is None:
                 continue  # an unknown image runs nothing
             members = rows[hashes == digest]
-            period = self.world.config.comms.period_ticks
+            period = self.world.rules.period_ticks
             robots = Robots(
                 uid=swarm.uid[members][None].astype(np.int32),
                 calibration=swarm.motor_values[members][None].copy(),

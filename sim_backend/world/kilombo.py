@@ -1,9 +1,11 @@
 """Importing a Kilombo ``kilombo.json`` as a world configuration.
 
-Simulation keys map onto ``WorldConfig`` (nBots, formation, randSeed, commsRadius,
-msgSuccessRate, distanceNoise, distanceCoefficient, speed, speedVariation, turnRate,
-turnOffsetVariation, turnSlopeVariation, pushDisplacement); simulationTime becomes the
-trial's duration; timeStep, stateFileName and stateFileSteps are kept as information.
+The imported world runs under Kilombo's rules (``sim_backend.world.rules``, the ``kilombo``
+preset) unless ours are asked for. Simulation keys map onto ``WorldConfig`` (nBots,
+formation, randSeed, commsRadius, msgSuccessRate, distanceNoise, distanceCoefficient, speed,
+speedVariation, turnRate, turnOffsetVariation, turnSlopeVariation, pushDisplacement, and
+timeStep under Kilombo's rules); simulationTime becomes the trial's duration; under our
+rules timeStep is kept as information, as are stateFileName and stateFileSteps.
 Display-only keys are accepted and ignored; any other key is an error naming it.
 """
 
@@ -24,6 +26,7 @@ from sim_backend.world.config import (
     MotionConfig,
     WorldConfig,
 )
+from sim_backend.world.rules import apply_preset, resolve_rules
 
 DISPLAY_KEYS = frozenset(
     {
@@ -54,7 +57,7 @@ class KilomboFile(BaseModel):
     formation: StrictStr | None = None
     randSeed: StrictInt | None = Field(None, ge=0)
     simulationTime: Number | None = Field(None, gt=0)
-    timeStep: Number | None = Field(None, gt=0)
+    timeStep: Number | None = Field(None, gt=0, le=1)
     commsRadius: Number | None = Field(None, gt=0)
     msgSuccessRate: Number | None = Field(None, ge=0, le=1)
     distanceNoise: Number | None = Field(None, ge=0)
@@ -96,8 +99,11 @@ def _check_keys(path: Path, data: dict) -> dict:
     return simulation
 
 
-def load_kilombo(path: str | Path, base: WorldConfig | None = None) -> KilomboImport:
-    """Read a kilombo.json onto ``base`` (default: the thesis world)."""
+def load_kilombo(
+    path: str | Path, base: WorldConfig | None = None, rules: str = "kilombo"
+) -> KilomboImport:
+    """Read a kilombo.json onto ``base`` (default: the thesis world) under Kilombo's rules,
+    or under ours with ``rules="station"`` (``base``'s own)."""
     path = Path(path)
     data = load_json_file(path, what=WHAT, error=ConfigError)
     if not isinstance(data, dict):
@@ -110,8 +116,11 @@ def load_kilombo(path: str | Path, base: WorldConfig | None = None) -> KilomboIm
         raise ConfigError(
             f"{WHAT} {path}: formation: unknown formation {parsed.formation!r} (choose from {', '.join(FORMATIONS)})"
         )
+    world = base or WorldConfig()
+    if rules == "kilombo":
+        world = apply_preset(world, "kilombo")
     return KilomboImport(
-        world=_to_world(parsed, base or WorldConfig()),
+        world=_to_world(parsed, world),
         duration_s=None if parsed.simulationTime is None else float(parsed.simulationTime),
         time_step_s=None if parsed.timeStep is None else float(parsed.timeStep),
         state_file=parsed.stateFileName,
@@ -150,8 +159,12 @@ def _to_world(k: KilomboFile, base: WorldConfig) -> WorldConfig:
     formation = base.formation.model_dump()
     if k.formation is not None:
         formation["kind"] = FORMATIONS[k.formation]
+    time_step = base.time_step_s
+    if k.timeStep is not None and base.rules == "kilombo":
+        time_step = float(k.timeStep)
     return base.model_copy(
         update=dict(
+            time_step_s=time_step,
             robots=k.nBots if k.nBots is not None else base.robots,
             seed=k.randSeed if k.randSeed is not None else base.seed,
             motion=MotionConfig(**motion),
@@ -160,3 +173,31 @@ def _to_world(k: KilomboFile, base: WorldConfig) -> WorldConfig:
             formation=FormationConfig(**formation),
         )
     )
+
+
+def kilombo_settings(world: WorldConfig, duration_s: float | None = None) -> dict:
+    """The kilombo.json simulation keys of a world (its resolved figures and time step), so
+    that ``load_kilombo`` of them gives the same world under Kilombo's rules."""
+    from sim_backend.world.motion import motion_figures
+
+    figures = motion_figures(world.motion)
+    step = resolve_rules(world).time_step_s
+    settings = {
+        "nBots": world.robots,
+        "formation": world.formation.kind,
+        "randSeed": world.seed,
+        "timeStep": step if step is not None else 1.0 / 31,
+        "commsRadius": world.comms.radius_mm,
+        "msgSuccessRate": world.comms.msg_success,
+        "distanceNoise": world.comms.distance_noise_mm,
+        "distanceCoefficient": world.comms.distance_coefficient,
+        "speed": figures["speed_mm_s"],
+        "speedVariation": figures["speed_mm_s"] * figures["speed_spread"],
+        "turnRate": figures["turn_deg_s"],
+        "turnOffsetVariation": figures["offset_spread"],
+        "turnSlopeVariation": figures["slope_spread"],
+        "pushDisplacement": world.contacts.push_displacement,
+    }
+    if duration_s is not None:
+        settings["simulationTime"] = duration_s
+    return settings

@@ -25,7 +25,6 @@ DEFAULT_DURATION_S = 60.0
 WORLD_OPTIONS = {
     "robots": "--robots",
     "seed": "--seed",
-    "motion.preset": "--preset",
     "light.field": "--field",
     "light.image_path": "--light-map",
     "comms.distance_noise_mm": "--distance-noise",
@@ -91,7 +90,12 @@ def register(subparsers) -> None:
         help=f"seconds (default: the kilombo file's simulationTime, else {DEFAULT_DURATION_S:g})",
     )
     run_parser.add_argument("--seed", type=seed, default=None)
-    run_parser.add_argument("--preset", choices=["thesis", "kilobot"], default=None)
+    run_parser.add_argument(
+        "--preset",
+        choices=["thesis", "kilobot", "kilombo"],
+        default=None,
+        help="thesis or kilobot (our rules) or kilombo (Kilombo's rules; a --kilombo file's default)",
+    )
     run_parser.add_argument("--distance-noise", type=non_negative_mm, default=None, help="mm")
     run_parser.add_argument("--msg-success", type=probability, default=None, help="0..1")
     run_parser.add_argument("--transmitters", choices=["all", "uid0"], default="all")
@@ -111,30 +115,45 @@ def register(subparsers) -> None:
     run_parser.set_defaults(handler=run)
 
 
-def build_world_config(args: argparse.Namespace):
-    """The world and the trial's duration (s): a TOML or kilombo.json file, then the options."""
+def base_world(world: str | None, kilombo: str | None, preset: str | None):
+    """The world of a --world TOML or --kilombo file (or the default), under --preset if
+    given; returns it, the file's duration (None if it has none) and the file it came from.
+    A kilombo.json runs under Kilombo's rules unless --preset names one of ours."""
     from sim_backend.world.config import WorldConfig, load_world_config
     from sim_backend.world.kilombo import load_kilombo
-    from station.options import build_model
+    from sim_backend.world.rules import PRESETS, apply_preset
 
-    if args.world and args.kilombo:
+    if world and kilombo:
         raise StationError("--world and --kilombo both given: choose one")
-    duration, source = DEFAULT_DURATION_S, None
-    if args.world:
-        config, source = load_world_config(args.world), f"world file {args.world}"
-    elif args.kilombo:
-        imported = load_kilombo(args.kilombo)
-        config, source = imported.world, f"kilombo file {args.kilombo}"
-        duration = imported.duration_s if imported.duration_s is not None else duration
+    duration, source = None, None
+    if world:
+        config, source = load_world_config(world), f"world file {world}"
+    elif kilombo:
+        rules = PRESETS[preset][0] if preset is not None else "kilombo"
+        imported = load_kilombo(kilombo, rules=rules)
+        config, duration = imported.world, imported.duration_s
+        source = f"kilombo file {kilombo}"
     else:
         config = WorldConfig()
+    if preset is not None:
+        config = apply_preset(config, preset)
+    return config, duration, source
+
+
+def build_world_config(args: argparse.Namespace):
+    """The world and the trial's duration (s): a TOML or kilombo.json file under --preset,
+    then the options."""
+    from sim_backend.world.config import WorldConfig
+    from station.options import build_model
+
+    config, file_duration, source = base_world(args.world, args.kilombo, args.preset)
+    duration = file_duration if file_duration is not None else DEFAULT_DURATION_S
     if args.duration is not None:
         duration = args.duration
     data = config.model_dump()
     overrides = {
         "robots": args.robots,
         "seed": args.seed,
-        "motion.preset": args.preset,
         "light.field": args.field,
         "light.image_path": None if args.light_map is None else str(args.light_map),
         "comms.distance_noise_mm": args.distance_noise,

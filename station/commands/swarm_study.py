@@ -33,6 +33,7 @@ OPTIONS = {
     "preset": "--preset",
     "transmitters": "--transmitters",
     "classify": "--classify",
+    "count": "--count",
 }
 
 
@@ -51,11 +52,19 @@ def register(subparsers) -> None:
             "runs.parquet, samples.parquet, summary.csv, summary.md and figures/ under --out "
             "(made if missing; those files are replaced, others left alone), and each finished "
             "chunk of runs under --out/parts: the same command again computes only the chunks "
-            "missing (a folder of other settings is refused)."
+            "missing (a folder of other settings is refused). "
+            "With --world or --kilombo the study runs in that file's world (its robots, seed, "
+            "duration and, without --conditions, its noise and message success); an option "
+            "given on the command line wins over the file. --sensitivity reruns the study "
+            "switching one rule at a time between our rules and Kilombo's and writes "
+            "sensitivity.csv and sensitivity.md (each variant's chunks under "
+            "--out/variants/NAME/parts, resumed the same way)."
         ),
     )
     parser.add_argument("--out", required=True, type=Path, help="output folder")
-    parser.add_argument("--field", choices=["parabolic", "rastrigin"], default="parabolic")
+    parser.add_argument(
+        "--field", choices=["parabolic", "rastrigin"], default=None, help="default: parabolic"
+    )
     parser.add_argument(
         "--algorithms",
         default=None,
@@ -72,18 +81,41 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--conditions",
         type=conditions,
-        default="0:1.0,10:1.0,0:0.8,10:0.8",
-        help="comma-separated NOISE_MM:MSG_SUCCESS pairs (default: the four headline conditions)",
+        default=None,
+        help="comma-separated NOISE_MM:MSG_SUCCESS pairs (default: the four headline "
+        "conditions, or a world file's own)",
     )
-    parser.add_argument("--robots", type=integer(1, MAX_WORLD_ROBOTS), default=30)
+    parser.add_argument(
+        "--robots",
+        type=integer(1, MAX_WORLD_ROBOTS),
+        default=None,
+        help="default 30 (or the file's)",
+    )
     parser.add_argument(
         "--runs", type=positive_int, default=None, help="runs per algorithm and condition (100)"
     )
     parser.add_argument(
-        "--duration", type=positive_seconds, default=None, help="seconds (500 / 1500)"
+        "--duration",
+        type=positive_seconds,
+        default=None,
+        help="seconds (500 / 1500, or the file's)",
     )
-    parser.add_argument("--seed", type=seed, default=0)
-    parser.add_argument("--preset", choices=["thesis", "kilobot"], default="thesis")
+    parser.add_argument("--seed", type=seed, default=None, help="default 0 (or the file's)")
+    parser.add_argument(
+        "--preset",
+        choices=["thesis", "kilobot", "kilombo"],
+        default=None,
+        help="thesis (default) or kilobot: our rules; kilombo: Kilombo's rules",
+    )
+    parser.add_argument("--world", type=Path, default=None, help="world configuration (TOML)")
+    parser.add_argument(
+        "--kilombo", type=Path, default=None, help="import a kilombo.json as the world"
+    )
+    parser.add_argument(
+        "--sensitivity",
+        action="store_true",
+        help="switch one rule at a time to the other rule set's and tabulate the success rates",
+    )
     parser.add_argument(
         "--transmitters",
         choices=["all", "uid0"],
@@ -95,6 +127,12 @@ def register(subparsers) -> None:
         choices=["tick", "step"],
         default="tick",
         help="measurement classes every tick or once per step",
+    )
+    parser.add_argument(
+        "--count",
+        choices=["loops", "ticks"],
+        default="loops",
+        help="success counters advance once per loop (default) or by kilo_ticks elapsed",
     )
     parser.add_argument("--quick", action="store_true", help="smoke test: 4 runs of 40 s")
     add_executor_options(parser)
@@ -151,9 +189,13 @@ def parse_programs(paths: list[str]) -> tuple[str, ...]:
     return tuple(programs)
 
 
+HEADLINE = "0:1.0,10:1.0,0:0.8,10:0.8"
+
+
 def build_config(args: argparse.Namespace):
-    """The StudyConfig the options ask for."""
+    """The StudyConfig the options ask for: a world file's settings, then the options given."""
     from sim_backend.study.config import Condition, StudyConfig
+    from station.commands.sim import base_world
     from station.options import build_model
 
     programs = parse_programs(args.program)
@@ -161,30 +203,54 @@ def build_config(args: argparse.Namespace):
         algorithms = parse_algorithms(args.algorithms)
     else:
         algorithms = () if programs else parse_algorithms("pvm,cpvm,s-cpvm,cs-cpvm")
-
+    has_file = bool(args.world or args.kilombo)
+    world, file_duration, source = base_world(args.world, args.kilombo, args.preset)
     runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else 100)
-    duration = (
-        args.duration
-        if args.duration is not None
-        else (QUICK["duration_s"] if args.quick else None)
-    )
+    duration = args.duration
+    if duration is None:
+        duration = QUICK["duration_s"] if args.quick else file_duration
+    if args.conditions is not None or not has_file:
+        pairs = args.conditions if args.conditions is not None else conditions(HEADLINE)
+        study_conditions = tuple(
+            Condition(distance_noise=noise, msg_success=success) for noise, success in pairs
+        )
+    else:
+        study_conditions = (
+            Condition(
+                distance_noise=world.comms.distance_noise_mm, msg_success=world.comms.msg_success
+            ),
+        )
+    field = args.field
+    if field is None:
+        field = world.light.field if has_file else "parabolic"
+        if field not in ("parabolic", "rastrigin"):
+            raise StudyOptionError(
+                f"{args.world or args.kilombo}: light.field {field!r}: the study runs on the "
+                "parabolic or the rastrigin field (choose with --field)"
+            )
     values = dict(
         algorithms=algorithms,
         programs=programs,
-        conditions=tuple(
-            Condition(distance_noise=noise, msg_success=success)
-            for noise, success in args.conditions
-        ),
-        field=args.field,
-        robots=args.robots,
+        conditions=study_conditions,
+        field=field,
+        robots=args.robots if args.robots is not None else world.robots if has_file else 30,
         runs=runs,
         duration_s=duration,
-        seed=args.seed,
-        preset=args.preset,
+        seed=args.seed if args.seed is not None else world.seed if has_file else 0,
+        preset=None,
+        world=world,
         transmitters=args.transmitters,
         classify=args.classify,
+        count=args.count,
     )
-    return build_model(StudyConfig, values, options=OPTIONS)
+    # A value the file gave is named by its key after the file, not by an option not typed.
+    typed = {"robots": args.robots, "seed": args.seed, "duration_s": args.duration}
+    options = {
+        field: option
+        for field, option in OPTIONS.items()
+        if not (has_file and field in typed and typed[field] is None)
+    }
+    return build_model(StudyConfig, values, options=options, source=source)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -206,6 +272,8 @@ def run(args: argparse.Namespace) -> int:
     config = build_config(args)
     executor = make_executor(args)
     out = prepare_output_dir(args.out, "--out")
+    if args.sensitivity:
+        return run_sensitivity_table(config, out, executor)
     store = study_parts(out, config, RESULT_TABLES)
     with (
         executor,
@@ -233,6 +301,58 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"kilostation swarm-study: interrupted; kept {result.runs_finished} of "
             f"{result.runs_total} runs in {out} (summary and figures cover those)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    return 0
+
+
+def run_sensitivity_table(config, out, executor) -> int:
+    """The sensitivity table of ``config`` under ``out`` on ``executor``, rewritten as each
+    variant finishes; an interruption keeps the finished variants (and their chunks)."""
+    from tqdm import tqdm
+
+    from sim_backend.study.sensitivity import (
+        finished_sensitivity_ticks,
+        run_sensitivity,
+        total_sensitivity_ticks,
+        write_sensitivity,
+    )
+    from station.interrupts import EXIT_INTERRUPTED, StopRequest
+
+    head_start = finished_sensitivity_ticks(config, out)  # refuses other settings up front
+    with (
+        executor,
+        StopRequest("writing the variants finished so far") as stop,
+        tqdm(
+            total=total_sensitivity_ticks(config),
+            initial=head_start,
+            unit="robot-ticks",
+            unit_scale=True,
+            desc="swarm-study --sensitivity",
+            file=sys.stderr,
+            disable=None,
+        ) as bar,
+    ):
+        result = run_sensitivity(
+            config,
+            progress=bar.update,
+            finished=lambda partial: write_sensitivity(partial, config, out),
+            stop=stop,
+            executor=executor,
+            out=out,
+        )
+    if result is None:
+        print(
+            "kilostation swarm-study: interrupted before any variant finished; nothing written",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    written = write_sensitivity(result, config, out)
+    print(f"swarm-study: wrote {len(written)} files under {out} (sensitivity.md, sensitivity.csv)")
+    if not result.complete:
+        print(
+            f"kilostation swarm-study: interrupted; kept {len(result.results)} finished variants in {out}",
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED

@@ -166,6 +166,8 @@ STRUCTURED = {
 # Arguments that name a file the command reads, and what is in it.
 FILES = {
     (("pso-study",), "--config"): "study",
+    (("swarm-study",), "--world"): "world",
+    (("swarm-study",), "--kilombo"): "kilombo",
     (("sim", "run"), "--world"): "world",
     (("sim", "run"), "--kilombo"): "kilombo",
     (("sim", "run"), "--light-map"): "image",
@@ -573,6 +575,8 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
         return [*argv, "--camera", str(root / "no-cam")], "--out"
     if name == "--light-map":
         argv += ["--field", "image"]
+    if command == ("swarm-study",):  # the kilombo file's 2 s hold fewer ticks than 101 samples
+        argv += ["--duration", "10"]
     return argv, "--out"
 
 

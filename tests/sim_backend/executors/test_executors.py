@@ -56,6 +56,18 @@ def test_the_same_study_through_processes_and_ray_gives_identical_rows(in_proces
         assert sum(reports) == total_robot_ticks(SMALL), executor.name  # summed over workers
 
 
+def test_a_study_under_kilombos_rules_through_processes_and_parts_gives_its_rows(tmp_path):
+    study = SMALL.model_copy(update={"preset": "kilombo"})
+    reference = run_study(study)
+    store = PartStore.open(tmp_path, study.model_dump(mode="json"), RESULT_TABLES)
+    with LocalExecutor(workers=2) as executor:
+        result = run_study(study, executor=executor, store=store)
+    assert result.complete and len(list(tmp_path.glob("*.runs.parquet"))) == 6
+    assert_frame_equal(result.runs, reference.runs)
+    assert_frame_equal(result.samples, reference.samples)
+    assert not reference.runs.equals(run_study(SMALL).runs)  # the rules are not ours
+
+
 def test_the_particle_study_through_ray_gives_identical_rows(ray_cluster):
     config = ParticleStudy(functions=("rastrigin",), runs=7, iterations=10, chunk_runs=3)
     with RayExecutor() as executor:

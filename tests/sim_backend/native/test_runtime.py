@@ -13,6 +13,7 @@ import pytest
 
 from sim_backend.native import NativeBuildError, NativeController, build_library
 from sim_backend.world.config import CommsConfig, WorldConfig
+from sim_backend.world.errors import WorldRunError
 from sim_backend.world.world import World
 from tests.sim_backend.native.helpers import program, robots, sensing
 
@@ -87,7 +88,7 @@ def test_messages_go_out_at_each_robots_slot_and_arrive_with_their_distance():
     world, controller = chat_world()
     world.run(50)
     out = lines_by_robot(controller)
-    period = world.config.comms.period_ticks
+    period = world.rules.period_ticks
     for i in range(2):
         phase = int(world.phase[0, i])
         slots = [t for t in range(1, 50) if (t - phase) % period == 0]
@@ -96,6 +97,30 @@ def test_messages_go_out_at_each_robots_slot_and_arrive_with_their_distance():
         ]
         heard = [line for line in out[(0, 1 - i)] if line.startswith("heard")]
         assert heard == [f"heard {i} type 7 crc 1 at 50 mm"] * len(slots)
+
+
+def test_a_c_program_keeps_kilombos_message_slots_and_refuses_its_timed_steps():
+    """Kilombo's rules reach C programs through the shared kernels (15-tick slots here); its
+    several loops per kilo_tick do not, and attaching a C program to them is refused."""
+    comms = CommsConfig(distance_noise_mm=0, msg_success=1)
+    config = WorldConfig(robots=2, seed=3, rules="kilombo", time_step_s="tick", comms=comms)
+    poses = np.array([[0.0, 0.0, 0.0], [50.0, 0.0, 0.0]])
+    world = World(config, runs=1, poses=poses)
+    controller = NativeController(program("chat.c"), {"BAD_CRC": 0})
+    world.attach(controller)
+    world.run(50)
+    out = lines_by_robot(controller)
+    assert world.rules.period_ticks == 15
+    for i in range(2):
+        phase = int(world.phase[0, i])
+        slots = [t for t in range(1, 50) if (t - phase) % 15 == 0]
+        assert [line for line in out[(0, i)] if line.startswith("sent")] == [
+            f"sent {k + 1} at {t}" for k, t in enumerate(slots)
+        ]
+        assert len([line for line in out[(0, 1 - i)] if line.startswith("heard")]) == len(slots)
+    timed = World(config.model_copy(update={"time_step_s": None}), runs=1, poses=poses)
+    with pytest.raises(WorldRunError, match="time_step_s = 0.02"):
+        timed.attach(NativeController(program("chat.c"), {"BAD_CRC": 0}))
 
 
 def test_a_message_with_a_bad_crc_is_never_sent_or_heard():

@@ -6,8 +6,10 @@ import pytest
 from pandas.testing import assert_frame_equal
 
 from sim_backend.executors.ray_cluster import RayExecutor
+from sim_backend.study.runner import world_config
 from sim_backend.sweep.runner import run_sweep
 from sim_backend.sweep.spec import SweepSpecError, load_sweep, parse_sweep
+from sim_backend.world.rules import resolve_rules
 from station.cli import main
 
 GRID = """
@@ -77,6 +79,7 @@ def test_a_list_of_points_over_a_category_draws_it_on_its_own_axis(tmp_path):
         ("[grid]\nrobots = [5, 0]\n", "point 2 (robots=0): robots: Input should be greater"),
         ("[grid]\nworld.comms.radius = [5]\n", "unknown parameter 'world.comms.radius'"),
         ("[sweep]\nrobots = [5]\n", "unknown table(s) sweep (use study, grid or points)"),
+        ('[grid]\nworld.rules = ["kilombo"]\n', "'world.rules' is set by the preset"),
     ],
 )
 def test_a_wrong_sweep_file_is_one_line_naming_file_and_key(tmp_path, capsys, text, message):
@@ -102,3 +105,25 @@ def test_world_paths_reach_the_points_world():
     assert sweep.swept == ("arena_width_mm",)
     with pytest.raises(SweepSpecError, match="period_ticks: Input should be greater"):
         parse_sweep({"grid": {"world.comms.period_ticks": [0]}}, "inline")
+
+
+def test_a_sweep_over_the_rule_sets_and_one_rule_reaches_each_points_world():
+    sweep = parse_sweep(
+        {
+            "study": {"count": "ticks", "msg_success": 0.9},
+            "grid": {"preset": ["thesis", "kilombo"], "world.contacts.model": ["station"]},
+        },
+        "inline",
+    )
+    rules = []
+    for point in sweep.points:
+        study = point.study
+        assert study.count == "ticks"
+        rules.append(resolve_rules(world_config(study, study.conditions[0])))
+    assert [(r.time_step_s, r.walls, r.period_ticks) for r in rules] == [
+        (None, True, 16),
+        (0.02, False, 15),
+    ]
+    assert {r.contacts for r in rules} == {
+        "station"
+    }  # a rule set on its own wins over the preset's
