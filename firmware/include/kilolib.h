@@ -1,7 +1,8 @@
 /*
  * kilolib.h: the public API of kilolib, the Kilobot robot library, as this project uses it.
  *
- * Written from kilolib's documented API (kilobotics.com), for two purposes:
+ * Written from kilolib's documented API (kilobotics.com) and checked against kilolib's own
+ * kilolib.h (the same names, types and callback signatures), for two purposes:
  *  - `make -C firmware check` compile-checks every program for the ATmega328P against it,
  *    without a kilolib checkout;
  *  - the host runtime (sim_backend/native) implements exactly these names, so a program
@@ -18,7 +19,9 @@
 extern "C" {
 #endif
 
-/* LED colour: 2 bits per channel (0 off .. 3 full), red in the low bits. */
+/* LED colour: 2 bits per channel (0 off .. 3 full), red in the low bits. kilolib's own RGB has
+ * no outer parentheses, so use RGB(...) only as a whole argument or initialiser, never as an
+ * operand (with kilolib's, RGB(1, 0, 0) == c compares only the blue term with c). */
 #define RGB(r, g, b) ((uint8_t)(((r) & 3) | (((g) & 3) << 2) | (((b) & 3) << 4)))
 /* kilo_ticks per second (the hardware runs at about 30.5). */
 #define TICKS_PER_SEC 31
@@ -70,9 +73,8 @@ extern uint8_t kilo_turn_left;
 extern uint8_t kilo_turn_right;
 extern uint8_t kilo_straight_left;
 extern uint8_t kilo_straight_right;
-/* The distance calibration tables (14 readings each, entry i stands for 5*i mm). */
-extern uint16_t kilo_irhigh[14];
-extern uint16_t kilo_irlow[14];
+/* kilolib.c also keeps the EEPROM's distance calibration tables (kilo_irhigh, kilo_irlow) as
+ * globals, but kilolib.h does not declare them: programs use estimate_distance() instead. */
 
 extern message_rx_t kilo_message_rx;
 extern message_tx_t kilo_message_tx;
