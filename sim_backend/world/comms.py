@@ -20,6 +20,7 @@ import numba
 import numpy as np
 
 from ohc_protocol.crc import CRC_TABLE, INITIAL_VALUE
+from sim_backend.world.grid import row_span
 from sim_backend.world.packing import (
     I_DELIVERY,
     I_DISTANCE,
@@ -138,17 +139,16 @@ def deliver_messages(msg_tick, r, x, y, next_slot, offers, out_msg, out_type, wp
             cx = c % cols
             cy = c // cols
             for ny in range(max(cy - 1, 0), min(cy + 2, rows)):
-                for nx in range(max(cx - 1, 0), min(cx + 2, cols)):
-                    nc = ny * cols + nx
-                    for k in range(start[nc], start[nc + 1]):
-                        i = order[k]
-                        if i == j:
-                            continue
-                        dx = x[i] - x[j]
-                        dy = y[i] - y[j]
-                        d2 = dx * dx + dy * dy
-                        if d2 < r2:
-                            _receive(j, i, math.sqrt(d2), r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc)  # fmt: skip
+                first, end = row_span(start, cols, ny, cx)
+                for k in range(first, end):
+                    i = order[k]
+                    if i == j:
+                        continue
+                    dx = x[i] - x[j]
+                    dy = y[i] - y[j]
+                    d2 = dx * dx + dy * dy
+                    if d2 < r2:
+                        _receive(j, i, math.sqrt(d2), r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc)  # fmt: skip
         else:
             for i in range(n):
                 if i == j:

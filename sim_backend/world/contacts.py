@@ -15,6 +15,8 @@ import math
 
 import numba
 
+from sim_backend.world.grid import row_span
+
 OVERLAP_TOLERANCE_MM = 1e-3
 # Pairs are pushed apart by a little more than their overlap (leaving a gap of a fifth of
 # it, under 0.1 mm), which makes jams of several robots settle in far fewer passes.
@@ -134,16 +136,15 @@ def resolve_contacts(x, y, flags, diameter, push, half_w, half_h, passes, use_gr
                 cx = c % cols
                 cy = c // cols
                 for ny in range(max(cy - 1, 0), min(cy + 2, rows)):
-                    for nx in range(max(cx - 1, 0), min(cx + 2, cols)):
-                        nc = ny * cols + nx
-                        for k in range(start[nc], start[nc + 1]):
-                            j = order[k]
-                            if j == i or (flags[j] & ACTIVE and j < i):
-                                continue
-                            worst = max(
-                                worst,
-                                _separate(i, j, x, y, flags, diameter, push, half_w, half_h, walls),
-                            )
+                    first, end = row_span(start, cols, ny, cx)
+                    for k in range(first, end):
+                        j = order[k]
+                        if j == i or (flags[j] & ACTIVE and j < i):
+                            continue
+                        worst = max(
+                            worst,
+                            _separate(i, j, x, y, flags, diameter, push, half_w, half_h, walls),
+                        )
             else:
                 a = cell_of[i]
                 for b in range(a + 1, n):
@@ -202,12 +203,11 @@ def push_pairs(x, y, motors, diameter, push, half_w, half_h, walls, use_grid, co
             cx = c % cols
             cy = c // cols
             for ny in range(max(cy - 1, 0), min(cy + 2, rows)):
-                for nx in range(max(cx - 1, 0), min(cx + 2, cols)):
-                    nc = ny * cols + nx
-                    for k in range(start[nc], start[nc + 1]):
-                        j = order[k]
-                        if j > i:
-                            _push_pair(i, j, x, y, motors, diameter, push)
+                first, end = row_span(start, cols, ny, cx)
+                for k in range(first, end):
+                    j = order[k]
+                    if j > i:
+                        _push_pair(i, j, x, y, motors, diameter, push)
     else:
         for i in range(n):
             xi = x[i]

@@ -1,6 +1,6 @@
 """The compiled per-step kernels of the world: sense (light, messages), then act (motion, contacts).
 
-A step of run r: ``sense_run`` builds the spatial grid from the poses at the start of the
+A step of run r: ``sense_run`` brings the spatial grid up to the poses at the start of the
 step, reads every robot's light sensor and delivers the messages whose slot the message
 tick reaches; the controller runs its loop once; ``act_run`` moves every robot by its motor
 values and resolves contacts (and walls). A step is one kilo_tick under our rules, and its
@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 from sim_backend.world.ccall import call_c
 from sim_backend.world.comms import deliver_messages
 from sim_backend.world.contacts import push_pairs, resolve_contacts
-from sim_backend.world.grid import build_grid
+from sim_backend.world.grid import refresh_grid
 from sim_backend.world.light import CALLABLE, field_at, quantise
 from sim_backend.world.motion import advance_pose, advance_pose_kilombo
 from sim_backend.world.packing import (
@@ -108,7 +108,7 @@ def sense_run(
     n = xr.size
     use_grid = ip[I_USE_GRID] != 0
     if use_grid:
-        build_grid(
+        refresh_grid(
             xr,
             yr,
             wp[W_HALF_W],

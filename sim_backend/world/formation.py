@@ -14,7 +14,7 @@ import numpy as np
 from sim_backend.world.config import ArenaConfig, FormationConfig
 from sim_backend.world.contacts import max_overlap, resolve_contacts
 from sim_backend.world.errors import FormationError
-from sim_backend.world.grid import GridShape, build_grid
+from sim_backend.world.grid import GridShape, build_grid, row_span, start_entries
 
 MAX_REDRAWS = 2000
 
@@ -30,13 +30,12 @@ def _overlaps_earlier(x, y, diameter, half_w, half_h, cell, cols, rows, cell_of,
         c = cell_of[i]
         cx, cy = c % cols, c // cols
         for ny in range(max(cy - 1, 0), min(cy + 2, rows)):
-            for nx in range(max(cx - 1, 0), min(cx + 2, cols)):
-                nc = ny * cols + nx
-                for k in range(start[nc], start[nc + 1]):
-                    j = order[k]
-                    if j < i and (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2 < d2:
-                        out[i] = True
-                        any_hit = True
+            first, end = row_span(start, cols, ny, cx)
+            for k in range(first, end):
+                j = order[k]
+                if j < i and (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2 < d2:
+                    out[i] = True
+                    any_hit = True
     return any_hit
 
 
@@ -53,7 +52,7 @@ def random_positions(
     x = rng.uniform(-half_w, half_w, robots)
     y = rng.uniform(-half_h, half_h, robots)
     cell_of = np.empty(robots, np.int64)
-    start = np.empty(shape.cols * shape.rows + 1, np.int64)
+    start = np.empty(start_entries(shape.cols * shape.rows), np.int64)
     order = np.empty(robots, np.int64)
     hit = np.empty(robots, np.bool_)
     for _ in range(MAX_REDRAWS):
@@ -108,7 +107,7 @@ def settle_positions(
     moving = np.ones(robots, np.int8)
     shape = GridShape.for_arena(arena.width_mm, arena.height_mm, diameter * 1.5)
     cell_of = np.empty(robots, np.int64)
-    start = np.empty(shape.cols * shape.rows + 1, np.int64)
+    start = np.empty(start_entries(shape.cols * shape.rows), np.int64)
     order = np.empty(robots, np.int64)
     half_w, half_h = arena.width_mm / 2, arena.height_mm / 2
     for _ in range(500):

@@ -36,7 +36,7 @@ from sim_backend.world.comms import MEASURED_RANGE_MM
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from sim_backend.world.errors import WorldRunError
 from sim_backend.world.formation import check_poses, initial_poses
-from sim_backend.world.grid import ALL_PAIRS_BELOW, GridShape
+from sim_backend.world.grid import ALL_PAIRS_BELOW, GridShape, start_entries
 from sim_backend.world.light import CALLABLE, LightField, image_field
 from sim_backend.world.motion import sample_profiles
 from sim_backend.world.rng import kernel_states, setup_generator
@@ -152,7 +152,7 @@ class World:
         use_grid = n >= ALL_PAIRS_BELOW
         cells = shape.cols * shape.rows if use_grid else 0
         self.cell_of = np.zeros((runs, n), np.int64)
-        self.start = np.zeros((runs, cells + 1), np.int64)
+        self.start = np.zeros((runs, start_entries(cells)), np.int64)
         self.order = np.broadcast_to(np.arange(n, dtype=np.int64), (runs, n)).copy()
         self.light = np.full((runs, n), -1, np.int16)  # -1: nothing read yet (as kilolib)
         self.inbox_count = np.zeros((runs, n), np.int16)
