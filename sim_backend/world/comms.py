@@ -21,6 +21,7 @@ import numpy as np
 
 from ohc_protocol.crc import CRC_TABLE, INITIAL_VALUE
 from sim_backend.world.grid import row_span
+from sim_backend.world.jit import NO_REFCOUNT
 from sim_backend.world.packing import (
     I_DELIVERY,
     I_DISTANCE,
@@ -118,7 +119,7 @@ def _receive(j, i, d, r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox
     inbox_count[i] = k + 1
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**NO_REFCOUNT)
 def deliver_messages(msg_tick, r, x, y, next_slot, offers, out_msg, out_type, wp, ip, rng, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, use_grid, cols, rows, cell_of, start, order):  # fmt: skip
     """Fill run r's inboxes with the messages of robots whose slot ``msg_tick`` reaches."""
     n = x.size

@@ -16,6 +16,7 @@ import math
 import numba
 
 from sim_backend.world.grid import row_span
+from sim_backend.world.jit import NO_REFCOUNT
 
 OVERLAP_TOLERANCE_MM = 1e-3
 # Pairs are pushed apart by a little more than their overlap (leaving a gap of a fifth of
@@ -107,7 +108,7 @@ def _next_pass(flags):
         flags[i] = f
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**NO_REFCOUNT)
 def resolve_contacts(x, y, flags, diameter, push, half_w, half_h, passes, use_grid, cols, rows, cell_of, start, order, walls=True):  # fmt: skip
     """Resolve overlaps (and walls, if any) in place, pass after pass until none is left.
 
@@ -190,7 +191,7 @@ def _push_pair(i, j, x, y, motors, diameter, push):
     y[j] += pj * uy
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**NO_REFCOUNT)
 def push_pairs(x, y, motors, diameter, push, half_w, half_h, walls, use_grid, cols, rows, cell_of, start, order):  # fmt: skip
     """Kilombo's collision rule, in place: every pair once (i before j), then the walls.
 

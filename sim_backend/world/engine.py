@@ -32,6 +32,7 @@ from sim_backend.world.ccall import call_c
 from sim_backend.world.comms import deliver_messages
 from sim_backend.world.contacts import push_pairs, resolve_contacts
 from sim_backend.world.grid import refresh_grid
+from sim_backend.world.jit import NO_REFCOUNT
 from sim_backend.world.light import CALLABLE, field_at, quantise
 from sim_backend.world.motion import advance_pose, advance_pose_kilombo
 from sim_backend.world.packing import (
@@ -75,7 +76,7 @@ def message_tick(step, wp, ip):
     return tick_of(step - 1, wp[W_TICKS_PER_STEP], True)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**NO_REFCOUNT)
 def sense_run(
     r,
     msg_tick,
@@ -142,7 +143,7 @@ def sense_run(
     )  # fmt: skip
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**NO_REFCOUNT)
 def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order):
     """Run r at the end of a step: move every robot by its motors, then contacts and walls."""
     n = x.shape[1]

@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from sim_backend.world.errors import FieldError
+from sim_backend.world.jit import NO_REFCOUNT
 from vision_tracker.layout import ARENA_HEIGHT_MM, ARENA_WIDTH_MM
 
 LIGHT_MAX = 1023
@@ -103,7 +104,7 @@ def image_field(
     return LightField(kind="image", image=np.ascontiguousarray(data * scale), arena_mm=arena_mm)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**NO_REFCOUNT)
 def field_at(code, image, width, height, x, y):
     """The field value at one point; ``code`` selects parabolic, Rastrigin or image."""
     if code == PARABOLIC:

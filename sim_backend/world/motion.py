@@ -22,6 +22,7 @@ import numba
 import numpy as np
 
 from sim_backend.world.config import TICKS_PER_SECOND, MotionConfig
+from sim_backend.world.jit import NO_REFCOUNT
 from sim_backend.world.rules import Rules
 
 BAND_LOW, BAND_HIGH = 0.5, 2.0
@@ -170,7 +171,7 @@ def _rotate(c, s, angle):
     return c * ca - s * sa, s * ca + c * sa
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**NO_REFCOUNT)
 def advance_pose(x, y, th, c, s, left, right, prof, r, i, pivot_radius, cos_leg, sin_leg):
     """Robot i of run r after one tick with motors (left, right).
 
@@ -216,7 +217,7 @@ def kilombo_effect(value, offset, gain):
     return e
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**NO_REFCOUNT)
 def advance_pose_kilombo(x, y, th, c, s, left, right, prof, r, i, pivot_radius, cos_leg, sin_leg):
     """Robot i of run r after one step under Kilombo's rule; returns (x, y, th, c, s, moving).
 
