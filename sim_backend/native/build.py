@@ -34,7 +34,7 @@ PRELUDE = HOST_INCLUDE / "kilo_host_prelude.h"
 CACHE_ENV = "KILOSTATION_NATIVE_CACHE"
 ROBOT_SECTION = "kilo_robot"
 ABI_VERSION = 1
-COMPILE_FLAGS = ("-std=gnu11", "-O2", "-fPIC", "-fno-common", "-fvisibility=hidden")
+COMPILE_FLAGS = ("-std=gnu11", "-O3", "-fno-plt", "-fPIC", "-fno-common", "-fvisibility=hidden")
 HOST_DEFINES = ("-DSIMULATOR", "-DKILO_HOST")
 RUNTIME_SOURCES = ("robot.c", "driver.c", "crc.c", "json.c")
 _IDENTIFIER = re.compile(r"^[A-Za-z_]\w*$")
