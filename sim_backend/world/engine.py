@@ -77,78 +77,58 @@ def message_tick(step, wp, ip):
 
 
 @numba.njit(**NO_REFCOUNT)
-def sense_run(
-    r,
-    msg_tick,
-    x,
-    y,
-    th,
-    ct,
-    st,
-    light_true,
-    image,
-    wp,
-    ip,
-    rng,
-    next_slot,
-    offers,
-    out_msg,
-    out_type,
-    light,
-    inbox_count,
-    inbox_data,
-    inbox_type,
-    inbox_dist,
-    inbox_crc,
-    cell_of,
-    start,
-    order,
-):
-    """Run r at the start of a step: grid, light readings, message deliveries."""
-    xr, yr = x[r], y[r]
-    n = xr.size
-    use_grid = ip[I_USE_GRID] != 0
-    if use_grid:
+def grid_run(r, x, y, wp, ip, cell_of, start, order):
+    """Run r's spatial grid brought up to its poses (when the world uses one)."""
+    if ip[I_USE_GRID] != 0:
         refresh_grid(
-            xr,
-            yr,
-            wp[W_HALF_W],
-            wp[W_HALF_H],
-            wp[W_CELL],
-            ip[I_COLS],
-            ip[I_ROWS],
-            cell_of[r],
-            start[r],
-            order[r],
-        )
+            x[r], y[r], wp[W_HALF_W], wp[W_HALF_H], wp[W_CELL], ip[I_COLS], ip[I_ROWS],
+            cell_of[r], start[r], order[r],
+        )  # fmt: skip
+
+
+@numba.njit(**NO_REFCOUNT)
+def light_run(r, x, y, ct, st, light_true, image, wp, ip, rng, light):
+    """Every robot's light reading of run r (get_ambientlight()), noise included."""
     code = ip[I_FIELD]
     width = 2.0 * wp[W_HALF_W]
     height = 2.0 * wp[W_HALF_H]
     off = wp[W_SENSOR_OFFSET]
     noise = wp[W_LIGHT_NOISE]
-    for i in range(n):
+    for i in range(x.shape[1]):
         if code == CALLABLE:
             value = light_true[r, i]
         else:
-            sx = xr[i] + off * ct[r, i]
-            sy = yr[i] + off * st[r, i]
+            sx = x[r, i] + off * ct[r, i]
+            sy = y[r, i] + off * st[r, i]
             value = field_at(code, image, width, height, sx, sy)
         if noise > 0.0:
             value += noise * normal(rng, r)
         light[r, i] = quantise(value)
+
+
+@numba.njit(**NO_REFCOUNT)
+def messages_run(r, msg_tick, x, y, wp, ip, rng, next_slot, offers, out_msg, out_type, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
+    """Run r's message deliveries of the step whose message tick is ``msg_tick``."""
     deliver_messages(
-        msg_tick, r, xr, yr, next_slot[r], offers[r], out_msg[r], out_type[r], wp, ip, rng,
+        msg_tick, r, x[r], y[r], next_slot[r], offers[r], out_msg[r], out_type[r], wp, ip, rng,
         inbox_count[r], inbox_data[r], inbox_type[r], inbox_dist[r], inbox_crc[r],
-        use_grid, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r], order[r],
+        ip[I_USE_GRID] != 0, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r], order[r],
     )  # fmt: skip
 
 
 @numba.njit(**NO_REFCOUNT)
-def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order):
-    """Run r at the end of a step: move every robot by its motors, then contacts and walls."""
-    n = x.shape[1]
+def sense_run(r, msg_tick, x, y, th, ct, st, light_true, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
+    """Run r at the start of a step: grid, light readings, message deliveries."""
+    grid_run(r, x, y, wp, ip, cell_of, start, order)
+    light_run(r, x, y, ct, st, light_true, image, wp, ip, rng, light)
+    messages_run(r, msg_tick, x, y, wp, ip, rng, next_slot, offers, out_msg, out_type, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+
+
+@numba.njit(**NO_REFCOUNT)
+def motion_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving):
+    """Every robot of run r moved by its motors (headings kept in (-pi, pi])."""
     kilombo_motors = ip[I_MOTORS] == KILOMBO
-    for i in range(n):
+    for i in range(x.shape[1]):
         if kilombo_motors:
             nx, ny, nth, nc, ns, mv = advance_pose_kilombo(
                 x[r, i], y[r, i], th[r, i], ct[r, i], st[r, i], motors[r, i, 0], motors[r, i, 1],
@@ -165,6 +145,11 @@ def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, star
             nth += TWO_PI
         x[r, i], y[r, i], th[r, i], ct[r, i], st[r, i] = nx, ny, nth, nc, ns
         moving[r, i] = 1 if mv else 0
+
+
+@numba.njit(**NO_REFCOUNT)
+def contacts_run(r, x, y, motors, wp, ip, moving, cell_of, start, order):
+    """Run r's body contacts and walls after the motion, by the world's contact rule."""
     walls = ip[I_WALLS] != 0
     if ip[I_CONTACTS] == KILOMBO:
         push_pairs(
@@ -177,6 +162,13 @@ def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, star
             ip[I_PASSES], ip[I_USE_GRID] != 0, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r],
             order[r], walls,
         )  # fmt: skip
+
+
+@numba.njit(**NO_REFCOUNT)
+def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order):
+    """Run r at the end of a step: move every robot by its motors, then contacts and walls."""
+    motion_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving)
+    contacts_run(r, x, y, motors, wp, ip, moving, cell_of, start, order)
 
 
 @numba.njit(cache=True, error_model="numpy")

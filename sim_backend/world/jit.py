@@ -10,5 +10,4 @@ without them; numba then refuses any allocation in that function at compile time
 
 from __future__ import annotations
 
-
 NO_REFCOUNT = {"cache": True, "error_model": "numpy", "_nrt": False}
