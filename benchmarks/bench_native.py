@@ -5,12 +5,13 @@ runtime (sim_backend/native) and by the vectorised Python controller (a figure t
 a test). Cases: the thesis study batched (100 runs x 30 robots, all threads), one run of
 1,000 robots (the thesis's density), and one run of 100 robots on one thread, the size of
 Kilombo's published-class figure (9.3 M robot-steps/s, single thread, in
-spec/swarm-algorithms.md). Builds and compilation happen before timing. Then the breakdown
-of the 100-robot case: where a robot-tick's CPU time goes, phase by phase of the compiled
-step loop (see ``timed_steps``), and the C phase of the minimal program firmware/hello.c
-in the same world (the runtime's own share: image swaps, deliveries, outputs). Ends with one
-JSON line per case; the 100-robot line carries the breakdown. ``--quick`` runs short
-versions.
+spec/swarm-algorithms.md). Builds and compilation happen before timing; each figure is the
+best of three runs, and the one-thread case also gives its rate of process CPU time. Then
+the breakdown of the 100-robot case: where a robot-tick's CPU time goes, phase by phase of
+the compiled step loop (see ``timed_steps``), and the C phase of the minimal program
+firmware/hello.c in the same world (the runtime's own share: image swaps, deliveries,
+outputs). Ends with one JSON line per case; the 100-robot line carries the breakdown.
+``--quick`` runs short versions.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from sim_backend.world.world import World
 THESIS_ARENA = (1113.0, 889.0)
 THESIS_ROBOTS = 30
 KILOMBO_100_ROBOTS = 9.3e6
+REPEATS = 3
 PHASES = ("grid", "light", "messages", "C program", "motion", "contacts")
 
 
@@ -52,16 +54,22 @@ def world_config(robots: int) -> WorldConfig:
     )
 
 
-def rate(make_controller, robots: int, runs: int, ticks: int) -> float:
-    """Robot-ticks per second of ``ticks`` ticks, after a warm-up run that builds and compiles."""
+def rate(make_controller, robots: int, runs: int, ticks: int) -> tuple[float, float]:
+    """Robot-ticks per second of ``ticks`` ticks, of wall and of process CPU time, each the
+    best of ``REPEATS`` fresh worlds (the machine is shared), after a warm-up run that
+    builds and compiles."""
     warm = World(world_config(robots), runs=min(runs, 2))
     warm.attach(make_controller())
     warm.run(5)
-    world = World(world_config(robots), runs=runs)
-    world.attach(make_controller())
-    start = time.perf_counter()
-    world.run(ticks)
-    return robots * runs * ticks / (time.perf_counter() - start)
+    wall, cpu = [], []
+    for _ in range(REPEATS):
+        world = World(world_config(robots), runs=runs)
+        world.attach(make_controller())
+        start, start_cpu = time.perf_counter(), time.process_time()
+        world.run(ticks)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return robots * runs * ticks / min(wall), robots * runs * ticks / min(cpu)
 
 
 @intrinsic
@@ -160,28 +168,34 @@ def main() -> None:
     lines = []
     for name, robots, runs, ticks, case_threads in cases:
         numba.set_num_threads(case_threads)
-        native = rate(lambda: native_pvm_controller(algorithm="cs-cpvm"), robots, runs, ticks)
-        vectorised = rate(
+        native, native_cpu = rate(
+            lambda: native_pvm_controller(algorithm="cs-cpvm"), robots, runs, ticks
+        )
+        vectorised, vectorised_cpu = rate(
             lambda: PVMController(PVMConfig(algorithm="cs-cpvm")), robots, runs, ticks
         )
-        print(
-            f"{name:24s} {robots:5d} robots x {runs:3d} runs, {case_threads} thread(s): "
-            f"native {native / 1e6:6.2f} M, vectorised {vectorised / 1e6:6.2f} M robot-ticks/s"
-        )
-        lines.append(
-            {
-                "bench": name,
-                "robots": robots,
-                "runs": runs,
-                "threads": case_threads,
-                "native_robot_ticks_per_s": round(native),
-                "vectorised_robot_ticks_per_s": round(vectorised),
-            }
-        )
-    anchor = lines[-1]["native_robot_ticks_per_s"]
+        line = {
+            "bench": name,
+            "robots": robots,
+            "runs": runs,
+            "threads": case_threads,
+            "native_robot_ticks_per_s": round(native),
+            "vectorised_robot_ticks_per_s": round(vectorised),
+        }
+        text = f"native {native / 1e6:6.2f} M, vectorised {vectorised / 1e6:6.2f} M robot-ticks/s"
+        if case_threads == 1:  # one thread: CPU time is the core's work, whatever the load
+            line["native_robot_ticks_per_cpu_s"] = round(native_cpu)
+            line["vectorised_robot_ticks_per_cpu_s"] = round(vectorised_cpu)
+            text += f" (of CPU time: {native_cpu / 1e6:.2f} M, {vectorised_cpu / 1e6:.2f} M)"
+        print(f"{name:24s} {robots:5d} robots x {runs:3d} runs, {case_threads} thread(s): {text}")
+        lines.append(line)
+    anchor, anchor_cpu = (
+        lines[-1][k] for k in ("native_robot_ticks_per_s", "native_robot_ticks_per_cpu_s")
+    )
     print(
         f"Kilombo's figure at 100 robots on one thread: {KILOMBO_100_ROBOTS / 1e6:.1f} M "
-        f"robot-steps/s; native here {anchor / 1e6:.2f} M ({anchor / KILOMBO_100_ROBOTS:.0%})"
+        f"robot-steps/s; native here {anchor / 1e6:.2f} M ({anchor / KILOMBO_100_ROBOTS:.0%}), "
+        f"of CPU time {anchor_cpu / 1e6:.2f} M ({anchor_cpu / KILOMBO_100_ROBOTS:.0%})"
     )
     figures = breakdown(100, cases[-1][3])
     numba.set_num_threads(threads)
