@@ -31,6 +31,7 @@ bench: $(STAMP)
 # elsewhere, drop the caches so every kernel is compiled afresh.
 clean-kernels:
 	find station ohc_protocol vision_tracker sim_backend calibration -name '*.nbi' -delete -o -name '*.nbc' -delete
+	rm -rf "$${KILOSTATION_KERNEL_CACHE:-$${XDG_CACHE_HOME:-$$HOME/.cache}/kilostation/kernels}"
 
 clean: clean-kernels
 	rm -rf $(VENV) demo-output
