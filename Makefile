@@ -21,14 +21,15 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
+# The suite on every core (pytest-xdist), each test file on one worker (its fixtures shared).
 test: lint
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
-# numba caches a compiled kernel by its own file only: after editing a kernel's helpers
-# elsewhere, drop the caches so every kernel is compiled afresh.
+# Drop every compiled kernel (they are cached per version of sim_backend's sources, and
+# next to the sources where the cache folder cannot be written).
 clean-kernels:
 	find station ohc_protocol vision_tracker sim_backend calibration -name '*.nbi' -delete -o -name '*.nbc' -delete
 	rm -rf "$${KILOSTATION_KERNEL_CACHE:-$${XDG_CACHE_HOME:-$$HOME/.cache}/kilostation/kernels}"

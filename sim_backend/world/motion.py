@@ -171,6 +171,18 @@ def _rotate(c, s, angle):
     return c * ca - s * sa, s * ca + c * sa
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _pivot(x, y, th, c, s, dth, lx, ly, pivot_radius):
+    """The pose after turning by ``dth`` about the leg at ``pivot_radius`` along the unit
+    vector (lx, ly) from the centre; returns (x, y, th, c, s, moving=True)."""
+    px = x + pivot_radius * lx
+    py = y + pivot_radius * ly
+    cd, sd = math.cos(dth), math.sin(dth)
+    dx, dy = x - px, y - py
+    nc, ns = c * cd - s * sd, s * cd + c * sd
+    return px + cd * dx - sd * dy, py + sd * dx + cd * dy, th + dth, nc, ns, True
+
+
 @numba.njit(**NO_REFCOUNT)
 def advance_pose(x, y, th, c, s, left, right, prof, r, i, pivot_radius, cos_leg, sin_leg):
     """Robot i of run r after one tick with motors (left, right).
@@ -198,12 +210,7 @@ def advance_pose(x, y, th, c, s, left, right, prof, r, i, pivot_radius, cos_leg,
         lx, ly = c * cos_leg + s * sin_leg, s * cos_leg - c * sin_leg  # the right rear leg
     else:
         return x, y, th, c, s, False
-    px = x + pivot_radius * lx
-    py = y + pivot_radius * ly
-    cd, sd = math.cos(dth), math.sin(dth)
-    dx, dy = x - px, y - py
-    nc, ns = c * cd - s * sd, s * cd + c * sd
-    return px + cd * dx - sd * dy, py + sd * dx + cd * dy, th + dth, nc, ns, True
+    return _pivot(x, y, th, c, s, dth, lx, ly, pivot_radius)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -236,9 +243,4 @@ def advance_pose_kilombo(x, y, th, c, s, left, right, prof, r, i, pivot_radius, 
         lx, ly = c * cos_leg - s * sin_leg, s * cos_leg + c * sin_leg  # the left rear leg
     else:
         return x, y, th, c, s, False
-    px = x + pivot_radius * lx
-    py = y + pivot_radius * ly
-    cd, sd = math.cos(dth), math.sin(dth)
-    dx, dy = x - px, y - py
-    nc, ns = c * cd - s * sd, s * cd + c * sd
-    return px + cd * dx - sd * dy, py + sd * dx + cd * dy, th + dth, nc, ns, True
+    return _pivot(x, y, th, c, s, dth, lx, ly, pivot_radius)

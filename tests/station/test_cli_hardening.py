@@ -64,7 +64,11 @@ SIM_CASES = [
 ]
 
 
-@pytest.mark.parametrize(("source", "option", "text", "read", "typed"), SIM_CASES, ids=str)
+@pytest.mark.parametrize(
+    ("source", "option", "text", "read", "typed"),
+    SIM_CASES,
+    ids=[f"{case[0]} {case[1]} {case[2]}" for case in SIM_CASES],
+)
 def test_sim_run_options_win_over_the_world_file(tmp_path, source, option, text, read, typed):
     """`sim run --kilombo k.json --duration 0.5` used to run for the file's simulationTime."""
     path = tmp_path / ("world.toml" if source == "--world" else "kilombo.json")
