@@ -18,6 +18,7 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
 ROOT_VARIABLE = "KILOSTATION_KERNEL_CACHE"
+SET_BY_US = "KILOSTATION_KERNEL_CACHE_SET"  # the NUMBA_CACHE_DIR configure() chose, for children
 
 
 def sources_digest(root: Path = PACKAGE) -> str:
@@ -39,11 +40,13 @@ def cache_root() -> Path:
 
 def configure() -> Path | None:
     """Point numba's cache at this source version's folder (also for child processes, through
-    the environment); None when the user set ``NUMBA_CACHE_DIR`` themselves."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
+    the environment); None when the user set ``NUMBA_CACHE_DIR`` themselves. A child that
+    inherited the folder a parent chose works it out again: it may run other sources."""
+    chosen = os.environ.get("NUMBA_CACHE_DIR")
+    if chosen and chosen != os.environ.get(SET_BY_US):
         return None
     folder = cache_root() / sources_digest()
-    os.environ["NUMBA_CACHE_DIR"] = str(folder)
+    os.environ["NUMBA_CACHE_DIR"] = os.environ[SET_BY_US] = str(folder)
     if "numba" in sys.modules:  # numba read its configuration already: tell it directly
         from numba.core import config
 

@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from sim_backend.kernel_cache import sources_digest
+from sim_backend.kernel_cache import SET_BY_US, sources_digest
 
 KERNEL = """
 import numba
@@ -29,7 +29,7 @@ def scale(x):
 RUN = """
 import os, sys
 sys.path.insert(0, {root!r})
-from sim_backend.kernel_cache import sources_digest
+from sim_backend.kernel_cache import SET_BY_US, sources_digest
 from pathlib import Path
 os.environ["NUMBA_CACHE_DIR"] = str(Path({cache!r}) / sources_digest(Path({root!r}) / "pkg"))
 from pkg.kernel import kernel
@@ -74,7 +74,8 @@ def test_the_digest_covers_every_source_file_and_its_path(tmp_path):
 
 def environment_after_import(**variables: str) -> str:
     """NUMBA_CACHE_DIR as a fresh interpreter sees it after importing sim_backend."""
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"} | variables
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", SET_BY_US)}
+    env |= variables
     script = "import os, sim_backend; print(os.environ['NUMBA_CACHE_DIR'])"
     done = subprocess.run(
         [sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True
@@ -91,3 +92,6 @@ def test_the_package_caches_under_its_source_digest_unless_the_user_chose(tmp_pa
     assert environment_after_import(NUMBA_CACHE_DIR=str(tmp_path / "mine")) == str(
         tmp_path / "mine"
     )
+    inherited = {"NUMBA_CACHE_DIR": str(tmp_path / "other"), SET_BY_US: str(tmp_path / "other")}
+    again = environment_after_import(KILOSTATION_KERNEL_CACHE=str(tmp_path), **inherited)
+    assert again == str(tmp_path / digest)  # a parent's choice, for its sources: worked out anew
