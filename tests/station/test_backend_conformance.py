@@ -102,9 +102,16 @@ def positions(batch: PoseBatch) -> dict[int, np.ndarray]:
 
 
 def largest_move(batches: list[PoseBatch]) -> float:
-    """The farthest any robot got between the first and the last batch (mm)."""
-    first, last = positions(batches[0]), positions(batches[-1])
-    return max(np.hypot(*(last[u] - first[u])) for u in first.keys() & last.keys())
+    """The farthest any robot got between where it was first and last known (mm); a busy
+    machine's first frames may come before the tracker knows every robot."""
+    first: dict[int, np.ndarray] = {}
+    last: dict[int, np.ndarray] = {}
+    for batch in batches:
+        known = positions(batch)
+        first = known | first  # the earliest known pose wins
+        last |= known
+    assert first, "no robot's pose was known in any observation"
+    return max(np.hypot(*(last[u] - first[u])) for u in first)
 
 
 def check_kind(backend: Backend, batches: list[PoseBatch], start: float, duration: float) -> None:
