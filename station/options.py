@@ -42,6 +42,7 @@ import argparse
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TypeVar
 
 from station.errors import StationError
@@ -152,6 +153,35 @@ positive_mm = number(0.0, low_open=True, unit="mm")
 non_negative_mm = number(0.0, unit="mm")
 time_scale = number(0.0, MAX_TIME_SCALE, low_open=True, unit="lab seconds per wall second")
 camera_fps = number(0.0, MAX_CAMERA_FPS, low_open=True, unit="frames per lab second")
+
+
+def add_programs_option(parser: argparse.ArgumentParser, help: str | None = None) -> None:
+    """Add ``--programs PATH`` (repeatable): program files or folders to register."""
+    parser.add_argument(
+        "--programs",
+        action="append",
+        type=Path,
+        default=[],
+        metavar="PATH",
+        help=help or "program file or folder to register (repeatable)",
+    )
+
+
+def add_swarm_options(parser: argparse.ArgumentParser, time_scale_help: str) -> None:
+    """Add how a trial reaches its swarm: ``--lab``, ``--port``, ``--camera``,
+    ``--calibration``, ``--roster``, ``--time-scale``."""
+    parser.add_argument(
+        "--lab", type=Path, default=None, help="lab file (from virtual-lab --describe)"
+    )
+    parser.add_argument("--port", default=None, help="the OHC's serial port (real)")
+    parser.add_argument("--camera", default=None, help="camera: device index or URL (real)")
+    parser.add_argument(
+        "--calibration", type=Path, default=None, help="arena calibration file (real, virtual)"
+    )
+    parser.add_argument(
+        "--roster", type=Path, default=None, help="roster TOML: tag id -> robot uid (real)"
+    )
+    parser.add_argument("--time-scale", type=time_scale, default=None, help=time_scale_help)
 
 
 def add_detector_option(parser: argparse.ArgumentParser) -> None:

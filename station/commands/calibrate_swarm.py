@@ -158,14 +158,7 @@ def register_motors(group: argparse._SubParsersAction) -> None:
         help="refine and save each robot with the stock CALIB modes, one robot at a time "
         "(the station says which robot to place alone under the OHC)",
     )
-    parser.add_argument(
-        "--programs",
-        action="append",
-        type=Path,
-        default=[],
-        metavar="PATH",
-        help="program files to add",
-    )
+    options.add_programs_option(parser, "program files to add")
     parser.set_defaults(handler=run_motors)
 
 
@@ -266,14 +259,7 @@ def register_distance(group: argparse._SubParsersAction) -> None:
         help="lab seconds of survey (300)",
     )
     parser.add_argument("--no-write", action="store_true", help="fit, but do not write the tables")
-    parser.add_argument(
-        "--programs",
-        action="append",
-        type=Path,
-        default=[],
-        metavar="PATH",
-        help="program files to add",
-    )
+    options.add_programs_option(parser, "program files to add")
     parser.set_defaults(handler=run_distance, spacing_mm=50.0)  # a survey needs robots in range
 
 

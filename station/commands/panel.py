@@ -16,6 +16,7 @@ from pathlib import Path
 from station.options import (
     MAX_TIME_SCALE,
     add_detector_option,
+    add_programs_option,
     integer,
     positive_seconds,
     seed,
@@ -64,14 +65,7 @@ def register(subparsers) -> None:
         "--robots", type=panel_robots, default=10, help="robots (sim, virtual; default 10)"
     )
     parser.add_argument("--seed", type=seed, default=0, help="seed (sim, virtual; default 0)")
-    parser.add_argument(
-        "--programs",
-        action="append",
-        type=Path,
-        default=[],
-        metavar="PATH",
-        help="program file or folder to register (repeatable)",
-    )
+    add_programs_option(parser)
     parser.add_argument(
         "--spec",
         action="append",

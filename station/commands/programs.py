@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+
+from station.options import add_programs_option
 
 
 def register(subparsers) -> None:
@@ -27,14 +28,7 @@ def register(subparsers) -> None:
     show_parser = actions.add_parser("show", help="everything about one program")
     show_parser.add_argument("name", help="program name")
     for sub in (list_parser, show_parser):
-        sub.add_argument(
-            "--programs",
-            action="append",
-            type=Path,
-            default=[],
-            metavar="PATH",
-            help="program file or folder to register (repeatable)",
-        )
+        add_programs_option(sub)
     list_parser.set_defaults(handler=run_list)
     show_parser.set_defaults(handler=run_show)
     build_parser = actions.add_parser(

@@ -8,7 +8,12 @@ import sys
 from pathlib import Path
 
 from station.commands.trial_match import register_match
-from station.options import add_detector_option, non_negative_int, time_scale
+from station.options import (
+    add_detector_option,
+    add_programs_option,
+    add_swarm_options,
+    non_negative_int,
+)
 
 BACKEND_NAMES = ("sim", "virtual", "real")
 
@@ -41,31 +46,11 @@ def register(subparsers) -> None:
         "--backend", required=True, metavar="|".join(BACKEND_NAMES), help="where the trial runs"
     )
     run_parser.add_argument("--out", required=True, type=Path, help="output folder")
-    run_parser.add_argument(
-        "--lab", type=Path, default=None, help="lab file (from virtual-lab --describe)"
+    add_swarm_options(
+        run_parser,
+        "lab seconds per wall second (virtual: the lab started for the trial; sim: paced)",
     )
-    run_parser.add_argument("--port", default=None, help="the OHC's serial port (real)")
-    run_parser.add_argument("--camera", default=None, help="camera: device index or URL (real)")
-    run_parser.add_argument(
-        "--calibration", type=Path, default=None, help="arena calibration file (real, virtual)"
-    )
-    run_parser.add_argument(
-        "--roster", type=Path, default=None, help="roster TOML: tag id -> robot uid (real)"
-    )
-    run_parser.add_argument(
-        "--time-scale",
-        type=time_scale,
-        default=None,
-        help="lab seconds per wall second (virtual: the lab started for the trial; sim: paced)",
-    )
-    run_parser.add_argument(
-        "--programs",
-        action="append",
-        type=Path,
-        default=[],
-        metavar="PATH",
-        help="program file or folder to register (repeatable)",
-    )
+    add_programs_option(run_parser)
     run_parser.add_argument(
         "--tracked",
         action="store_true",

@@ -7,7 +7,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from station.options import MAX_SECONDS, add_detector_option, integer, number, time_scale
+from station.options import (
+    MAX_SECONDS,
+    add_detector_option,
+    add_programs_option,
+    add_swarm_options,
+    integer,
+    number,
+)
 
 REAL_BACKENDS = ("virtual", "real")
 DEFAULT_RUNS = 50
@@ -42,22 +49,8 @@ def register_match(actions) -> None:
         help="where the real run happens (not with --real-from)",
     )
     parser.add_argument("--out", required=True, type=Path, help="output folder")
-    parser.add_argument(
-        "--lab", type=Path, default=None, help="lab file (from virtual-lab --describe)"
-    )
-    parser.add_argument("--port", default=None, help="the OHC's serial port (real)")
-    parser.add_argument("--camera", default=None, help="camera: device index or URL (real)")
-    parser.add_argument(
-        "--calibration", type=Path, default=None, help="arena calibration file (real, virtual)"
-    )
-    parser.add_argument(
-        "--roster", type=Path, default=None, help="roster TOML: tag id -> robot uid (real)"
-    )
-    parser.add_argument(
-        "--time-scale",
-        type=time_scale,
-        default=None,
-        help="lab seconds per wall second (virtual: the lab started for the trial)",
+    add_swarm_options(
+        parser, "lab seconds per wall second (virtual: the lab started for the trial)"
     )
     parser.add_argument(
         "--runs",
@@ -78,14 +71,7 @@ def register_match(actions) -> None:
         metavar="DIR",
         help="recompute from a kept real run (a trial run's folder or a match's)",
     )
-    parser.add_argument(
-        "--programs",
-        action="append",
-        type=Path,
-        default=[],
-        metavar="PATH",
-        help="program file or folder to register (repeatable)",
-    )
+    add_programs_option(parser)
     parser.add_argument(
         "--profiles",
         type=Path,

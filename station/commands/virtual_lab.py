@@ -12,6 +12,7 @@ from station.options import (
     MAX_CAMERA_FPS,
     MAX_LAB_ROBOTS,
     MAX_TIME_SCALE,
+    add_programs_option,
     camera_fps,
     integer,
     positive_seconds,
@@ -91,13 +92,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"camera frames per lab second, up to {MAX_CAMERA_FPS:g} (10)",
     )
     parser.add_argument("--no-camera", action="store_true", help="run without the camera")
-    parser.add_argument(
-        "--programs",
-        action="append",
-        type=Path,
-        default=[],
-        metavar="PATH",
-        help="a program file or folder of them (TOML) to add to the registry; repeatable",
+    add_programs_option(
+        parser, "a program file or folder of them (TOML) to add to the registry; repeatable"
     )
     parser.add_argument(
         "--describe",
