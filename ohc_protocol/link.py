@@ -1,7 +1,9 @@
 """The serial link to the OHC: 38400 8N1, no flow control, any pyserial URL.
 
 A device path, a pty and ``loop://`` all open through ``serial.serial_for_url``; with no port
-named, the one FTDI OHC attached is used. The OHC never replies, so the link keeps track of
+named, the one FTDI OHC attached is used. A port is opened exclusively (a lock on the device):
+a second station on the same OHC would stop the first one's broadcasts unseen, so it is
+refused with the holder's pid and command line where the system tells them. The OHC never replies, so the link keeps track of
 what it left the OHC doing: a repeating broadcast (FORWARDMSG, FORWARDRAWMSG) is always ended
 with STOP, after the duration the caller sets, on close, on an exception and on Ctrl-C,
 unless the caller explicitly asked to keep it going.
@@ -10,6 +12,7 @@ unless the caller explicitly asked to keep it going.
 from __future__ import annotations
 
 import contextlib
+import errno
 import warnings
 
 import serial
@@ -26,7 +29,7 @@ from ohc_protocol.packets import (
     PacketType,
     Stop,
 )
-from ohc_protocol.ports import find_ohc_port
+from ohc_protocol.ports import describe_holders, find_ohc_port
 
 BAUDRATE = 38400
 WRITE_TIMEOUT_S = 2.0
@@ -35,8 +38,12 @@ WRITE_TIMEOUT_S = 2.0
 DEFAULT_PACKET_GAP_S = 0.130
 
 
+LOCKED = (errno.EAGAIN, errno.EWOULDBLOCK)  # what flock says when another holds the lock
+
+
 def open_serial(url: str, *, timeout_s: float | None = 0.0) -> serial.SerialBase:
-    """Open ``url`` at 38400 8N1 without flow control; an error names the port."""
+    """Open ``url`` at 38400 8N1 without flow control, exclusively (a device or pty held by
+    another opener is refused, naming the holder); an error names the port."""
     try:
         return serial.serial_for_url(
             url,
@@ -49,8 +56,16 @@ def open_serial(url: str, *, timeout_s: float | None = 0.0) -> serial.SerialBase
             dsrdtr=False,
             timeout=timeout_s,
             write_timeout=WRITE_TIMEOUT_S,
+            exclusive=True,
         )
-    except (serial.SerialException, ValueError, OSError) as error:
+    except serial.SerialException as error:
+        if error.errno in LOCKED:
+            raise LinkOpenError(
+                f"cannot open serial port {url}: {describe_holders(url)}; "
+                "close that station first (one station per OHC)"
+            ) from None
+        raise LinkOpenError(f"cannot open serial port {url}: {error}") from None
+    except (ValueError, OSError) as error:
         raise LinkOpenError(f"cannot open serial port {url}: {error}") from None
 
 

@@ -1,8 +1,13 @@
-"""Finding the OHC: its FTDI FT232 USB-serial chip has VID 0x0403, PID 0x6001."""
+"""Finding the OHC (its FTDI FT232 USB-serial chip has VID 0x0403, PID 0x6001), and who
+holds a port another station has open."""
 
 from __future__ import annotations
 
+import contextlib
+import os
 from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
 
 from serial.tools import list_ports
 from serial.tools.list_ports_common import ListPortInfo
@@ -46,3 +51,88 @@ def find_ohc_port(ports: Sequence[ListPortInfo] | None = None) -> str:
     raise PortNotFoundError(
         f"{len(candidates)} possible OHCs found ({listed}); choose one with --port"
     )
+
+
+PROC = Path("/proc")
+COMMAND_CHARS = 120  # a holder's command line is cut to this length in messages
+
+
+@dataclass(frozen=True)
+class PortHolder:
+    """A process that holds a serial port: its pid and command line ("" when unreadable)."""
+
+    pid: int
+    command: str
+
+    def describe(self) -> str:
+        """``pid 1234 (kilostation trial run ...)``, or ``this process (pid 1234)``."""
+        if self.pid == os.getpid():
+            return f"this process (pid {self.pid})"
+        return f"pid {self.pid} ({self.command})" if self.command else f"pid {self.pid}"
+
+
+def port_holders(device: str, proc: Path = PROC) -> list[PortHolder]:
+    """The processes holding ``device``: those with a lock on it (``/proc/locks``, where an
+    exclusive open leaves its pid), else the other processes that have it open (their
+    ``/proc/<pid>/fd`` links); empty where the system cannot tell."""
+    try:
+        status = os.stat(device)
+    except OSError:
+        return []
+    pids = _locking_pids(status, proc) or _opening_pids(os.path.realpath(device), proc)
+    return [PortHolder(pid, _command_line(pid, proc)) for pid in sorted(pids)]
+
+
+def _locking_pids(status: os.stat_result, proc: Path) -> set[int]:
+    """Pids of the flock locks on the file ``status`` describes (lines of ``/proc/locks``:
+    ``1: FLOCK ADVISORY WRITE <pid> <major:minor:inode> 0 EOF``, device numbers in hex)."""
+    wanted = (os.major(status.st_dev), os.minor(status.st_dev), status.st_ino)
+    pids: set[int] = set()
+    try:
+        lines = (proc / "locks").read_text().splitlines()
+    except OSError:
+        return pids
+    for line in lines:
+        fields = line.split()
+        if "FLOCK" not in fields:
+            continue
+        at = fields.index("FLOCK")
+        try:
+            pid, where = int(fields[at + 3]), fields[at + 4].split(":")
+            found = (int(where[0], 16), int(where[1], 16), int(where[2]))
+        except (IndexError, ValueError):
+            continue
+        if found == wanted:
+            pids.add(pid)
+    return pids
+
+
+def _opening_pids(target: str, proc: Path) -> set[int]:
+    """Pids other than this one with a file descriptor linked to ``target`` (those readable)."""
+    pids: set[int] = set()
+    for folder in proc.glob("[0-9]*"):
+        pid = int(folder.name)
+        if pid == os.getpid():
+            continue
+        with contextlib.suppress(OSError):
+            if any(os.readlink(fd) == target for fd in (folder / "fd").iterdir()):
+                pids.add(pid)
+    return pids
+
+
+def _command_line(pid: int, proc: Path) -> str:
+    """The process's command line, cut to ``COMMAND_CHARS``; "" when it cannot be read."""
+    try:
+        raw = (proc / str(pid) / "cmdline").read_bytes()
+    except OSError:
+        return ""
+    text = " ".join(part.decode(errors="replace") for part in raw.split(b"\0") if part)
+    return text if len(text) <= COMMAND_CHARS else text[: COMMAND_CHARS - 3] + "..."
+
+
+def describe_holders(device: str) -> str:
+    """Who holds ``device``, for an error: ``in use by pid 1234 (...)``, or what is known."""
+    holders = port_holders(device)
+    if not holders:
+        return "another program holds it (the system does not say which)"
+    return "in use by " + ", ".join(holder.describe() for holder in holders)

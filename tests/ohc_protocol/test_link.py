@@ -1,5 +1,8 @@
 """The serial link: settings, port discovery, broadcasts always ended by STOP, pacing, failures."""
 
+import subprocess
+import sys
+
 import pytest
 import serial
 from serial.tools.list_ports_common import ListPortInfo
@@ -9,7 +12,7 @@ from ohc_protocol.errors import LinkLostError, LinkOpenError, PortNotFoundError
 from ohc_protocol.link import OHCLink
 from ohc_protocol.messages import Message, MessageType
 from ohc_protocol.packets import ForwardMsg, LedToggle, Stop
-from ohc_protocol.ports import find_ohc_port
+from ohc_protocol.ports import find_ohc_port, port_holders
 from tests.ohc_protocol.wire import PtyWire
 
 RUN = ForwardMsg(Message.command(MessageType.RUN))
@@ -117,6 +120,59 @@ def test_unopenable_port_names_it(tmp_path):
         OHCLink(str(tmp_path / "ttyNOPE"))
     with pytest.raises(LinkOpenError, match="nosuch://x"):
         OHCLink("nosuch://x")
+
+
+HOLD = "import sys, {module}; port = {opener}; print('open', flush=True); sys.stdin.read()"
+LOCKING = HOLD.format(module="ohc_protocol.link", opener="ohc_protocol.link.OHCLink(sys.argv[1])")
+PLAIN = HOLD.format(module="os", opener="os.open(sys.argv[1], os.O_RDWR | os.O_NOCTTY)")
+
+
+def holder(code: str, port: str) -> subprocess.Popen:
+    """Another process holding ``port`` (until its stdin closes), once it has it open."""
+    process = subprocess.Popen(
+        [sys.executable, "-c", code, port], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    assert process.stdout.readline() == "open\n"
+    return process
+
+
+def release(*processes: subprocess.Popen) -> None:
+    for process in processes:
+        process.stdin.close()
+        process.wait(timeout=30)
+
+
+def test_a_second_link_on_a_pty_is_refused_naming_the_holder(wire):
+    first = holder(LOCKING, wire.port)
+    try:
+        with pytest.raises(LinkOpenError) as error:
+            OHCLink(wire.port)
+        assert str(error.value).startswith(
+            f"cannot open serial port {wire.port}: in use by pid {first.pid} ({sys.executable} -c "
+        )
+        assert str(error.value).endswith("close that station first (one station per OHC)")
+    finally:
+        release(first)
+    with OHCLink(wire.port, packet_gap_s=0.0) as link:  # free once the holder is gone
+        link.send(LedToggle())
+    assert wire.packets() == [LedToggle()]
+
+
+def test_the_holder_is_the_locking_process_not_one_that_only_has_it_open(wire):
+    """A virtual lab keeps its pty's slave open without a lock: the station holding the lock
+    is named; with no lock, whoever has the port open is."""
+    plain = holder(PLAIN, wire.port)
+    try:
+        assert [h.pid for h in port_holders(wire.port)] == [plain.pid]
+        locking = holder(LOCKING, wire.port)
+        try:
+            (found,) = port_holders(wire.port)
+            assert found.pid == locking.pid
+            assert found.command.startswith(f"{sys.executable} -c import sys, ohc_protocol.link")
+        finally:
+            release(locking)
+    finally:
+        release(plain)
 
 
 def test_finds_the_one_ftdi_port():

@@ -241,3 +241,32 @@ def test_two_ctrl_c_during_boot_still_end_with_stop_on_the_wire(tmp_path):
         assert lab.wait_until(lambda lab: lab.status()["ohc"]["broadcast"] is None, 5.0)
         assert lab.status()["ohc"]["packets"]["STOP"] == 1
         assert set(lab.states()) == {"BOOTLOADER"}
+
+
+def test_a_second_station_on_the_port_is_refused_naming_the_first(capsys):
+    """One `kilostation ohc run` holds the lab's pty; a second station's STOP would end its
+    RUN unseen, so the second opener gets one line naming the holder (exit 2), and RUN goes on."""
+    script = str(Path(sys.executable).parent / "kilostation")
+    with VirtualOHC(robots=4, ir_loss=0.0, seed=9) as lab:
+        first = subprocess.Popen(
+            [script, "ohc", "run", "--port", lab.port, "--duration", "60"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            assert lab.wait_until(lambda lab: lab.status()["ohc"]["broadcast"] == "RUN", 30.0)
+            assert main(["ohc", "stop", "--port", lab.port]) == 2
+            err = capsys.readouterr().err
+            assert err.count("\n") == 1 and err.startswith("kilostation ohc stop: error: "), err
+            assert f"cannot open serial port {lab.port}: in use by pid {first.pid} (" in err, err
+            assert f"ohc run --port {lab.port}" in err, err
+            assert lab.status()["ohc"]["packets"].get("STOP", 0) == 0
+            assert lab.status()["ohc"]["broadcast"] == "RUN"
+            first.send_signal(signal.SIGINT)  # the first station ends its RUN with STOP
+            first.communicate(timeout=30)
+        finally:
+            if first.poll() is None:
+                first.kill()
+        assert lab.wait_until(lambda lab: lab.status()["ohc"]["broadcast"] is None, 5.0)
+        assert main(["ohc", "stop", "--port", lab.port]) == 0  # the port is free again
