@@ -6,7 +6,9 @@ that world with the virtual camera at ``camera_fps`` lab frames per second, in-p
 (``lab.frames()``) and, with ``serve_camera``, as an HTTP MJPEG stream on 127.0.0.1
 (``lab.camera_url``). One ``LabClock`` (``lab.clock``, ``time_scale`` times real time) runs
 the world, the OHC's timings and the frame timestamps. Robots carry AprilTags numbered by
-their uids, as labs label them. ``lab.describe()`` is what a lab user would know.
+their uids, as labs label them. The programs' kernels are compiled before the lab is ready
+(``warmup.py``), so a first RUN does not freeze it. ``lab.describe()`` is what a lab user
+would know.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from .ohc import VirtualOHC
 from .robot import VirtualRobot
 from .stream import FramePublisher, MjpegServer
 from .truths import PhysicalTruths, draw_truths, impaired
+from .warmup import warm_programs
 
 FIRST_CORNER_TAG = min(CORNER_TAG_IDS)  # robots are tagged below the corner tags' ids
 
@@ -126,6 +129,10 @@ class VirtualLab:
         uids = config.uid_list()
         faulty = np.array([uids.index(uid) for uid in config.faults], dtype=np.int64)
         shares = np.array(list(config.faults.values()), dtype=float)
+        registry = self._registry if self._registry is not None else load_registry(config.programs)
+        world = config.world.model_copy(update={"seed": config.seed})
+        # Before anyone has the port: a first RUN would compile them with the lab frozen.
+        warm_programs(world, registry, truths=config.truths, seed=config.seed)
         with self._ohc.lock:
             swarm = self._ohc.swarm
             self.truths: PhysicalTruths | None = (
@@ -135,9 +142,9 @@ class VirtualLab:
                 table = impaired(self.truths.motor_table, faulty, shares)
                 self.truths = dataclasses.replace(self.truths, motor_table=table)
             self.live = LiveWorld(
-                config.world.model_copy(update={"seed": config.seed}),
+                world,
                 uids,
-                self._registry if self._registry is not None else load_registry(config.programs),
+                registry,
                 poses=None if config.poses is None else np.array(config.poses, dtype=float),
                 truths=self.truths,
                 seed=config.seed,

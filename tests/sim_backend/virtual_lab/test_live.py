@@ -1,6 +1,11 @@
 """The live virtual lab through its real pty: pyserial and the OHC link drive robots in a world."""
 
 import contextlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -14,6 +19,7 @@ from ohc_protocol.messages import Message, MessageType
 from ohc_protocol.program import load_hex
 from ohc_protocol.upload import UploadConfig, upload
 from sim_backend.errors import SimError
+from sim_backend.kernel_cache import SET_BY_US
 from sim_backend.programs import builtin_registry
 from sim_backend.virtual_lab.camera import CameraModel
 from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
@@ -282,3 +288,58 @@ def test_faults_name_robots_the_lab_has_and_a_share_it_can_take():
         LiveLabConfig(robots=8, faults={9: 0.0})
     with pytest.raises(ValueError, match="faults: each share must be 0..2"):
         LiveLabConfig(robots=8, faults={1: -0.5})
+
+
+FIRST_RUN = """
+import json, sys, time
+from pathlib import Path
+from ohc_protocol.link import OHCLink
+from ohc_protocol.messages import Message, MessageType
+from sim_backend.programs import load_registry
+from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
+
+with VirtualLab(LiveLabConfig(robots=3, ir_loss=0.0, serve_camera=False)) as lab:
+    ready = sorted(path.name for path in Path(sys.argv[1]).rglob("*.nbi"))
+    with lab.lock:
+        lab.live.install(load_registry().get("pvm").program.image)
+    frames = lab.frames(timeout_s=30.0)
+    next(frames)
+    with OHCLink(lab.port) as link:
+        link.send_once(Message.command(MessageType.RUN))
+        sent = last = time.monotonic()
+        gaps = []
+        for _ in frames:
+            now = time.monotonic()
+            gaps.append(now - last)
+            last = now
+            if now - sent > 3.0:
+                break
+    status = lab.status()
+print(json.dumps({"ready": ready, "gap_s": max(gaps), "states": status["states"],
+                  "programs": status["programs"]}))
+"""
+
+
+@pytest.mark.slow
+def test_on_a_fresh_machine_the_lab_compiles_before_it_is_ready_and_run_does_not_freeze(
+    tmp_path,
+):
+    """With an empty kernel cache, a program's kernels used to compile at the first RUN: the
+    lab froze for seconds and the camera sent nothing. They are compiled before the lab is
+    ready now, so frames keep coming at the camera's rate after RUN."""
+    cache = tmp_path / "kernels"
+    env = {key: value for key, value in os.environ.items() if key != SET_BY_US}
+    env |= {"NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": str(Path(__file__).parents[3])}
+    done = subprocess.run(
+        [sys.executable, "-c", FIRST_RUN, str(cache)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=400,
+    )
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    for kernel in ("pvm.pvm_kernel-", "cohorts._step_members-"):  # the controller's, the lab's
+        assert any(name.startswith(kernel) for name in result["ready"]), result["ready"]
+    assert result["states"] == {"RUNNING": 3} and result["programs"] == {"pvm": 3}
+    assert result["gap_s"] < 1.5, result  # 0.1 s between frames; 8 s at a first RUN before
