@@ -2,8 +2,9 @@
 
 Robots act by their kilolib state, tick by tick (31 per second):
 - RUNNING runs the program in the robot's flash: the controller of the registered program
-  whose image hashes the same (``sim_backend.programs``); robots holding different programs
-  each run their own; an image the registry does not know (or an erased flash) runs nothing.
+  whose image hashes the same (``sim_backend.programs``), trailing pages all 0x00 or all 0xFF
+  aside (kilogui announces a page more than an image of whole pages has); robots holding
+  different programs each run their own; an image the registry does not know (or an erased flash) runs nothing.
   The controller is reset when the program starts (setup() on the first RUN after power-on,
   a RESET or an upload), not on a RUN after a pause (see ``cohorts.py``);
 - MOVING (the CALIB modes, READUID) drives the motors with the message's values, as kilolib's
@@ -183,8 +184,15 @@ class LiveWorld:
         return (done, ticks) if declared else None
 
     def _flash_bundles(self):
-        swarm = self.swarm
-        return [self.registry.by_hash(swarm.program_hash(i)) for i in range(swarm.n)]
+        return [self._flash_bundle(i) for i in range(self.swarm.n)]
+
+    def _flash_bundle(self, row: int):
+        """The registered program robot ``row``'s flash holds (trailing blank pages aside)."""
+        for digest in self.swarm.program_hashes(row):
+            bundle = self.registry.by_hash(digest)
+            if bundle is not None:
+                return bundle
+        return None
 
     # ----- one tick --------------------------------------------------------------------------
     def _decide(self, tick: int, sensing: Sensing) -> Action:
@@ -250,12 +258,10 @@ class LiveWorld:
         for cohort in self._cohorts:
             cohort.alive &= ~np.isin(cohort.members, rows)
         self._cohorts = [c for c in self._cohorts if c.alive.any()]
-        hashes = np.array([swarm.program_hash(i) for i in rows])
-        for digest in np.unique(hashes):
-            bundle = self.registry.by_hash(str(digest))
-            if bundle is None:
-                continue  # an unknown image runs nothing
-            members = rows[hashes == digest]
+        bundles = [self._flash_bundle(int(i)) for i in rows]
+        names = np.array([b.name if b is not None else "" for b in bundles])
+        for bundle in {b.name: b for b in bundles if b is not None}.values():
+            members = rows[names == bundle.name]  # an unknown image runs nothing
             period = self.world.rules.period_ticks
             robots = Robots(
                 uid=swarm.uid[members][None].astype(np.int32),

@@ -283,6 +283,22 @@ class Swarm:
         return colours
 
     def program_hash(self, index: int) -> str:
-        """SHA-256 (hex) of robot ``index``'s program pages, how the lab recognises a program."""
+        """SHA-256 (hex) of robot ``index``'s program pages, as the upload announced them."""
         size = int(self.program_pages[index]) * bl.PAGE_BYTES
         return hashlib.sha256(self.flash[index, :size].tobytes()).hexdigest()
+
+    def program_hashes(self, index: int) -> list[str]:
+        """The hashes robot ``index``'s program may be known by, how the lab recognises it:
+        that of every page the upload announced, then one per trailing page all 0x00 or all
+        0xFF left off (kilogui announces size / 128 + 1 pages, so an image of whole pages
+        gets a zero page more; on a robot it is never run)."""
+        pages = int(self.program_pages[index])
+        flash = self.flash[index]
+        hashes = [self.program_hash(index)]
+        while pages > 1:
+            last = flash[(pages - 1) * bl.PAGE_BYTES : pages * bl.PAGE_BYTES]
+            if not (np.all(last == 0x00) or np.all(last == 0xFF)):
+                break
+            pages -= 1
+            hashes.append(hashlib.sha256(flash[: pages * bl.PAGE_BYTES].tobytes()).hexdigest())
+        return hashes

@@ -15,7 +15,8 @@ from intelhex import IntelHex
 from ohc_protocol.calib import calib_straight, calib_turn_left
 from ohc_protocol.clock import LabClock
 from ohc_protocol.link import OHCLink
-from ohc_protocol.messages import Message, MessageType
+from ohc_protocol.messages import Message, MessageType, boot_size_message
+from ohc_protocol.packets import PAGE_SIZE, BootPage, ForwardMsg
 from ohc_protocol.program import load_hex
 from ohc_protocol.upload import UploadConfig, upload
 from sim_backend.errors import SimError
@@ -94,6 +95,34 @@ def test_an_uploaded_program_runs_pause_stops_it_and_run_resumes(tmp_path):
         done = np.zeros(8, bool) if declared is None else declared[0]
         assert (changed(paused, lab.poses()) | done).all()  # a robot at the light may stay
         assert all(robot.setup_runs == 1 for robot in lab.robots)  # resumed, not restarted
+
+
+def test_an_image_uploaded_as_kilogui_does_runs_its_program():
+    """kilogui announces size // 128 + 1 pages: a 256-byte image goes out as 3 pages, the last
+    all zeros. The robots write all 3; the lab knows the program by its own 2 pages."""
+    image = builtin_registry().get("pvm").program.image
+    pages = len(image) // PAGE_SIZE + 1
+    padded = image.ljust(pages * PAGE_SIZE, b"\0")
+    assert (len(image), pages) == (256, 3)
+    with running_lab() as (lab, link):
+        link.packet_gap_s = UPLOAD.packet_gap_s
+        link.broadcast(command(MessageType.BOOT), 0.5)
+        for _ in range(20):  # passes until every robot has every page (a busy machine loses some)
+            link.send(ForwardMsg(boot_size_message(pages)))
+            for page in range(pages):
+                link.send(BootPage(page, padded[page * PAGE_SIZE : (page + 1) * PAGE_SIZE]))
+            if lab.wait_until(lambda ohc: set(ohc.states()) == {"IDLE"}, 0.3):
+                break
+        link.stop()
+        assert everyone_in(lab, "IDLE")
+        assert all(robot.program_pages == pages for robot in lab.robots)
+        start = lab.poses()
+        link.broadcast(command(MessageType.RUN), 0.5)
+        assert everyone_in(lab, "RUNNING")
+        lab.clock.sleep(4.0)
+        status = lab.status()
+        assert status["programs"] == {"pvm": 8} and status["unknown_images"] == []
+        assert changed(start, lab.poses()).all()
 
 
 def test_an_unknown_image_leaves_the_robots_idle_and_status_says_so(tmp_path):
@@ -294,7 +323,8 @@ FIRST_RUN = """
 import json, sys, time
 from pathlib import Path
 from ohc_protocol.link import OHCLink
-from ohc_protocol.messages import Message, MessageType
+from ohc_protocol.messages import Message, MessageType, boot_size_message
+from ohc_protocol.packets import PAGE_SIZE, BootPage, ForwardMsg
 from sim_backend.programs import load_registry
 from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
 
