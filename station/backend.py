@@ -180,6 +180,7 @@ class Backend(ABC):
         limit = f"{passes} passes" if passes else "the default passes"
         if duration_s is not None:
             limit = f"at most {duration_s:g} s" if passes is None else f"{limit}, {duration_s:g} s"
+        self._check_program(program)
         self._sent(
             f"upload {program.name}: {program.page_count} pages (sha256 {program.sha256[:12]}), "
             f"{limit}"
@@ -444,6 +445,9 @@ class Backend(ABC):
     ) -> int | None:
         """The steps an upload reports; None: not known."""
         return None
+
+    def _check_program(self, program: Program) -> None:  # noqa: B027 (an optional hook)
+        """Refuse a program this backend's robots must not get, before anything is sent."""
 
     def _toggle_led(self) -> None:
         """Toggle the OHC's LED (a backend with a ``port`` implements it)."""

@@ -32,6 +32,7 @@ from ohc_protocol.packets import LedToggle
 from ohc_protocol.program import Program
 from ohc_protocol.upload import UploadConfig, upload, upload_steps
 from sim_backend.programs import ProgramRegistry, load_registry
+from sim_backend.programs.stand_in import is_stand_in
 from station.backend import Backend, BackendError, CameraView, PoseBatch, UploadResult
 from station.tracking import DEFAULT_FAMILY, CameraFeed, arena_from_image
 from vision_tracker.arena import ArenaCalibration, ArenaLayout
@@ -57,7 +58,8 @@ class RealBackend(Backend):
     ``family`` and ``detector`` (aruco, apriltag3 or auto) say how tags are found.
     ``time_scale``: lab seconds per wall second (1 for hardware). ``registry``: the programs
     the station knows (default: the built-in ones and $KILOSTATION_PROGRAMS'); an upload of
-    an image none of them has is warned about.
+    an image none of them has is warned about. ``real_robots`` (True): the robots are real,
+    so a stand-in image (it halts them) is refused; the virtual backend sets it False.
     """
 
     name = "real"
@@ -79,6 +81,7 @@ class RealBackend(Backend):
         tracker: TrackerConfig | None = None,
         upload_config: UploadConfig | None = None,
         first_frame_timeout_s: float = FIRST_FRAME_TIMEOUT_S,
+        real_robots: bool = True,
         notify: Callable[[str], None] | None = None,
         _on_close: Callable[[], None] | None = None,
     ) -> None:
@@ -91,6 +94,7 @@ class RealBackend(Backend):
         super().__init__(clock=clock, notify=notify)
         self._closed = True  # until everything is open: a failed open is not a leak
         self._on_close = _on_close
+        self.real_robots = real_robots
         self._link: OHCLink | None = None
         self._feed: CameraFeed | None = None
         self._registry = registry if registry is not None else load_registry()
@@ -146,6 +150,14 @@ class RealBackend(Backend):
         return self._pipelines.roster
 
     # ----- what the base class asks for ----------------------------------------------------
+    def _check_program(self, program: Program) -> None:
+        if self.real_robots and is_stand_in(program.image):
+            raise BackendError(
+                f"program {program.name!r} has only a stand-in image, which halts real robots: "
+                "build its real image first with `kilostation programs build --kilolib PATH` "
+                "(the virtual backend runs stand-ins)"
+            )
+
     def _upload(self, program: Program, *, passes, duration_s, progress, cancel) -> UploadResult:
         bundle = self._registry.by_hash(program.sha256)
         if bundle is None:
@@ -358,7 +370,8 @@ class VirtualBackend(RealBackend):
             raise BackendError("virtual backend: the lab serves no camera stream to observe")
         try:
             super().__init__(
-                **{**lab_connection(description), **options}, _on_close=self._close_lab
+                **{**lab_connection(description), "real_robots": False, **options},
+                _on_close=self._close_lab,
             )
         except BaseException:
             self._close_lab()

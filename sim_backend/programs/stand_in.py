@@ -19,9 +19,17 @@ STAND_IN_PAGES = 2
 HALT = bytes([0xFF, 0xCF])  # rjmp . (jump to itself), little-endian
 
 
+MARK = b"kilostation stand-in image for "
+
+
+def is_stand_in(image: bytes) -> bool:
+    """Whether ``image`` is a stand-in (any program's): the halt, then the stand-in's text."""
+    return bytes(image[: len(HALT) + len(MARK)]) == HALT + MARK
+
+
 def stand_in_image(name: str) -> bytes:
     """The stand-in image of program ``name``: 256 bytes, the same for the same name."""
-    text = f"kilostation stand-in image for {name}".encode()
+    text = MARK + name.encode()
     size = STAND_IN_PAGES * PAGE_BYTES
     filler = b""
     digest = hashlib.sha256(name.encode()).digest()

@@ -71,6 +71,7 @@ def make_rig(kind: str, tmp_path) -> Rig:
             calibration=calibration,
             roster=roster_path,
             time_scale=SCALE,
+            real_robots=False,  # the lab's robots run the stand-in images of the tests
             notify=notes.append,
         )
     except BaseException:

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from intelhex import IntelHex
 
 from sim_backend.virtual_lab.camera import CameraFrame
 from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
@@ -51,7 +52,8 @@ def test_frames_blank_or_dropped_by_the_camera_are_predicted_and_still_written(t
     with VirtualLab(LiveLabConfig(robots=ROBOTS, time_scale=5.0, seed=5)) as lab:
         options = lab_connection(lab.lab_file())
         options["camera"] = glitching(lab.frames())
-        with RealBackend(**options, notify=lambda text: None) as backend:
+        # real_robots=False: the lab's robots run the stand-in images a real swarm must not get
+        with RealBackend(**options, real_robots=False, notify=lambda text: None) as backend:
             result = run_trial(backend, spec, tmp_path / "out")
     assert not result.interrupted
     trajectory = pd.read_parquet(tmp_path / "out" / "trajectory.parquet")
@@ -103,20 +105,57 @@ def test_a_trial_on_the_virtual_backend_through_the_cli(tmp_path, capsys):
     assert entities["/real/arena/robots"].num_rows == summary["samples"]
 
 
+def built_cpvm(folder: Path) -> Path:
+    """A program file for CPVM with an image of its own, as `programs build` would give (the
+    built-in programs have stand-in images in the tests, which the real backend refuses)."""
+    hexfile = IntelHex()
+    hexfile.frombytes(bytes((7 * i + 3) % 256 for i in range(300)), offset=0)
+    hexfile.write_hex_file(str(folder / "cpvm-built.hex"))
+    path = folder / "cpvm-built.toml"
+    path.write_text(
+        'name = "cpvm-built"\nhex = "cpvm-built.hex"\n'
+        'controller = "sim_backend.controllers.pvm:pvm_controller"\n'
+        '[options]\nalgorithm = "cpvm"\n'
+    )
+    return path
+
+
+def real_trial_argv(lab, tmp_path, spec: Path) -> list[str]:
+    """`trial run SPEC --backend real` on the lab's port and camera, as a user types it."""
+    roster, calibration = roster_and_calibration(lab, tmp_path)
+    argv = ["trial", "run", str(spec), "--backend", "real"]
+    argv += ["--port", lab.port, "--camera", lab.camera_url, "--roster", str(roster)]
+    return [*argv, "--calibration", str(calibration), "--time-scale", str(SCALE)]
+
+
 def test_a_trial_on_the_real_backend_pointed_at_a_lab_s_port_and_camera(tmp_path, capsys):
-    with VirtualLab(LiveLabConfig(robots=ROBOTS, time_scale=SCALE, seed=6)) as lab:
-        roster, calibration = roster_and_calibration(lab, tmp_path)
+    program = built_cpvm(tmp_path)
+    config = LiveLabConfig(robots=ROBOTS, time_scale=SCALE, seed=6, programs=(str(program),))
+    with VirtualLab(config) as lab:
         out = tmp_path / "out"
-        argv = ["trial", "run", str(write_spec(tmp_path, duration_s=10.0)), "--backend", "real"]
-        argv += ["--port", lab.port, "--camera", lab.camera_url, "--roster", str(roster)]
-        argv += ["--calibration", str(calibration), "--time-scale", str(SCALE)]
+        spec = write_spec(tmp_path, duration_s=10.0, program="cpvm-built")
+        argv = [*real_trial_argv(lab, tmp_path, spec), "--programs", str(program)]
         assert main([*argv, "--out", str(out)]) == 0
-        assert set(lab.status()["program_of"].values()) == {"cpvm"}
+        assert set(lab.status()["program_of"].values()) == {"cpvm-built"}
     assert "arena calibrated" not in capsys.readouterr().err  # it used the calibration given
     summary = json.loads((out / "summary.json").read_text())
     assert summary["backend"] == "real" and summary["uids"] == list(range(1, ROBOTS + 1))
     assert summary["samples"] >= 3 and summary["interrupted"] is False
     assert set(read_entities(out / "trial.rrd", content="/real/**")) >= {"/real/arena/robots"}
+
+
+def test_the_real_backend_refuses_a_stand_in_image_naming_programs_build(tmp_path, capsys):
+    """A stand-in halts real robots: `--backend real` refuses it before the upload starts."""
+    with VirtualLab(LiveLabConfig(robots=ROBOTS, time_scale=SCALE, seed=6)) as lab:
+        argv = real_trial_argv(lab, tmp_path, write_spec(tmp_path, duration_s=10.0))
+        assert main([*argv, "--out", str(tmp_path / "out")]) == 2
+        # No BOOT (the robots would be in their bootloader) and no page; the safe stop ran.
+        assert "BOOTPAGE" not in lab.status()["ohc"]["packets"]
+        assert set(lab.status()["states"]) == {"IDLE"}
+    safe_stop, error = capsys.readouterr().err.splitlines()  # the safe stop, said; the error
+    assert safe_stop.startswith("kilostation: safe stop (error: program 'cpvm' has only a stand-in")
+    assert error.startswith("kilostation trial run: error: program 'cpvm' has only a stand-in ")
+    assert "which halts real robots" in error and "`kilostation programs build" in error
 
 
 def test_the_same_spec_on_sim_and_virtual_starts_the_same_robots_in_the_same_places(tmp_path):
