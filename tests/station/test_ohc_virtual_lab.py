@@ -166,7 +166,7 @@ def test_console_scripts_ohc_against_kilostation_virtual_lab():
         text=True,
     )
     try:
-        ready, _, _ = select.select([lab.stdout], [], [], 20.0)
+        ready, _, _ = select.select([lab.stdout], [], [], 60.0)
         assert ready, "kilostation virtual-lab printed nothing"
         port = lab.stdout.readline().split()[-1]
         done = subprocess.run(

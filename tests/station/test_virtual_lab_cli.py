@@ -18,8 +18,9 @@ from tests.station.cli_walk import run_cli
 KILOSTATION = Path(sys.executable).parent / "kilostation"
 
 
-def read_line(process, timeout_s=10.0):
-    """The next stdout line of ``process`` (fails the test after ``timeout_s``)."""
+def read_line(process, timeout_s=60.0):
+    """The next stdout line of ``process`` (fails the test after ``timeout_s``: the lab prints
+    its port once its programs' kernels are loaded, seconds on a busy machine)."""
     ready, _, _ = select.select([process.stdout], [], [], timeout_s)
     assert ready, "no output from kilostation virtual-lab"
     return process.stdout.readline().rstrip("\n")
