@@ -1,6 +1,11 @@
 """The live virtual lab through its real pty: pyserial and the OHC link drive robots in a world."""
 
 import contextlib
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -10,10 +15,12 @@ from intelhex import IntelHex
 from ohc_protocol.calib import calib_straight, calib_turn_left
 from ohc_protocol.clock import LabClock
 from ohc_protocol.link import OHCLink
-from ohc_protocol.messages import Message, MessageType
+from ohc_protocol.messages import Message, MessageType, boot_size_message
+from ohc_protocol.packets import PAGE_SIZE, BootPage, ForwardMsg
 from ohc_protocol.program import load_hex
 from ohc_protocol.upload import UploadConfig, upload
 from sim_backend.errors import SimError
+from sim_backend.kernel_cache import SET_BY_US
 from sim_backend.programs import builtin_registry
 from sim_backend.virtual_lab.camera import CameraModel
 from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
@@ -88,6 +95,34 @@ def test_an_uploaded_program_runs_pause_stops_it_and_run_resumes(tmp_path):
         done = np.zeros(8, bool) if declared is None else declared[0]
         assert (changed(paused, lab.poses()) | done).all()  # a robot at the light may stay
         assert all(robot.setup_runs == 1 for robot in lab.robots)  # resumed, not restarted
+
+
+def test_an_image_uploaded_as_kilogui_does_runs_its_program():
+    """kilogui announces size // 128 + 1 pages: a 256-byte image goes out as 3 pages, the last
+    all zeros. The robots write all 3; the lab knows the program by its own 2 pages."""
+    image = builtin_registry().get("pvm").program.image
+    pages = len(image) // PAGE_SIZE + 1
+    padded = image.ljust(pages * PAGE_SIZE, b"\0")
+    assert (len(image), pages) == (256, 3)
+    with running_lab() as (lab, link):
+        link.packet_gap_s = UPLOAD.packet_gap_s
+        link.broadcast(command(MessageType.BOOT), 0.5)
+        for _ in range(20):  # passes until every robot has every page (a busy machine loses some)
+            link.send(ForwardMsg(boot_size_message(pages)))
+            for page in range(pages):
+                link.send(BootPage(page, padded[page * PAGE_SIZE : (page + 1) * PAGE_SIZE]))
+            if lab.wait_until(lambda ohc: set(ohc.states()) == {"IDLE"}, 0.3):
+                break
+        link.stop()
+        assert everyone_in(lab, "IDLE")
+        assert all(robot.program_pages == pages for robot in lab.robots)
+        start = lab.poses()
+        link.broadcast(command(MessageType.RUN), 0.5)
+        assert everyone_in(lab, "RUNNING")
+        lab.clock.sleep(4.0)
+        status = lab.status()
+        assert status["programs"] == {"pvm": 8} and status["unknown_images"] == []
+        assert changed(start, lab.poses()).all()
 
 
 def test_an_unknown_image_leaves_the_robots_idle_and_status_says_so(tmp_path):
@@ -282,3 +317,59 @@ def test_faults_name_robots_the_lab_has_and_a_share_it_can_take():
         LiveLabConfig(robots=8, faults={9: 0.0})
     with pytest.raises(ValueError, match="faults: each share must be 0..2"):
         LiveLabConfig(robots=8, faults={1: -0.5})
+
+
+FIRST_RUN = """
+import json, sys, time
+from pathlib import Path
+from ohc_protocol.link import OHCLink
+from ohc_protocol.messages import Message, MessageType, boot_size_message
+from ohc_protocol.packets import PAGE_SIZE, BootPage, ForwardMsg
+from sim_backend.programs import load_registry
+from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
+
+with VirtualLab(LiveLabConfig(robots=3, ir_loss=0.0, serve_camera=False)) as lab:
+    ready = sorted(path.name for path in Path(sys.argv[1]).rglob("*.nbi"))
+    with lab.lock:
+        lab.live.install(load_registry().get("pvm").program.image)
+    frames = lab.frames(timeout_s=30.0)
+    next(frames)
+    with OHCLink(lab.port) as link:
+        link.send_once(Message.command(MessageType.RUN))
+        sent = last = time.monotonic()
+        gaps = []
+        for _ in frames:
+            now = time.monotonic()
+            gaps.append(now - last)
+            last = now
+            if now - sent > 3.0:
+                break
+    status = lab.status()
+print(json.dumps({"ready": ready, "gap_s": max(gaps), "states": status["states"],
+                  "programs": status["programs"]}))
+"""
+
+
+@pytest.mark.slow
+def test_on_a_fresh_machine_the_lab_compiles_before_it_is_ready_and_run_does_not_freeze(
+    tmp_path,
+):
+    """With an empty kernel cache, a program's kernels used to compile at the first RUN: the
+    lab froze for seconds and the camera sent nothing. They are compiled before the lab is
+    ready now, so frames keep coming at the camera's rate after RUN."""
+    cache = tmp_path / "kernels"
+    env = {key: value for key, value in os.environ.items() if key != SET_BY_US}
+    env |= {"NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": str(Path(__file__).parents[3])}
+    done = subprocess.run(
+        [sys.executable, "-c", FIRST_RUN, str(cache)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=400,
+    )
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    for kernel in ("pvm.pvm_kernel-", "cohorts._step_members-"):  # the controller's, the lab's
+        assert any(name.startswith(kernel) for name in result["ready"]), result["ready"]
+    assert result["states"] == {"RUNNING": 3} and result["programs"] == {"pvm": 3}
+    assert result["gap_s"] < 1.5, result  # 0.1 s between frames; 8 s at a first RUN before
