@@ -96,7 +96,7 @@ static void act(const uint8_t *d, uint8_t addressed)
             feedback(COLOUR_REFUSED);
             break;
         }
-        write_table(what == CAL_IR_LOW ? EEPROM_IRLOW : EEPROM_IRHIGH, args);
+        write_table(what == CAL_IR_LOW ? EEPROM_IR_LOW_GAIN : EEPROM_IR_HIGH_GAIN, args);
         feedback(COLOUR_WRITTEN);
         break;
     case CAL_MOTION_CHECK:

@@ -25,6 +25,8 @@ class KiloState(IntEnum):
     MOVING = 6
 
 
+# The EEPROM map: every EEPROM_ name here is a #define of firmware/include/eeprom_map.h, the
+# C programs' and the host runtime's copy (a test checks they are equal).
 # The ATmega328P's EEPROM: 1 KiB, unwritten bytes read 0xFF.
 EEPROM_SIZE = 1024
 EEPROM_ERASED = 0xFF

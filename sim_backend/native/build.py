@@ -132,8 +132,9 @@ def build_key(compiler: str, source: Path, defines: Mapping[str, object]) -> str
     version = subprocess.run([compiler, "--version"], capture_output=True, text=True).stdout
     for part in (f"abi {ABI_VERSION}", version, " ".join(flags), preprocessed):
         digest.update(part.encode())
-    runtime_files = sorted([*RUNTIME.glob("*"), *HOST_INCLUDE.rglob("*.h")])
-    for path in [*runtime_files, FIRMWARE_INCLUDE / "kilolib.h"]:
+    # the runtime includes firmware headers too (kilolib.h, eeprom_map.h)
+    runtime_files = [*RUNTIME.glob("*"), *HOST_INCLUDE.rglob("*.h"), *FIRMWARE_INCLUDE.glob("*.h")]
+    for path in sorted(runtime_files):
         if path.is_file():
             digest.update(path.name.encode() + path.read_bytes())
     return digest.hexdigest()[:32]

@@ -126,22 +126,3 @@ def test_the_c_header_and_the_python_side_agree():
     expected |= {f"CAL_{c.name}": c.value for c in cal.CalCommand}
     expected |= {f"CAL_{m.name}": m.value for m in cal.CheckMotion}
     assert {name: c[name] for name in expected} == expected
-
-
-def test_the_eeprom_map_in_c_is_kilolibs():
-    from ohc_protocol import kilolib
-
-    text = (FIRMWARE / "include" / "eeprom_map.h").read_text()
-    c = {n: int(v, 0) for n, v in re.findall(r"#define (EEPROM_\w+) (0x[0-9A-Fa-f]+|\d+)", text)}
-    assert c == {
-        "EEPROM_OSCCAL": kilolib.EEPROM_OSCCAL,
-        "EEPROM_TURN_LEFT": kilolib.EEPROM_TURN_LEFT,
-        "EEPROM_TURN_RIGHT": kilolib.EEPROM_TURN_RIGHT,
-        "EEPROM_STRAIGHT_LEFT": kilolib.EEPROM_STRAIGHT_LEFT,
-        "EEPROM_STRAIGHT_RIGHT": kilolib.EEPROM_STRAIGHT_RIGHT,
-        "EEPROM_IRLOW": kilolib.EEPROM_IR_LOW_GAIN,
-        "EEPROM_IRHIGH": kilolib.EEPROM_IR_HIGH_GAIN,
-        "EEPROM_IR_ENTRIES": kilolib.EEPROM_IR_TABLE_ENTRIES,
-        "EEPROM_TXMASK": kilolib.EEPROM_TX_MASK,
-        "EEPROM_UID": kilolib.EEPROM_UID,
-    }

@@ -22,7 +22,7 @@ uint16_t message_crc(const message_t *msg)
 {
     uint16_t crc = 0xFFFF;
     const uint8_t *bytes = (const uint8_t *)msg;
-    for (int k = 0; k < KH_MESSAGE_BYTES + 1; k++)
+    for (size_t k = 0; k < KH_MESSAGE_BYTES + 1; k++)
         crc = (uint16_t)((crc >> 8) ^ crc_table[(crc ^ bytes[k]) & 0xFF]);
     return crc;
 }

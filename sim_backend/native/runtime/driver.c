@@ -321,7 +321,7 @@ KH_API void kilo_host_exit(int status)
 /* EEPROM access (avr/eeprom.h on the host): the robot's own 1 KiB. */
 static uint8_t *eeprom_at(const void *address)
 {
-    return kh_io->eeprom + kh_index * KH_EEPROM_BYTES + ((uintptr_t)address & (KH_EEPROM_BYTES - 1));
+    return kh_io->eeprom + kh_index * EEPROM_SIZE + ((uintptr_t)address & (EEPROM_SIZE - 1));
 }
 
 KH_API uint8_t kh_eeprom_read_byte(const uint8_t *address)

@@ -10,12 +10,14 @@
 #ifndef KILO_HOST_H
 #define KILO_HOST_H
 
+#include <stddef.h>
 #include <stdint.h>
 
+#include "eeprom_map.h"
 #include "kilolib.h"
 
-#define KH_EEPROM_BYTES 1024
-#define KH_MESSAGE_BYTES 9
+/* The data bytes of kilolib's message_t. */
+#define KH_MESSAGE_BYTES sizeof(((message_t *)0)->data)
 
 typedef struct {
     int64_t runs, robots, inbox_k, period;

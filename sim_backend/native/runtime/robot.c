@@ -13,7 +13,7 @@ volatile uint32_t kilo_ticks;
 volatile uint16_t kilo_tx_period = 3906;
 uint16_t kilo_uid;
 uint8_t kilo_turn_left, kilo_turn_right, kilo_straight_left, kilo_straight_right;
-uint16_t kilo_irhigh[14], kilo_irlow[14];
+uint16_t kilo_irhigh[EEPROM_IR_TABLE_ENTRIES], kilo_irlow[EEPROM_IR_TABLE_ENTRIES];
 message_rx_t kilo_message_rx;
 message_tx_t kilo_message_tx;
 message_tx_success_t kilo_message_tx_success;
@@ -21,21 +21,27 @@ kh_robot_t kh_robot;
 
 static const uint8_t *robot_eeprom(void)
 {
-    return kh_io->eeprom + kh_index * KH_EEPROM_BYTES;
+    return kh_io->eeprom + kh_index * EEPROM_SIZE;
+}
+
+/* A distance table entry: 16 bits, high byte first. */
+static uint16_t read_u16_high_first(const uint8_t *at)
+{
+    return (uint16_t)((at[0] << 8) | at[1]);
 }
 
 void kilo_init(void)
 {
     const uint8_t *e = robot_eeprom();
     kilo_ticks = 0;
-    kilo_uid = (uint16_t)(e[0xB0] | (e[0xB1] << 8));
-    kilo_turn_left = e[0x05];
-    kilo_turn_right = e[0x09];
-    kilo_straight_left = e[0x0C];
-    kilo_straight_right = e[0x14];
-    for (int k = 0; k < 14; k++) {
-        kilo_irlow[k] = (uint16_t)((e[0x20 + 2 * k] << 8) | e[0x21 + 2 * k]);
-        kilo_irhigh[k] = (uint16_t)((e[0x50 + 2 * k] << 8) | e[0x51 + 2 * k]);
+    kilo_uid = (uint16_t)(e[EEPROM_UID] | (e[EEPROM_UID + 1] << 8));
+    kilo_turn_left = e[EEPROM_TURN_LEFT];
+    kilo_turn_right = e[EEPROM_TURN_RIGHT];
+    kilo_straight_left = e[EEPROM_STRAIGHT_LEFT];
+    kilo_straight_right = e[EEPROM_STRAIGHT_RIGHT];
+    for (int k = 0; k < EEPROM_IR_TABLE_ENTRIES; k++) {
+        kilo_irlow[k] = read_u16_high_first(e + EEPROM_IR_LOW_GAIN + 2 * k);
+        kilo_irhigh[k] = read_u16_high_first(e + EEPROM_IR_HIGH_GAIN + 2 * k);
     }
 }
 

@@ -17,6 +17,7 @@ from tests.sim_backend.native.helpers import robots, sensing
 
 IDLE, MOVING, WRITTEN, REFUSED = rgb(0, 0, 1), rgb(2, 2, 0), rgb(0, 2, 0), rgb(2, 0, 0)
 CALIBRATION = (70, 71, 65, 66)
+MOTORS = tuple(kilolib.EEPROM_MOTOR_ADDRESSES.values())  # turn left, right, straight left, right
 
 
 class Lab:
@@ -45,8 +46,8 @@ def test_motor_values_are_written_to_kilolibs_addresses_of_the_addressed_robot_o
     lab = Lab()
     action = lab.send(cal.WriteMotors(3, 1, 80, 81, 75, 76).to_message())
     e = lab.eeprom(0)
-    assert [e[a] for a in (0x05, 0x09, 0x0C, 0x14)] == [80, 81, 75, 76]
-    assert [lab.eeprom(1)[a] for a in (0x05, 0x09, 0x0C, 0x14)] == list(CALIBRATION)
+    assert [e[a] for a in MOTORS] == [80, 81, 75, 76]
+    assert [lab.eeprom(1)[a] for a in MOTORS] == list(CALIBRATION)
     assert list(action.state[0]) == [WRITTEN, IDLE]
     checked = lab.send(cal.MotionCheck(3, 2, cal.CheckMotion.FORWARD, 20).to_message())
     assert tuple(checked.motors[0, 0]) == (75, 76), "the new values apply at once"
@@ -57,18 +58,18 @@ def test_a_new_uid_is_stored_and_answered_to():
     lab.send(cal.WriteUid(3, 1, new_uid=0x0209).to_message())
     assert (lab.eeprom(0)[kilolib.EEPROM_UID], lab.eeprom(0)[kilolib.EEPROM_UID + 1]) == (9, 2)
     lab.send(cal.WriteMotors(3, 2, 1, 2, 3, 4).to_message())
-    assert lab.eeprom(0)[0x05] == CALIBRATION[0], "uid 3 is gone"
+    assert lab.eeprom(0)[kilolib.EEPROM_TURN_LEFT] == CALIBRATION[0], "uid 3 is gone"
     lab.send(cal.WriteMotors(0x0209, 3, 1, 2, 3, 4).to_message())
-    assert lab.eeprom(0)[0x05] == 1
+    assert lab.eeprom(0)[kilolib.EEPROM_TURN_LEFT] == 1
 
 
 def test_distance_tables_are_stored_high_byte_first():
     lab = Lab()
-    table = [1000 - 60 * k for k in range(14)]
+    table = [1000 - 60 * k for k in range(kilolib.EEPROM_IR_TABLE_ENTRIES)]
     for message in cal.ir_table_messages(4, "high", table, first_sequence=10):
         lab.send(message.to_message(), ticks=1)
     stored = lab.eeprom(1)[kilolib.EEPROM_IR_HIGH_GAIN : kilolib.EEPROM_IR_HIGH_GAIN + 28]
-    assert [int(stored[2 * k]) << 8 | int(stored[2 * k + 1]) for k in range(14)] == table
+    assert [int(stored[2 * k]) << 8 | int(stored[2 * k + 1]) for k in range(len(table))] == table
     assert (
         lab.eeprom(1)[kilolib.EEPROM_IR_LOW_GAIN : kilolib.EEPROM_IR_LOW_GAIN + 28] == 0xFF
     ).all()
@@ -106,7 +107,7 @@ def test_a_broadcast_write_is_refused_by_the_robot_too():
     )
     action = lab.send(raw)
     assert list(action.state[0]) == [REFUSED, REFUSED]
-    assert lab.eeprom(0)[0x05] == CALIBRATION[0]
+    assert lab.eeprom(0)[kilolib.EEPROM_TURN_LEFT] == CALIBRATION[0]
     for _ in range(40):
         action = lab.idle()
     assert list(action.state[0]) == [IDLE, IDLE], "the red light lasts a second"
