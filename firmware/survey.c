@@ -117,7 +117,7 @@ static void move_in_place(void)
         return;
     pivoting = !pivoting;
     if (pivoting) {
-        spell_end = kilo_ticks + 31 + rand_soft() % 94;
+        spell_end = kilo_ticks + TICKS_PER_SEC + rand_soft() % 94;
         set_motors(255, 0); /* the spin-up kilolib's motion checks use */
         delay(15);
         set_motors(kilo_turn_left, 0);

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
+from ohc_protocol.kilolib import TICKS_PER_SECOND
 from station.errors import StationError
 
 MAX_INT = 2**63 - 1  # every integer option fits an int64 column and numpy's index types
@@ -53,7 +54,7 @@ MAX_WORLD_ROBOTS = 10_000  # sim_backend.world.config.WorldConfig.robots
 MAX_LAB_ROBOTS = 1000  # sim_backend.virtual_lab.config.VirtualLabConfig.robots
 MAX_PACKET_GAP_MS = 10_000.0  # ohc_protocol.upload.UploadConfig.packet_gap_s, in ms
 MAX_TIME_SCALE = 1000.0  # ohc_protocol.clock.MAX_SCALE: lab seconds per wall second
-MAX_CAMERA_FPS = 31.0  # sim_backend.virtual_lab.lab.LiveLabConfig.camera_fps: one frame a tick
+MAX_CAMERA_FPS = float(TICKS_PER_SECOND)  # virtual_lab.lab.LiveLabConfig.camera_fps: a frame a tick
 DETECTORS = ("aruco", "apriltag3", "auto")  # vision_tracker.detection.DETECTORS
 DETECTOR_OPTIONS = {"detector": "--detector", "family": "--family"}  # DetectorConfig fields
 

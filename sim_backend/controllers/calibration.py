@@ -21,8 +21,8 @@ from ohc_protocol.calibration_program import (
     CalCommand,
     CheckMotion,
 )
+from ohc_protocol.messages import DATA_BYTES
 from sim_backend.controllers.interface import (
-    MSG_BYTES,
     Action,
     Controller,
     EepromWrites,
@@ -64,7 +64,7 @@ class CalibrationProgram(Controller):
         shape = self.uid.shape
         return Action(
             motors=self.motors.copy(),
-            message=np.zeros((*shape, MSG_BYTES), np.uint8),
+            message=np.zeros((*shape, DATA_BYTES), np.uint8),
             message_type=np.zeros(shape, np.uint8),
             transmit=np.zeros(shape, bool),
             state=self.moving.astype(np.int8),

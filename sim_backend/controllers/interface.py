@@ -61,9 +61,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ohc_protocol.messages import DATA_BYTES, MessageType
+from ohc_protocol.messages import MessageType
 
-MSG_BYTES = DATA_BYTES  # data bytes of a kilolib message_t
 MSG_TYPE_NORMAL = int(MessageType.NORMAL)
 
 

@@ -37,8 +37,8 @@ import numba
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ohc_protocol.messages import DATA_BYTES
 from sim_backend.controllers.interface import (
-    MSG_BYTES,
     MSG_TYPE_NORMAL,
     Action,
     Controller,
@@ -359,7 +359,7 @@ class PVMController(Controller):
         runs, n = sensing.light.shape
         action = Action(
             motors=np.zeros((runs, n, 2), np.uint8),
-            message=np.zeros((runs, n, MSG_BYTES), np.uint8),
+            message=np.zeros((runs, n, DATA_BYTES), np.uint8),
             message_type=np.zeros((runs, n), np.uint8),
             transmit=np.zeros((runs, n), np.bool_),
             state=np.zeros((runs, n), np.int8),

@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from ohc_protocol.calibration_program import EVERY_ROBOT
+from ohc_protocol.kilolib import TICKS_PER_SECOND
+from ohc_protocol.messages import DATA_BYTES
 from ohc_protocol.survey_program import (
     MODE_LISTEN,
     SURVEY_CONTROL_TYPE,
@@ -25,7 +27,6 @@ from ohc_protocol.survey_program import (
     survey_line,
 )
 from sim_backend.controllers.interface import (
-    MSG_BYTES,
     Action,
     Controller,
     DebugLines,
@@ -34,7 +35,7 @@ from sim_backend.controllers.interface import (
 )
 
 HEARD_SLOTS = 8  # messages a listener prints per loop (the C program's buffer)
-PIVOT_TICKS = (31, 124)  # how long a sender pivots, ticks (1..4 s)
+PIVOT_TICKS = (TICKS_PER_SECOND, 4 * TICKS_PER_SECOND)  # how long a sender pivots (1..4 s)
 PAUSE_TICKS = (15, 62)  # and pauses (0.5..2 s)
 
 
@@ -69,7 +70,7 @@ class SurveyProgram(Controller):
         self._listen(tick, sensing, lines)
         self._move(tick)
         shape = self.uid.shape
-        message = np.zeros((*shape, MSG_BYTES), np.uint8)
+        message = np.zeros((*shape, DATA_BYTES), np.uint8)
         message[..., 0], message[..., 1] = self.uid & 0xFF, self.uid >> 8
         message[..., 2], message[..., 3] = self.counter & 0xFF, self.counter >> 8
         self.offered = ~self.listening

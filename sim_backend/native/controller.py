@@ -39,8 +39,8 @@ from ohc_protocol.kilolib import (
     EEPROM_TURN_RIGHT,
     EEPROM_UID,
 )
+from ohc_protocol.messages import DATA_BYTES
 from sim_backend.controllers.interface import (
-    MSG_BYTES,
     Action,
     Controller,
     CRunner,
@@ -189,12 +189,12 @@ class NativeController(Controller):
         return TickBuffers(
             light=np.zeros((runs, n), np.int16),
             inbox_count=np.zeros((runs, n), np.int16),
-            inbox_data=np.zeros((runs, n, 1, MSG_BYTES), np.uint8),
+            inbox_data=np.zeros((runs, n, 1, DATA_BYTES), np.uint8),
             inbox_type=np.zeros((runs, n, 1), np.uint8),
             inbox_distance=np.zeros((runs, n, 1), np.int16),
             inbox_crc=None,
             motors=np.zeros((runs, n, 2), np.uint8),
-            message=np.zeros((runs, n, MSG_BYTES), np.uint8),
+            message=np.zeros((runs, n, DATA_BYTES), np.uint8),
             message_type=np.zeros((runs, n), np.uint8),
             transmit=np.zeros((runs, n), np.bool_),
             state=np.zeros((runs, n), np.int8),
@@ -275,7 +275,7 @@ class NativeController(Controller):
             own = self._own = TickBuffers(
                 **{
                     **own.__dict__,
-                    "inbox_data": np.zeros((runs, n, k, MSG_BYTES), np.uint8),
+                    "inbox_data": np.zeros((runs, n, k, DATA_BYTES), np.uint8),
                     "inbox_type": np.zeros((runs, n, k), np.uint8),
                     "inbox_distance": np.zeros((runs, n, k), np.int16),
                 }

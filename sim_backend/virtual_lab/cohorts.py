@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from sim_backend.controllers.interface import MSG_BYTES, Controller, Robots, Sensing
+from ohc_protocol.messages import DATA_BYTES
+from sim_backend.controllers.interface import Controller, Robots, Sensing
 from sim_backend.programs import ProgramBundle
 
 
@@ -61,7 +62,7 @@ class Cohort:
         k = self.members.size
         self.alive = np.ones(k, bool)
         self.motors = np.zeros((1, k, 2), np.uint8)
-        self.message = np.zeros((1, k, MSG_BYTES), np.uint8)
+        self.message = np.zeros((1, k, DATA_BYTES), np.uint8)
         self.message_type = np.zeros((1, k), np.uint8)
         self.transmit = np.zeros((1, k), np.bool_)
         self.state = np.zeros((1, k), np.int8)

@@ -30,8 +30,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from ohc_protocol.messages import DATA_BYTES
 from ohc_protocol.program import MAX_PROGRAM_BYTES
-from sim_backend.controllers.interface import MSG_BYTES, Action, Controller, Robots, Sensing
+from sim_backend.controllers.interface import Action, Controller, Robots, Sensing
 from sim_backend.programs import ProgramRegistry
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from sim_backend.world.errors import WorldRunError
@@ -194,7 +195,7 @@ class LiveWorld:
         self._start_programs(tick)
         n = swarm.n
         motors = swarm.motors()[None]
-        message = np.zeros((1, n, MSG_BYTES), np.uint8)
+        message = np.zeros((1, n, DATA_BYTES), np.uint8)
         message_type = np.zeros((1, n), np.uint8)
         transmit = np.zeros((1, n), np.bool_)
         state = np.zeros((1, n), np.int8)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from ohc_protocol.calib import CalibMode
 from ohc_protocol.crc import message_crc
-from ohc_protocol.messages import MESSAGE_BYTES, MessageType
+from ohc_protocol.messages import MessageType
 from ohc_protocol.packets import PacketType
 
 # Serial packet types (byte 1 of a 132-byte packet): names bound from ohc_protocol.
@@ -47,8 +47,6 @@ CALIB_UID = int(CalibMode.UID)
 CALIB_TURN_LEFT = int(CalibMode.TURN_LEFT)
 CALIB_TURN_RIGHT = int(CalibMode.TURN_RIGHT)
 CALIB_STRAIGHT = int(CalibMode.STRAIGHT)
-
-MESSAGE_SIZE = MESSAGE_BYTES
 
 
 def message_name(msg_type: int) -> str:

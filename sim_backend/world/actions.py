@@ -12,13 +12,14 @@ import numbers
 
 import numpy as np
 
-from sim_backend.controllers.interface import MSG_BYTES, Action
+from ohc_protocol.messages import DATA_BYTES
+from sim_backend.controllers.interface import Action
 from sim_backend.world.errors import WorldRunError
 
 # Field -> (trailing shape after (runs, robots), lowest value, highest value, what it holds).
 ACTION_FIELDS: dict[str, tuple[tuple[int, ...], int, int, str]] = {
     "motors": ((2,), 0, 255, "motor values"),
-    "message": ((MSG_BYTES,), 0, 255, "message bytes"),
+    "message": ((DATA_BYTES,), 0, 255, "message bytes"),
     "message_type": ((), 0, 255, "message types"),
     "transmit": ((), 0, 1, "transmit flags (bool)"),
     "state": ((), -128, 127, "states (int8)"),

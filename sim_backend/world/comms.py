@@ -20,6 +20,7 @@ import numba
 import numpy as np
 
 from ohc_protocol.crc import CRC_TABLE, INITIAL_VALUE
+from ohc_protocol.messages import DATA_BYTES
 from sim_backend.world.grid import row_span
 from sim_backend.world.jit import NO_REFCOUNT
 from sim_backend.world.packing import (
@@ -35,7 +36,6 @@ from sim_backend.world.packing import (
 )
 from sim_backend.world.rng import normal, uniform
 
-MSG_BYTES = 9
 MIN_DISTANCE_MM = 33
 KILOMBO_CONTACT_MM = 34.0  # Kilombo's distance of touching robots (two 17 mm radii)
 # Reception probability against centre distance (mm), measured on 25 Kilobots on a 5 cm
@@ -53,7 +53,7 @@ SATURATION_CEILING_MM = 100.0
 def message_crc_kernel(data, msg_type):
     """The kilolib CRC of one message (9 data bytes then the type byte)."""
     crc = INITIAL_VALUE
-    for k in range(MSG_BYTES):
+    for k in range(DATA_BYTES):
         crc = (crc >> 8) ^ CRC_TABLE[(crc ^ data[k]) & 0xFF]
     crc = (crc >> 8) ^ CRC_TABLE[(crc ^ msg_type) & 0xFF]
     return crc & 0xFFFF
@@ -109,7 +109,7 @@ def _receive(j, i, d, r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox
     if k >= inbox_dist.shape[1]:
         return
     est_i = estimate_distance(d, r, rng, wp, ip)
-    for b in range(MSG_BYTES):
+    for b in range(DATA_BYTES):
         inbox_data[i, k, b] = out_msg[j, b]
     inbox_type[i, k] = out_type[j]
     inbox_dist[i, k] = est_i

@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, Stric
 
 from ohc_protocol.files import load_json_file, validate_file
 from sim_backend.world.config import (
+    TICKS_PER_SECOND,
     CommsConfig,
     ConfigError,
     ContactConfig,
@@ -186,7 +187,7 @@ def kilombo_settings(world: WorldConfig, duration_s: float | None = None) -> dic
         "nBots": world.robots,
         "formation": world.formation.kind,
         "randSeed": world.seed,
-        "timeStep": step if step is not None else 1.0 / 31,
+        "timeStep": step if step is not None else 1.0 / TICKS_PER_SECOND,
         "commsRadius": world.comms.radius_mm,
         "msgSuccessRate": world.comms.msg_success,
         "distanceNoise": world.comms.distance_noise_mm,

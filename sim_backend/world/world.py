@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ohc_protocol.messages import DATA_BYTES
 from sim_backend.controllers.interface import (
-    MSG_BYTES,
     Action,
     Controller,
     CRunner,
@@ -156,13 +156,13 @@ class World:
         self.order = np.broadcast_to(np.arange(n, dtype=np.int64), (runs, n)).copy()
         self.light = np.full((runs, n), -1, np.int16)  # -1: nothing read yet (as kilolib)
         self.inbox_count = np.zeros((runs, n), np.int16)
-        self.inbox_data = np.zeros((runs, n, k, MSG_BYTES), np.uint8)
+        self.inbox_data = np.zeros((runs, n, k, DATA_BYTES), np.uint8)
         self.inbox_type = np.zeros((runs, n, k), np.uint8)
         self.inbox_dist = np.zeros((runs, n, k), np.int16)
         self.inbox_crc = np.zeros((runs, n, k), np.int64)
         self.motors = np.zeros((runs, n, 2), np.uint8)
         self.offers = np.zeros((runs, n), np.bool_)
-        self.out_msg = np.zeros((runs, n, MSG_BYTES), np.uint8)
+        self.out_msg = np.zeros((runs, n, DATA_BYTES), np.uint8)
         self.out_type = np.zeros((runs, n), np.uint8)
         self.moving = np.zeros((runs, n), np.int8)  # contact flags: bit 0 = moved this tick
         self.disp = np.zeros((runs, n), np.int8)

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ohc_protocol.errors import OHCError
+from ohc_protocol.kilolib import TICKS_PER_SECOND
 from ohc_protocol.program import Program, load_hex
 from sim_backend.errors import SimError
 from sim_backend.programs import ProgramBundle, ProgramRegistry, load_registry
@@ -324,7 +325,7 @@ class _Recorder:
             read = np.asarray(batch.light)[np.asarray(batch.light) >= 0]
             best = float(read.min()) if read.size else None
         self.logger.log_sample(
-            int(round(t_s * 31)),
+            int(round(t_s * TICKS_PER_SECOND)),
             t_s,
             batch.uid[seen],
             batch.x_mm[seen],

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_backend.controllers.interface import MSG_BYTES, Robots, Sensing
+from ohc_protocol.messages import DATA_BYTES
+from sim_backend.controllers.interface import Robots, Sensing
 from sim_backend.world.config import CommsConfig, WorldConfig
 
 PROGRAMS = Path(__file__).parent / "programs"
@@ -39,7 +40,7 @@ def sensing(light, inbox=None, k: int = 2) -> Sensing:
     light = np.asarray(light, np.int16)
     runs, n = light.shape
     count = np.zeros((runs, n), np.int16)
-    data = np.zeros((runs, n, k, MSG_BYTES), np.uint8)
+    data = np.zeros((runs, n, k, DATA_BYTES), np.uint8)
     types = np.zeros((runs, n, k), np.uint8)
     dist = np.zeros((runs, n, k), np.int16)
     for (r, i), messages in (inbox or {}).items():
