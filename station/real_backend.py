@@ -33,11 +33,12 @@ from ohc_protocol.program import Program
 from ohc_protocol.upload import UploadConfig, upload, upload_steps
 from sim_backend.programs import ProgramRegistry, load_registry
 from station.backend import Backend, BackendError, CameraView, PoseBatch, UploadResult
-from station.tracking import DEFAULT_FAMILY, CameraFeed, arena_from_image
+from station.tracking import CameraFeed, arena_from_image
 from vision_tracker.arena import ArenaCalibration, ArenaLayout
 from vision_tracker.detection import DetectorConfig
 from vision_tracker.errors import ArenaCalibrationError, TrackerError
 from vision_tracker.frames import Frame
+from vision_tracker.layout import TAG_FAMILY
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster, RosterEntry
 from vision_tracker.sources import open_source
@@ -73,7 +74,7 @@ class RealBackend(Backend):
         layout: ArenaLayout | None = None,
         camera_height_mm: float | None = None,
         tag_height_mm: float = 0.0,
-        family: str = DEFAULT_FAMILY,
+        family: str = TAG_FAMILY,
         detector: str = "auto",
         registry: ProgramRegistry | None = None,
         tracker: TrackerConfig | None = None,

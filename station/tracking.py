@@ -28,7 +28,6 @@ from vision_tracker.frames import Frame
 from vision_tracker.pipeline import TrackedFrame, TrackingPipeline
 from vision_tracker.tracker import PoseBatch
 
-DEFAULT_FAMILY = "DICT_APRILTAG_36h11"
 POLL_S = 0.1  # how often a waiting thread looks whether the feed is closing
 QUEUE_BATCHES = 256
 FRAME_BACKLOG = 2  # frames waiting for the tracker; older ones are skipped

@@ -80,3 +80,24 @@ def test_the_tick_rate_check_sees_a_bare_rate(tmp_path, source, found):
     module = tmp_path / "module.py"
     module.write_text(source + "\n")
     assert len(tick_rate_numbers(module)) == found
+
+
+def test_the_tag_family_is_named_only_in_the_layout_and_the_family_lists():
+    """Defaults take vision_tracker.layout.TAG_FAMILY; the detectors' FAMILIES list every family."""
+    family = "DICT_APRILTAG_36h11"
+    home = ROOT / "vision_tracker" / "layout.py"
+    found = []
+    for path in SOURCES:
+        listed = {
+            id(node)
+            for assign in module_constants(path)
+            if names_of(assign) == ["FAMILIES"]
+            for node in ast.walk(assign.value)
+        }
+        found += [
+            where(path, node)
+            for node in ast.walk(parsed(path))
+            if isinstance(node, ast.Constant) and node.value == family and id(node) not in listed
+        ]
+    home_name = str(home.relative_to(ROOT))
+    assert [hit.split(":")[0] for hit in found] == [home_name], f"{family} written again: {found}"

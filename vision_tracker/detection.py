@@ -40,6 +40,7 @@ from vision_tracker.detections import (
     unexplained,
 )
 from vision_tracker.errors import DetectorConfigError
+from vision_tracker.layout import TAG_FAMILY
 
 __all__ = ["DETECTORS", "Detections", "DetectorConfig", "TagDetector", "merge", "normalise"]
 
@@ -59,7 +60,7 @@ class DetectorConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     detector: Literal["aruco", "apriltag3", "auto"] = "auto"
-    family: str = "DICT_APRILTAG_36h11"
+    family: str = TAG_FAMILY
     # edges: lines fitted to the tag's edges, after either detector (best on the hard frames);
     # the others are cv2.aruco's own (aruco only; AprilTag 3 then keeps its corners)
     corner_refinement: Literal["edges", "none", "subpix", "contour", "apriltag"] = "edges"

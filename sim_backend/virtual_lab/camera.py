@@ -43,6 +43,7 @@ from vision_tracker.layout import (
     CORNER_TAG_IDS,
     CORNER_TAG_INSET_MM,
     CORNER_TAG_SIZE_MM,
+    TAG_FAMILY,
     corner_tag_centres,
 )
 
@@ -78,7 +79,7 @@ class ArenaScene(BaseModel):
 
     width_mm: float = Field(ARENA_WIDTH_MM, gt=0)
     height_mm: float = Field(ARENA_HEIGHT_MM, gt=0)
-    family: str = "DICT_APRILTAG_36h11"
+    family: str = TAG_FAMILY
     corner_tag_ids: tuple[int, int, int, int] = CORNER_TAG_IDS
     corner_tag_size_mm: float = Field(CORNER_TAG_SIZE_MM, gt=0)
     corner_tag_inset_mm: float = Field(CORNER_TAG_INSET_MM, ge=0)

@@ -25,6 +25,7 @@ from station.options import (
     positive_int,
     positive_mm,
 )
+from vision_tracker.layout import TAG_FAMILY
 
 # Model fields -> the option that sets them (for errors that name what the user typed).
 HEIGHT_OPTIONS = {"camera_height_mm": "--camera-height-mm", "tag_height_mm": "--tag-height-mm"}
@@ -99,9 +100,7 @@ def register_arena(group: argparse._SubParsersAction) -> None:
         default=0,
         help="which frame of the source to use (default 0)",
     )
-    parser.add_argument(
-        "--family", default="DICT_APRILTAG_36h11", help="tag family of the corner tags"
-    )
+    parser.add_argument("--family", default=TAG_FAMILY, help="tag family of the corner tags")
     add_detector_option(parser)
     parser.set_defaults(handler=run_arena)
 

@@ -15,6 +15,7 @@ from station.options import (
     positive_int,
     positive_seconds,
 )
+from vision_tracker.layout import TAG_FAMILY
 
 # Tracker fields -> the option that sets them (for errors that name what the user typed).
 TRACKER_OPTIONS = {"max_speed_mm_s": "--max-speed-mm-s", "lost_after_s": "--lost-after-s"}
@@ -52,9 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=0,
         help="run number written to every row (default 0)",
     )
-    parser.add_argument(
-        "--family", default="DICT_APRILTAG_36h11", help="tag family of the robots' tags"
-    )
+    parser.add_argument("--family", default=TAG_FAMILY, help="tag family of the robots' tags")
     add_detector_option(parser)
     parser.add_argument(
         "--fps",
