@@ -138,7 +138,7 @@ def calibrate_distance(
         ir_low=tables.low,
         ir_high=tables.high,
         written=options.write,
-        rms_error_mm=round(rms, 3),
+        rms_error_mm=round(rms, 3) if np.isfinite(rms) else None,  # none judged: unknown
         message_model=model,
         provenance=provenance,
     )

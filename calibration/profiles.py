@@ -17,18 +17,15 @@ from collections.abc import Iterable
 from datetime import UTC, datetime
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, Field, ValidationError
 
 from calibration.errors import CalibrationError
+from ohc_protocol.strict import StrictModel
 
 PROFILES = "profiles"
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class Provenance(_Strict):
+class Provenance(StrictModel):
     """When a section was measured and with what."""
 
     measured_at: str = Field(description="ISO 8601 time, UTC")
@@ -37,7 +34,7 @@ class Provenance(_Strict):
     backend: str = Field("", description="sim, virtual or real")
 
 
-class PivotFit(_Strict):
+class PivotFit(StrictModel):
     """rate (deg/s) = intercept + slope * value over the values low..high measured."""
 
     slope: float | None
@@ -46,7 +43,7 @@ class PivotFit(_Strict):
     high: float | None
 
 
-class StraightFit(_Strict):
+class StraightFit(StrictModel):
     """speed (mm/s) and heading rate (deg/s) = c0 + c1 * left + c2 * right."""
 
     speed: tuple[float | None, float | None, float | None]
@@ -55,7 +52,7 @@ class StraightFit(_Strict):
     high: tuple[float | None, float | None]
 
 
-class MotorProfile(_Strict):
+class MotorProfile(StrictModel):
     """The motor values written and what they do."""
 
     turn_left: int | None = Field(ge=0, le=255)
@@ -75,7 +72,7 @@ class MotorProfile(_Strict):
     provenance: Provenance
 
 
-class MessageModel(_Strict):
+class MessageModel(StrictModel):
     """Reception probability and the distance estimate's bias and spread (mm) at true
     centre distances ``distance_mm`` (bin centres)."""
 
@@ -86,7 +83,7 @@ class MessageModel(_Strict):
     samples: tuple[int, ...]
 
 
-class DistanceProfile(_Strict):
+class DistanceProfile(StrictModel):
     """The IR tables fitted (kilolib's format: 14 readings each), whether they were written
     to the robot, and the message model."""
 
@@ -98,7 +95,7 @@ class DistanceProfile(_Strict):
     provenance: Provenance
 
 
-class RobotProfile(_Strict):
+class RobotProfile(StrictModel):
     """Everything calibration knows about one robot."""
 
     uid: int = Field(ge=0, le=0xFFFF)

@@ -13,7 +13,7 @@ import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from ohc_protocol.errors import LinkLostError, UploadInterruptedError, UploadTimeError
 from ohc_protocol.link import OHCLink
@@ -21,15 +21,14 @@ from ohc_protocol.messages import Message, MessageType
 from ohc_protocol.pacing import Cancel
 from ohc_protocol.packets import ForwardMsg
 from ohc_protocol.program import Program
+from ohc_protocol.strict import StrictModel
 
 HARDWARE_MIN_GAP_S = 0.130
 DEFAULT_PASSES = 3
 
 
-class UploadConfig(BaseModel):
+class UploadConfig(StrictModel):
     """How long and how fast to upload (seconds). Give ``passes``, ``duration_s`` or both."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     packet_gap_s: float = Field(HARDWARE_MIN_GAP_S, ge=0.0, le=10.0)
     passes: int | None = Field(None, ge=1)

@@ -101,3 +101,19 @@ def test_the_tag_family_is_named_only_in_the_layout_and_the_family_lists():
         ]
     home_name = str(home.relative_to(ROOT))
     assert [hit.split(":")[0] for hit in found] == [home_name], f"{family} written again: {found}"
+
+
+def test_no_package_defines_a_strict_base_of_its_own():
+    """Models take their rules from ohc_protocol.strict.StrictModel, not from a local base."""
+    home = ROOT / "ohc_protocol" / "strict.py"
+    bases = []
+    for path in SOURCES:
+        for node in parsed(path).body:
+            if path == home or not isinstance(node, ast.ClassDef):
+                continue
+            body = [n for n in node.body if not isinstance(n, ast.Expr)]  # without a docstring
+            if body and all(
+                isinstance(n, ast.Assign) and names_of(n) == ["model_config"] for n in body
+            ):
+                bases.append(f"{where(path, node)} {node.name}")
+    assert not bases, f"strict bases besides StrictModel: {bases}"

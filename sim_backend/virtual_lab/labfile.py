@@ -12,9 +12,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from ohc_protocol.files import load_json_file, validate_file
+from ohc_protocol.strict import StrictModel
 from sim_backend.errors import SimError
 
 
@@ -22,11 +23,7 @@ class LabFileError(SimError):
     """A lab file that cannot be read or holds a wrong key or value (the message names it)."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class CornerTags(_Strict):
+class CornerTags(StrictModel):
     """The arena's corner tags: family, side (mm), ids and centres (x_mm, y_mm), in order."""
 
     family: str = Field(min_length=1)
@@ -41,7 +38,7 @@ class CornerTags(_Strict):
         return self
 
 
-class ArenaFacts(_Strict):
+class ArenaFacts(StrictModel):
     """The arena's size (mm, centred at the origin) and its corner tags."""
 
     width_mm: float = Field(gt=0)
@@ -49,14 +46,14 @@ class ArenaFacts(_Strict):
     corner_tags: CornerTags
 
 
-class RosterLine(_Strict):
+class RosterLine(StrictModel):
     """One robot: the tag stuck on it and its uid."""
 
     tag: int = Field(ge=0)
     uid: int = Field(ge=0, le=0xFFFF)
 
 
-class LabFile(_Strict):
+class LabFile(StrictModel):
     """A lab's description; ``camera`` is None for a lab without a camera stream."""
 
     port: str = Field(min_length=1)

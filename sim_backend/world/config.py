@@ -8,10 +8,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from ohc_protocol.files import load_toml_file, validate_file
 from ohc_protocol.kilolib import TICKS_PER_SECOND as TICKS_PER_SECOND  # kilolib's rate
+from ohc_protocol.strict import StrictModel
 from sim_backend.errors import SimError
 from vision_tracker.layout import ARENA_HEIGHT_MM, ARENA_WIDTH_MM
 
@@ -23,11 +24,7 @@ class ConfigError(SimError):
     """A world configuration file or value is wrong (the message names the file and key)."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class ArenaConfig(_Strict):
+class ArenaConfig(StrictModel):
     """The walled arena, centred at the origin (the thesis whiteboard by default)."""
 
     width_mm: float = Field(ARENA_WIDTH_MM, gt=0)
@@ -37,7 +34,7 @@ class ArenaConfig(_Strict):
     )
 
 
-class FormationConfig(_Strict):
+class FormationConfig(StrictModel):
     """Initial poses: uniform random without overlap, or a grid, line, pile or circle."""
 
     kind: Literal["random", "grid", "line", "pile", "circle"] = "random"
@@ -45,7 +42,7 @@ class FormationConfig(_Strict):
     radius_mm: float | None = Field(None, gt=0, description="circle radius (default: fits)")
 
 
-class MotionConfig(_Strict):
+class MotionConfig(StrictModel):
     """Motor response curves: the preset's nominal figures with per-robot spread.
 
     A motor value v has effect e = (v - offset) / slope and moves the robot only while
@@ -72,7 +69,7 @@ class MotionConfig(_Strict):
     leg_angle_deg: float = Field(125.5, ge=0, le=180, description="heading to rear leg angle")
 
 
-class LightConfig(_Strict):
+class LightConfig(StrictModel):
     """The light field and how a robot reads it."""
 
     field: Literal["parabolic", "rastrigin", "image"] = "parabolic"
@@ -82,7 +79,7 @@ class LightConfig(_Strict):
     noise_sd: float = Field(0.0, ge=0, description="Gaussian sensor noise, light units")
 
 
-class CommsConfig(_Strict):
+class CommsConfig(StrictModel):
     """Infrared messages: range, per-reception loss, distance measurement noise.
 
     ``comm_model``: ``"disc"`` (default) receives every message sent from within
@@ -111,7 +108,7 @@ class CommsConfig(_Strict):
     )
 
 
-class ContactConfig(_Strict):
+class ContactConfig(StrictModel):
     """Body contacts: ours resolve every overlap each step (33 mm bodies); Kilombo's move each
     pair of its 34 mm bodies apart by 1 mm each per step (``model``, default: the rules')."""
 
@@ -125,7 +122,7 @@ class ContactConfig(_Strict):
 TimeStep = Annotated[float, Field(gt=0, le=1)] | Literal["tick"]
 
 
-class WorldConfig(_Strict):
+class WorldConfig(StrictModel):
     """Everything that defines a Kilobot world but the controller.
 
     ``rules`` names the model's rule set, ours (``"station"``) or Kilombo's (``"kilombo"``);

@@ -10,8 +10,6 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from pydantic import (
-    BaseModel,
-    ConfigDict,
     Field,
     TypeAdapter,
     ValidationError,
@@ -20,6 +18,7 @@ from pydantic import (
 )
 
 from ohc_protocol.calib import MOTOR_SAFE_MAX, UID_MAX
+from ohc_protocol.strict import StrictModel
 from station.errors import StationError
 
 MAX_BROADCAST_S = 3600.0
@@ -33,8 +32,8 @@ class ActionError(StationError):
     """An action a tab sent that cannot be done as asked (the message says which field)."""
 
 
-class _Action(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+class _Action(StrictModel):
+    """The base of every action a tab sends (unknown fields and non-finite numbers refused)."""
 
 
 class _Timed(_Action):

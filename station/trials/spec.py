@@ -40,13 +40,13 @@ Relative paths (a roster, a light map) are taken relative to the spec file.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from ohc_protocol.files import describe_problems, load_toml_file, validate_file
+from ohc_protocol.strict import StrictModel
 from sim_backend.world.config import ArenaConfig
 from station.errors import StationError
 
@@ -60,18 +60,14 @@ class TrialSpecError(StationError):
     """A trial spec file that cannot be read, or a key or value in it that is wrong."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class CommandStep(_Strict):
+class CommandStep(StrictModel):
     """One robot command broadcast for ``duration_s`` lab seconds (0: sent once, then stopped)."""
 
     command: CommandName
     duration_s: float = Field(1.0, ge=0, le=3600)
 
 
-class RobotsSpec(_Strict):
+class RobotsSpec(StrictModel):
     """Which robots: a count, explicit uids, or a roster file (the tags as stuck on the robots)."""
 
     count: int | None = Field(None, ge=1, le=10_000)
@@ -93,7 +89,7 @@ class RobotsSpec(_Strict):
         return self
 
 
-class FieldSpec(_Strict):
+class FieldSpec(StrictModel):
     """The light field: a built-in kind, or a grey-scale light map stretched over the arena."""
 
     kind: Literal["parabolic", "rastrigin", "image"] = "parabolic"
@@ -109,7 +105,7 @@ class FieldSpec(_Strict):
         return self
 
 
-class PlacementSpec(_Strict):
+class PlacementSpec(StrictModel):
     """Where simulated robots start: a formation of the world (random without overlap, grid,
     line, pile, circle) or explicit poses [x_mm, y_mm, heading_deg]."""
 
@@ -124,12 +120,10 @@ class PlacementSpec(_Strict):
             raise ValueError("kind 'explicit' needs poses = [[x_mm, y_mm, heading_deg], ...]")
         if self.kind != "explicit" and self.poses:
             raise ValueError(f"poses are only for kind 'explicit', not {self.kind!r}")
-        if self.poses and not all(math.isfinite(v) for pose in self.poses for v in pose):
-            raise ValueError("poses: every value must be a finite number")
         return self
 
 
-class SimSpec(_Strict):
+class SimSpec(StrictModel):
     """The simulator's disturbances and the program's simulator options (the sim backend only)."""
 
     distance_noise_mm: float = Field(0.0, ge=0, description="sd of estimate_distance()")
@@ -141,7 +135,7 @@ class SimSpec(_Strict):
     )
 
 
-class SuccessSpec(_Strict):
+class SuccessSpec(StrictModel):
     """Success as the camera sees it: within ``radius_mm`` of the field's minimum and still
     (moved less than ``still_mm`` over ``still_s`` lab seconds)."""
 
@@ -158,10 +152,10 @@ def _default_end() -> tuple[CommandStep, ...]:
     return (CommandStep(command="pause", duration_s=2.0),)
 
 
-class TrialSpec(_Strict):
+class TrialSpec(StrictModel):
     """One trial: program, robots, field, placement, commands, disturbances, timing, seed."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, title="trial spec")
+    model_config = ConfigDict(title="trial spec")  # and StrictModel's rules
 
     program: str = Field(
         min_length=1,

@@ -105,6 +105,19 @@ def test_defaults_run_at_the_start_and_pause_at_the_end():
             "placement.poses: 1 poses for 3 robots",
         ),
         ('program = "pvm"\nduration_s = 5\n[field]\nkind = "image"\n', "needs image"),
+        (
+            'program = "pvm"\nduration_s = 5\n[sim]\ndistance_noise_mm = inf\n',
+            "sim.distance_noise_mm: Input should be a finite number",
+        ),
+        (
+            'program = "pvm"\nduration_s = 5\n[field]\nimage_scale = inf\n',
+            "field.image_scale: Input should be a finite number",
+        ),
+        (
+            'program = "pvm"\nduration_s = 5\n[robots]\ncount = 1\n'
+            '[placement]\nkind = "explicit"\nposes = [[0, nan, 0]]\n',
+            "placement.poses[0][1]: Input should be a finite number",
+        ),
     ],
 )
 def test_a_wrong_key_or_value_is_one_error_naming_file_and_key(tmp_path, text, named):
