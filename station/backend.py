@@ -65,6 +65,7 @@ __all__ = [
     "STATE_NAMES",
     "UploadResult",
     "backend_class",
+    "describe_error",
     "open_backend",
 ]
 
@@ -96,6 +97,13 @@ class BackendError(Exception):
     """A backend could not be opened, or failed while driving the swarm (a user error: the CLI
     prints it as one line). The interface imports no other station module, so this root is
     its own."""
+
+
+def describe_error(error: BaseException) -> str:
+    """An error as its type and message ("TimeoutError" alone when it has no message): why
+    a safe stop failed, always said."""
+    text = str(error)
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
 
 
 @dataclass(frozen=True)
@@ -375,8 +383,8 @@ class Backend(ABC):
                 reason = "interrupted" if issubclass(exc_type, KeyboardInterrupt) else "error"
                 try:
                     self.safe_stop(f"{reason}: {exc}" if str(exc) else reason)
-                except (OHCError, BackendError, OSError) as error:
-                    self._notify(f"safe stop failed: {error}")
+                except (OHCError, BackendError, OSError) as error:  # said, not raised
+                    self._notify(f"safe stop failed: {describe_error(error)}")
         finally:
             self.close()
 

@@ -9,14 +9,20 @@ its work (a study, a trial, a tracking session), so a bad ``--out`` costs nothin
 - ``prepare_output_file`` for one file (calibrate arena, calibrate intrinsics). An existing
   file is replaced; its folder is made if missing.
 
+``write_durably`` writes a file whole or not at all (a crash or a full disk never leaves a
+torn one); ``overwrite_in_place`` updates a small file where no room is left for a new one.
+
 A path that is a file where a folder is wanted (or the reverse), or a folder that cannot be
 made or written, is an OutputError naming the option and the path.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import BinaryIO
 
 from station.errors import StationError
 
@@ -57,3 +63,45 @@ def prepare_output_file(path: str | Path, option: str = "--out") -> Path:
     if not writable:
         raise OutputError(f"{option} {path}: cannot write there")
     return path
+
+
+def write_durably(path: str | Path, write: Callable[[BinaryIO], None]) -> Path:
+    """Write ``path`` whole or not at all: ``write(file)`` fills a hidden temporary beside
+    it, which is synced to the disk and renamed over ``path`` (a crash or a full disk leaves
+    the earlier file, never a torn one; the temporary is removed on failure)."""
+    path = Path(path)
+    temporary = path.with_name(f".{path.name}.tmp")
+    try:
+        with open(temporary, "wb") as file:
+            write(file)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    _sync_folder(path.parent)
+    return path
+
+
+def overwrite_in_place(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` over the existing file ``path``, in its own blocks (no temporary): a
+    small file can still be updated on a full disk, at the risk of a torn one if the
+    machine dies meanwhile."""
+    path = Path(path)
+    with open(path, "r+b") as file:
+        file.write(data)
+        file.truncate()
+        file.flush()
+        os.fsync(file.fileno())
+    return path
+
+
+def _sync_folder(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (nothing where a folder cannot be synced)."""
+    with contextlib.suppress(OSError):
+        descriptor = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(descriptor)
+        finally:
+            os.close(descriptor)

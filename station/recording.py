@@ -3,7 +3,8 @@
 Every recording goes to an ``.rrd`` file through an explicit ``rr.RecordingStream`` (no
 global state), so sim and real runs of one trial can share application and recording ids
 and open side by side in the viewer. Time is stamped on two timelines: ``tick`` (kilo_ticks)
-and ``time`` (seconds).
+and ``time`` (seconds). A recording that cannot be written (Rerun's file writer gave up: a
+full disk) is a RecordingError naming the file, at the next ``flush_recording`` or at the end.
 """
 
 from __future__ import annotations
@@ -17,12 +18,22 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 
+from station.errors import StationError
+
 if TYPE_CHECKING:
     from vision_tracker.pipeline import TrackedFrame
 
 APPLICATION_ID = "kilostation"
 TICK_TIMELINE = "tick"
 TIME_TIMELINE = "time"
+# At most this long for Rerun to write what was logged: a file writer that died (a full disk)
+# can leave a flush waiting for ever.
+FLUSH_TIMEOUT_S = 20.0
+_FAILED = "_kilostation_write_failed"  # set on a stream whose file could not be written
+
+
+class RecordingError(StationError):
+    """A recording file could not be written (what Rerun's file writer said is on stderr)."""
 
 
 @contextlib.contextmanager
@@ -32,7 +43,8 @@ def open_recording(
     blueprint: rr.blueprint.BlueprintLike | None = None,
     application_id: str = APPLICATION_ID,
 ) -> Iterator[rr.RecordingStream]:
-    """A recording stream saving to ``path``; the file is complete (indexed) once the block exits."""
+    """A recording stream saving to ``path``; the file is complete (indexed) once the block
+    exits (a RecordingError then if it could not be written)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     stream = rr.RecordingStream(application_id, recording_id=recording_id)
@@ -40,8 +52,22 @@ def open_recording(
     try:
         yield stream
     finally:
-        stream.flush()
-        stream.disconnect()
+        try:
+            if not getattr(stream, _FAILED, False):  # said once is enough
+                flush_recording(stream, path)
+        finally:
+            stream.disconnect()
+
+
+def flush_recording(stream: rr.RecordingStream, path: str | Path) -> None:
+    """Everything logged so far into the file ``path`` (what survives a crash); a
+    RecordingError if Rerun's file writer has given up on it (or not finished in
+    FLUSH_TIMEOUT_S)."""
+    try:
+        stream.flush(timeout_sec=FLUSH_TIMEOUT_S)
+    except RuntimeError as error:  # Rerun's: "File-writer thread shut down prematurely"
+        setattr(stream, _FAILED, True)
+        raise RecordingError(f"{path}: the recording could not be written ({error})") from None
 
 
 def set_time(

@@ -3,7 +3,8 @@
 A match folder holds::
 
     DIR/real/            the real run as ``trial run`` writes it (trajectory.parquet,
-                         trial.rrd, summary.json)
+                         trial.rrd, summary.json; a run cut off by a crash holds
+                         trajectory.segments/ instead of trajectory.parquet)
     DIR/ensemble/trajectory.parquet   the simulated runs (run 0..N-1, the program's states)
     DIR/match.json, DIR/report.md, DIR/figures/*.png, DIR/match.rrd   the comparison
 
@@ -41,7 +42,6 @@ from station.matching.model import ensemble_rates
 from station.trials.ensemble import (
     StartPoses,
     ensemble_world,
-    read_state_names,
     run_ensemble,
     sample_ticks,
     start_poses,
@@ -50,8 +50,17 @@ from station.trials.ensemble import (
 )
 from station.trials.field import light_field, minimum_point
 from station.trials.profiles import LabProfiles
-from station.trials.runner import RECORDING_FILE, SUMMARY_FILE, TRAJECTORY_FILE
+from station.trials.runner import FINISHED, RECORDING_FILE, SUMMARY_FILE
 from station.trials.spec import TrialSpec
+from station.trials.trajectory import (
+    SEGMENTS_DIR,
+    TRAJECTORY_FILE,
+    join_segments,
+    read_trajectory,
+    remove_trajectory,
+    table_state_names,
+    trajectory_source,
+)
 from vision_tracker.tracker import STATE_NAMES as TRACK_STATES
 
 REAL_DIR = "real"
@@ -73,6 +82,13 @@ class RealRun:
     summary: dict[str, Any]
 
     @property
+    def interrupted(self) -> bool:
+        """Whether the run ended early: interrupted, failed, or cut off while still running
+        (a crash: its summary never said it ended)."""
+        status = self.summary.get("status", FINISHED)
+        return bool(self.summary.get("interrupted", False)) or status != FINISHED
+
+    @property
     def from_camera(self) -> bool:
         """Whether its ``state`` column is the tracker's (a camera's run), not a program's."""
         return tuple(self.state_names) in ((), tuple(TRACK_STATES))
@@ -91,24 +107,26 @@ class MatchOutcome:
 
 def find_real_run(folder: str | Path, option: str = "--real-from") -> Path:
     """The folder of a kept real run: ``folder`` itself (a trial run's) or its ``real/`` (a
-    match's); an error naming ``option`` when neither holds a trajectory."""
+    match's), finished or cut off by a crash (its trajectory segments); an error naming
+    ``option`` when neither holds a trajectory."""
     folder = Path(folder)
     for candidate in (folder / REAL_DIR, folder):
-        if (candidate / TRAJECTORY_FILE).is_file():
+        if trajectory_source(candidate) is not None:
             return candidate
     raise MatchTrialError(
-        f"{option} {folder}: no {TRAJECTORY_FILE} there or in {folder / REAL_DIR} "
-        "(give a trial run's folder or a match's)"
+        f"{option} {folder}: no {TRAJECTORY_FILE} (nor {SEGMENTS_DIR}) there or in "
+        f"{folder / REAL_DIR} (give a trial run's folder or a match's)"
     )
 
 
 def read_real_run(folder: str | Path) -> RealRun:
-    """A kept real run; an unreadable or empty trajectory is one error naming its file."""
+    """A kept real run, finished or cut off; an unreadable or empty trajectory is one error
+    naming its file."""
     folder = Path(folder)
-    path = folder / TRAJECTORY_FILE
+    path = trajectory_source(folder) or folder / TRAJECTORY_FILE
     try:
-        table = pd.read_parquet(path)
-        names = read_state_names(path)
+        arrow = read_trajectory(folder)
+        table, names = arrow.to_pandas(), table_state_names(arrow)
     except (OSError, ValueError) as error:  # pyarrow's errors are both
         raise MatchTrialError(f"{path}: not a trajectory file ({error})") from None
     missing = [c for c in REQUIRED_COLUMNS if c not in table]
@@ -125,11 +143,17 @@ def read_real_run(folder: str | Path) -> RealRun:
 
 
 def keep_real_run(real: RealRun, out: Path) -> RealRun:
-    """The real run's files copied into ``out/real`` (unless they are there already)."""
+    """The real run's files copied into ``out/real`` (unless they are there already); the
+    segments of a run cut off by a crash are joined there into its ``trajectory.parquet``."""
     target = out / REAL_DIR
     if target.resolve() == real.folder.resolve():
         return real
     target.mkdir(parents=True, exist_ok=True)
+    remove_trajectory(target)
+    source = trajectory_source(real.folder)
+    if source is not None and source.is_dir():
+        shutil.copytree(source, target / SEGMENTS_DIR)
+        join_segments(target / SEGMENTS_DIR, target / TRAJECTORY_FILE)
     for name in (TRAJECTORY_FILE, RECORDING_FILE, SUMMARY_FILE):
         if (real.folder / name).is_file():
             shutil.copy2(real.folder / name, target / name)
@@ -230,7 +254,7 @@ def match_real_run(
         "program": spec.program,
         "seed": spec.seed,
         "real_run": (out / REAL_DIR).as_posix(),
-        "real_interrupted": bool(real.summary.get("interrupted", False)),
+        "real_interrupted": real.interrupted,
         "ensemble_runs": runs,
         "ensemble_file": f"{ENSEMBLE_DIR}/{TRAJECTORY_FILE}",
         "motion_model": motion_model(spec, start, profiles),

@@ -3,20 +3,26 @@
 ``run_trial(backend, spec, out_dir)`` uploads the program if the spec asks, broadcasts the
 start commands (RUN among them), observes for the spec's duration (lab seconds from the
 first start command), broadcasts the end commands and stops the broadcast. It writes, as it
-goes, ``trajectory.parquet`` (``station.trials.trajectory``), ``trial.rrd`` (the swarm under
-``/sim`` or ``/real``) and at the end ``summary.json``.
+goes, the trajectory (``station.trials.trajectory``: a segment file every lab second, joined
+into ``trajectory.parquet`` at the end), ``trial.rrd`` (the swarm under ``/sim`` or
+``/real``, flushed with every segment) and ``summary.json`` (from the start, updated with
+every segment: ``status`` running, then finished, interrupted or failed), so a folder left
+by a ``kill -9`` or a power cut holds everything up to the last lab second and says so.
 
-Whatever ends a trial early (Ctrl-C, a vanished port, a dead camera, any error) the robots
-are paused and the broadcast stopped where the link still works, what was recorded is kept,
-and the summary says so (``"interrupted": true`` and the error). Ctrl-C returns a result
-with ``interrupted`` set; an error is raised again as a TrialError after everything is written.
+Whatever ends a trial early (Ctrl-C, a vanished port, a dead camera, a full disk, any error)
+the robots are paused and the broadcast stopped where the link still works, what was
+recorded is kept, and the summary says so (``"interrupted": true`` and the error). Ctrl-C
+returns a result with ``interrupted`` set; an error is raised again as a TrialError after
+everything is written (a full disk: one saying so, naming the folder).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import math
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,21 +34,43 @@ from ohc_protocol.errors import OHCError
 from ohc_protocol.program import Program, load_hex
 from sim_backend.errors import SimError
 from sim_backend.programs import ProgramBundle, ProgramRegistry, load_registry
-from station.backend import Backend, BackendError, Observation, PoseBatch, UploadResult
+from station.backend import (
+    Backend,
+    BackendError,
+    Observation,
+    PoseBatch,
+    UploadResult,
+    describe_error,
+)
 from station.errors import StationError
-from station.recording import TrialLogger, open_recording, trial_blueprint
+from station.outputs import overwrite_in_place, write_durably
+from station.recording import (
+    RecordingError,
+    TrialLogger,
+    flush_recording,
+    open_recording,
+    trial_blueprint,
+)
 from station.trials.field import BACKGROUND_MM_PER_PX, field_background, light_field
 from station.trials.field import minimum_distance as field_minimum
 from station.trials.spec import TrialSpec
 from station.trials.success import CameraSuccess
-from station.trials.trajectory import TrajectoryWriter, batch_state, state_names
+from station.trials.trajectory import (
+    TRAJECTORY_FILE,
+    TrajectoryWriter,
+    batch_state,
+    state_names,
+    trajectory_source,
+)
 from vision_tracker.errors import TrackerError
 from vision_tracker.roster import Roster
 
 STILL_TRIAL_MM = 5.0  # a trial in which no robot got farther than this from its start is warned of
-TRAJECTORY_FILE = "trajectory.parquet"
 RECORDING_FILE = "trial.rrd"
 SUMMARY_FILE = "summary.json"
+# summary.json's "status": a folder still "running" after the station is gone was cut off
+RUNNING, FINISHED, INTERRUPTED, FAILED = "running", "finished", "interrupted", "failed"
+NO_ROOM_BYTES = 1 << 20  # less free than this when Rerun's writer gave up: a full disk
 # Errors that end a trial but are not bugs: the robots are stopped and the data kept.
 TRIAL_ERRORS = (BackendError, StationError, OHCError, SimError, TrackerError, OSError)
 
@@ -81,6 +109,7 @@ class _Progress:
     upload: UploadResult | None = None
     last: PoseBatch | None = None
     interrupted: bool = False
+    failed: bool = False
     error: str | None = None
     phase: str = "starting"
 
@@ -112,52 +141,144 @@ def run_trial(
     field = light_field(spec.field, spec.arena)
     success = CameraSuccess(uids, field_minimum(field), spec.success, spec.sample_interval_s)
     writer = TrajectoryWriter(out / TRAJECTORY_FILE, run=run)
-    root = "/sim" if backend.name == "sim" else "/real"
     state = _Progress()
+
+    def record(status: str) -> dict[str, Any]:
+        summary = _summary(backend, spec, program, uids, state, writer, success, status)
+        _write_summary(out / SUMMARY_FILE, summary)
+        return summary
+
+    root = "/sim" if backend.name == "sim" else "/real"
     recording_id = f"{backend.name}-{spec.program}-seed{spec.seed}"
     failure: BaseException | None = None
-    with open_recording(
-        out / RECORDING_FILE, recording_id=recording_id, blueprint=trial_blueprint(root)
-    ) as stream:
-        recorder = _Recorder(stream, root, field_background(field), spec, uids)
-        try:
-            _drive(
+    try:
+        record(RUNNING)  # from the start, the folder says how far the trial got
+        with open_recording(
+            out / RECORDING_FILE, recording_id=recording_id, blueprint=trial_blueprint(root)
+        ) as stream:
+            recorder = _Recorder(stream, root, field_background(field), spec, uids)
+
+            def flushed() -> None:  # a segment is on the disk: the recording and summary too
+                flush_recording(stream, out / RECORDING_FILE)
+                record(RUNNING)
+
+            writer.on_flush = flushed
+            failure = _guarded(
                 backend,
-                spec,
-                program,
-                uids,
                 state,
-                (writer, recorder, success),
-                stop,
-                _watchers(progress, on_sample, success),
-                poses_at_run,
+                lambda: _drive(
+                    backend,
+                    spec,
+                    program,
+                    uids,
+                    state,
+                    (writer, recorder, success),
+                    stop,
+                    _watchers(progress, on_sample, success),
+                    poses_at_run,
+                ),
             )
-        except KeyboardInterrupt:
-            state.interrupted = True
-            state.error = f"interrupted (Ctrl-C) during {state.phase}"
-            _safe_stop(backend, "interrupted")
-        except BaseException as error:  # every way out stops the robots and keeps the data
-            state.interrupted = True
-            state.error = f"{error}" or type(error).__name__
-            failure = error
-            _safe_stop(backend, f"error: {error}")
-        finally:
-            writer.close()
-    summary = _summary(backend, spec, program, uids, state, writer, success)
-    if writer.samples > 1 and not state.interrupted and success.moved_mm.max() < STILL_TRIAL_MM:
+            writer.on_flush = None
+            unjoined = _finish_trajectory(writer, state)  # always: Ctrl-C and errors too
+            failure = failure or unjoined
+    except (OSError, RecordingError) as error:  # the first summary, or the recording's end
+        failure = failure or _failed(state, error)
+    status = FAILED if failure is not None else INTERRUPTED if state.interrupted else FINISHED
+    try:
+        summary = record(status)
+    except OSError as error:
+        summary = _summary(backend, spec, program, uids, state, writer, success, status)
+        failure = failure or _failed(state, error)
+    if not state.interrupted and writer.samples > 1 and success.moved_mm.max() < STILL_TRIAL_MM:
         backend.notify(
             f"no robot moved more than {STILL_TRIAL_MM:g} mm during the trial: do the robots "
             f"run {spec.program}? (an image no robot knows leaves them idle)"
         )
-    (out / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
     if failure is not None:
-        kept = f"kept {writer.samples} samples ({state.t_s:.1f} lab s) in {out}"
-        if isinstance(failure, TRIAL_ERRORS):
-            raise TrialError(
-                f"{state.error}; the trial stopped during {state.phase}, {kept}"
-            ) from failure
-        raise failure
-    return TrialResult(out, writer.samples, state.interrupted, state.error, summary)
+        error = _trial_failure(failure, state, writer, out)
+        if error is failure:
+            raise failure
+        raise error from failure
+    return TrialResult(out, writer.kept_samples, state.interrupted, state.error, summary)
+
+
+def _guarded(backend: Backend, state: _Progress, drive: Callable[[], None]) -> BaseException | None:
+    """``drive()``; whatever ends it early stops the robots (the safe stop) and is said in
+    ``state``. The error that ended it (None: finished, or stopped by Ctrl-C)."""
+    try:
+        drive()
+    except KeyboardInterrupt:
+        state.interrupted = True
+        state.error = f"interrupted (Ctrl-C) during {state.phase}"
+        _safe_stop(backend, "interrupted")
+    except BaseException as error:  # every way out stops the robots and keeps the data
+        _failed(state, error)
+        _safe_stop(backend, f"error: {state.error}")
+        return error
+    return None
+
+
+def _finish_trajectory(writer: TrajectoryWriter, state: _Progress) -> BaseException | None:
+    """Join the trajectory's segments into its file; the write error, if any (the segments
+    are kept then)."""
+    try:
+        writer.close()
+    except OSError as error:
+        return _failed(state, error)
+    return None
+
+
+def _failed(state: _Progress, error: BaseException) -> BaseException:
+    """Say in ``state`` that ``error`` ended the trial (the first error only); the error."""
+    if not state.failed:
+        state.failed = state.interrupted = True
+        reason = f"{error}" or type(error).__name__
+        state.error = f"the disk is full ({reason})" if disk_full(error) else reason
+    return error
+
+
+def disk_full(error: BaseException | None) -> bool:
+    """Whether ``error`` (or what caused it) is a full disk or an exhausted quota."""
+    while error is not None:
+        if isinstance(error, OSError) and error.errno in (errno.ENOSPC, errno.EDQUOT):
+            return True
+        error = error.__cause__ or error.__context__
+    return False
+
+
+def _trial_failure(
+    failure: BaseException, state: _Progress, writer: TrajectoryWriter, out: Path
+) -> BaseException:
+    """The error a failed trial ends in: one line saying what was kept where (a TrialError)
+    for the errors that are not bugs, else ``failure`` itself."""
+    source = trajectory_source(out)
+    where = "nothing" if source is None else f"{writer.kept_samples} samples "
+    where += "" if source is None else f"({writer.kept_t_s:.1f} lab s) in {source}"
+    if disk_full(failure) or (isinstance(failure, RecordingError) and _no_room(out)):
+        return TrialError(f"the disk is full: nothing more could be written in {out}; kept {where}")
+    if isinstance(failure, (*TRIAL_ERRORS, RecordingError)):
+        return TrialError(f"{state.error}; the trial stopped during {state.phase}, kept {where}")
+    return failure
+
+
+def _no_room(folder: Path) -> bool:
+    """Whether the disk of ``folder`` has (almost) no space left: why Rerun's writer stops."""
+    try:
+        return shutil.disk_usage(folder).free < NO_ROOM_BYTES
+    except OSError:
+        return False
+
+
+def _write_summary(path: Path, summary: dict[str, Any]) -> None:
+    """summary.json, written whole; on a full disk over the blocks of the last one (so that
+    it still says how the trial ended)."""
+    data = (json.dumps(summary, indent=2) + "\n").encode()
+    try:
+        write_durably(path, lambda file: file.write(data))
+    except OSError as error:
+        if not (disk_full(error) and path.is_file()):
+            raise
+        overwrite_in_place(path, data)
 
 
 def trial_program(
@@ -214,9 +335,9 @@ def _drive(backend, spec, program, uids, state, sinks, stop, watch, poses_at_run
         batch = _only(batch, wanted)
         state.t_s = batch.t_s - state.t0
         state.last = batch
-        writer.add(state.t_s, batch)
-        recorder.log(state.t_s, batch)
         success.update(state.t_s, batch.uid, batch.x_mm, batch.y_mm)
+        recorder.log(state.t_s, batch)
+        writer.add(state.t_s, batch)  # last: a flush takes the summary and recording with it
         watch(state.t_s, batch)
         _check_stop(stop)
 
@@ -263,8 +384,8 @@ def _safe_stop(backend: Backend, reason: str) -> None:
     """Pause the robots and stop the broadcast if the backend still can; never raise."""
     try:
         backend.safe_stop(reason)
-    except (*TRIAL_ERRORS, KeyboardInterrupt) as error:
-        backend.notify(f"safe stop failed: {error}")
+    except (Exception, KeyboardInterrupt) as error:  # said, never raised: the data comes next
+        backend.notify(f"safe stop failed: {describe_error(error)}")
 
 
 def _trial_uids(backend: Backend, spec: TrialSpec) -> tuple[int, ...]:
@@ -334,8 +455,9 @@ class _Recorder:
         )
 
 
-def _summary(backend, spec, program, uids, state, writer, success) -> dict[str, Any]:
-    """summary.json: how the trial went, successes and distances, and the spec it ran."""
+def _summary(backend, spec, program, uids, state, writer, success, status) -> dict[str, Any]:
+    """summary.json: how far the trial got (``status``, samples and lab seconds on the disk,
+    the phase), how it went, successes and distances, and the spec it ran."""
     results = success.results()
     summary: dict[str, Any] = {
         "backend": backend.name,
@@ -343,9 +465,11 @@ def _summary(backend, spec, program, uids, state, writer, success) -> dict[str, 
         "image_sha256": program.sha256,
         "uids": [int(u) for u in uids],
         "robots": len(uids),
-        "samples": writer.samples,
-        "rows": writer.rows,
-        "observed_s": round(state.t_s, 6),
+        "status": status,
+        "phase": state.phase,
+        "samples": writer.kept_samples,
+        "rows": writer.kept_rows,
+        "observed_s": round(writer.kept_t_s, 6),
         "interrupted": state.interrupted,
         "error": state.error,
         "successes": len(results["times_to_success_s"]),

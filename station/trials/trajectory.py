@@ -1,16 +1,23 @@
-"""The trial's trajectory table, written to Parquet as it is recorded.
+"""The trial's trajectory table, written to Parquet as it is recorded, so that a crash keeps it.
 
 Columns (DESIGN's): run, t_s, tick, uid, x_mm, y_mm, theta_rad, state, then where the backend
 knows them light (int16, -1 before the first reading), led (kilolib's RGB code) and, when a
 simulated swarm is also tracked, track (the tracker's seen / predicted / lost code). ``state``
 is the program's own state where the backend knows it (the simulator), else the tracker's;
-the file's metadata names the codes. Rows go out as a row group at least every
-``flush_every_s`` lab seconds, so an interrupted trial loses at most that much.
+the file's metadata names the codes.
+
+Rows go out at least every ``flush_every_s`` lab seconds, each flush a finished Parquet file
+of its own (``trajectory.segments/part-NNNNNN.parquet``, synced and renamed into place), so
+a ``kill -9`` or a power cut loses at most that much. A normal end joins the segments into
+``trajectory.parquet`` (one row group per segment) and removes them; ``read_trajectory``
+reads a trial folder either way.
 """
 
 from __future__ import annotations
 
 import json
+import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -18,10 +25,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from station.backend import Observation, PoseBatch
+from station.outputs import write_durably
 from vision_tracker.pipeline import TICKS_PER_SECOND, TRAJECTORY_COLUMNS
 from vision_tracker.tracker import STATE_NAMES as TRACK_STATES
 
 BASE_COLUMNS = TRAJECTORY_COLUMNS  # one trajectory table for tracking and trials
+TRAJECTORY_FILE = "trajectory.parquet"  # a finished trial's trajectory
+SEGMENTS_DIR = "trajectory.segments"  # a running (or cut off) trial's: one file per flush
+SEGMENT_GLOB = "part-*.parquet"
+STATE_NAMES_KEY = "kilostation.state_names"
 
 
 def row_columns(batch: PoseBatch) -> tuple[str, ...]:
@@ -67,19 +79,39 @@ _TYPES = {
 
 
 class TrajectoryWriter:
-    """Appends pose batches to ``path`` (one row per robot per sample), flushing as it goes."""
+    """Appends pose batches to a trial's trajectory (one row per robot per sample): every
+    flush a finished segment file, ``close()`` joins them into ``path``.
 
-    def __init__(self, path: str | Path, run: int = 0, flush_every_s: float = 1.0) -> None:
+    ``on_flush()`` is called after every segment is on the disk. A write that fails (a full
+    disk) is raised and kept in ``failure``; ``close()`` then leaves the segments as they
+    are, as a crash would."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        run: int = 0,
+        flush_every_s: float = 1.0,
+        on_flush: Callable[[], None] | None = None,
+    ) -> None:
         self.path = Path(path)
+        self.segments = self.path.parent / SEGMENTS_DIR
         self.run = int(run)
         self.flush_every_s = float(flush_every_s)
+        self.on_flush = on_flush
         self.rows = 0
         self.samples = 0
+        self.kept_rows = 0  # ... of them on the disk, and the trial time of the last one
+        self.kept_samples = 0
+        self.kept_t_s = 0.0
         self.columns: tuple[str, ...] | None = None
         self.state_names: tuple[str, ...] = ()
-        self._writer: pq.ParquetWriter | None = None
+        self.failure: OSError | None = None
         self._pending: list[dict[str, np.ndarray]] = []
+        self._pending_t = 0.0
         self._flushed_t: float | None = None
+        self._segment = 0
+        self.path.unlink(missing_ok=True)  # an earlier run's rows must not join this one's
+        shutil.rmtree(self.segments, ignore_errors=True)
 
     def add(self, t_s: float, batch: PoseBatch) -> None:
         """One sample at trial time ``t_s`` (lab s since the start)."""
@@ -101,6 +133,7 @@ class TrajectoryWriter:
         for column in self.columns[len(BASE_COLUMNS) :]:
             values[column] = _extra(batch, column, n)
         self._pending.append(values)
+        self._pending_t = t_s
         self.rows += n
         self.samples += 1
         if t_s - self._flushed_t >= self.flush_every_s:
@@ -108,7 +141,7 @@ class TrajectoryWriter:
             self._flushed_t = t_s
 
     def flush(self) -> None:
-        """Write the pending rows as one row group."""
+        """Write the pending rows as one segment file, then tell ``on_flush``."""
         if not self._pending:
             return
         table = pa.table(
@@ -118,27 +151,97 @@ class TrajectoryWriter:
             },
             schema=self._schema(),
         )
-        if self._writer is None:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._writer = pq.ParquetWriter(self.path, table.schema)
-        self._writer.write_table(table)
+        try:
+            self.segments.mkdir(parents=True, exist_ok=True)
+            write_durably(
+                self.segments / f"part-{self._segment:06d}.parquet",
+                lambda file: pq.write_table(table, file),
+            )
+        except OSError as error:
+            self.failure = error
+            raise
+        self._segment += 1
         self._pending.clear()
+        self.kept_rows, self.kept_samples, self.kept_t_s = self.rows, self.samples, self._pending_t
+        if self.on_flush is not None:
+            self.on_flush()
 
     def close(self) -> None:
-        """Write what is pending and finish the file (an empty table if nothing came)."""
+        """Write what is pending and join the segments into ``path`` (an empty table if
+        nothing came); after a failed write, leave the segments as they are."""
         if self.columns is None:
             self.columns = BASE_COLUMNS
             self.state_names = TRACK_STATES
-        self.flush()
-        if self._writer is None:
-            pq.write_table(self._schema().empty_table(), self.path)
+        if self.failure is not None:
             return
-        self._writer.close()
-        self._writer = None
+        self.flush()
+        join_segments(self.segments, self.path, self._schema())
 
     def _schema(self) -> pa.Schema:
-        meta = {"kilostation.state_names": json.dumps(list(self.state_names))}
+        meta = {STATE_NAMES_KEY: json.dumps(list(self.state_names))}
         return pa.schema([(c, _TYPES[c]) for c in self.columns], metadata=meta)
+
+
+def segment_files(segments: Path) -> list[Path]:
+    """The finished segment files of a segments folder, in the order they were written."""
+    return sorted(segments.glob(SEGMENT_GLOB)) if segments.is_dir() else []
+
+
+def join_segments(segments: Path, path: Path, schema: pa.Schema | None = None) -> Path:
+    """The segments as one Parquet file ``path`` (a row group each), written durably; then
+    the segments folder is removed. ``schema``: that of an empty file (no segments)."""
+    parts = segment_files(segments)
+    if not parts and schema is None:
+        raise FileNotFoundError(2, "no trajectory segments", str(segments))
+    schema = pq.read_schema(parts[0]) if parts else schema
+
+    def write(file) -> None:
+        with pq.ParquetWriter(file, schema) as out:
+            if not parts:
+                out.write_table(schema.empty_table())
+            for part in parts:
+                out.write_table(pq.read_table(part, schema=schema))
+
+    write_durably(path, write)
+    shutil.rmtree(segments, ignore_errors=True)
+    return path
+
+
+def trajectory_source(folder: str | Path) -> Path | None:
+    """Where a trial folder's trajectory is: ``trajectory.parquet`` (a finished trial), else
+    its segments folder (a trial cut off by a crash or a full disk), else None."""
+    folder = Path(folder)
+    if (folder / TRAJECTORY_FILE).is_file():
+        return folder / TRAJECTORY_FILE
+    if segment_files(folder / SEGMENTS_DIR):
+        return folder / SEGMENTS_DIR
+    return None
+
+
+def read_trajectory(folder: str | Path) -> pa.Table:
+    """A trial folder's trajectory table, finished or cut off (its segments joined in
+    order); the schema's metadata names the state codes (``table_state_names``)."""
+    source = trajectory_source(folder)
+    if source is None:
+        raise FileNotFoundError(2, f"no {TRAJECTORY_FILE} nor {SEGMENTS_DIR}", str(folder))
+    if source.is_file():
+        return pq.read_table(source)
+    parts = segment_files(source)
+    schema = pq.read_schema(parts[0])
+    return pa.concat_tables([pq.read_table(part, schema=schema) for part in parts])
+
+
+def table_state_names(table: pa.Table) -> tuple[str, ...]:
+    """What the ``state`` codes of a trajectory table mean (its metadata), or () if unsaid."""
+    raw = (table.schema.metadata or {}).get(STATE_NAMES_KEY.encode())
+    return tuple(json.loads(raw)) if raw else ()
+
+
+def remove_trajectory(folder: str | Path) -> None:
+    """Remove a trial folder's trajectory, finished or in segments."""
+    folder = Path(folder)
+    (folder / TRAJECTORY_FILE).unlink(missing_ok=True)
+    shutil.rmtree(folder / SEGMENTS_DIR, ignore_errors=True)
 
 
 def _extra(batch: PoseBatch, column: str, n: int) -> np.ndarray:

@@ -194,7 +194,7 @@ def test_ctrl_c_keeps_the_real_run_and_it_can_be_matched_later(tmp_path):
         text=True,
     )  # fmt: skip
     deadline = time.monotonic() + 180
-    while not (out / "real" / "trajectory.parquet").exists() and time.monotonic() < deadline:
+    while not (out / "real" / "trajectory.segments").exists() and time.monotonic() < deadline:
         time.sleep(0.2)
     time.sleep(4.0)  # some lab seconds of the real run
     process.send_signal(signal.SIGINT)

@@ -169,7 +169,7 @@ def test_ctrl_c_pauses_keeps_the_data_and_exits_130(tmp_path):
         text=True,
     )  # fmt: skip
     deadline = time.monotonic() + 120
-    while not (out / "trajectory.parquet").exists() and time.monotonic() < deadline:
+    while not (out / "trajectory.segments").exists() and time.monotonic() < deadline:
         time.sleep(0.2)
     time.sleep(3.0)  # a few lab seconds of the trial (paced: one per wall second)
     process.send_signal(signal.SIGINT)

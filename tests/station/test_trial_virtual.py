@@ -167,7 +167,7 @@ def test_a_lab_killed_mid_trial_is_a_clear_error_and_keeps_the_data(tmp_path):
             stderr=subprocess.PIPE,
             text=True,
         )  # fmt: skip
-        wait_for(out / "trajectory.parquet")
+        wait_for(out / "trajectory.segments")  # the first lab second is on the disk
         time.sleep(1.0)  # a few more lab seconds of the trial
         lab.kill()
         _, err = trial.communicate(timeout=60)
