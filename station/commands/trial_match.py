@@ -209,14 +209,15 @@ def finish_match(
     what: str = "trial match",
 ) -> int:
     """The ensemble and the comparison of a real run; prints the summary and where the files
-    are. Ctrl-C keeps the real run (EXIT_INTERRUPTED)."""
+    are. Ctrl-C keeps the real run and what finished (EXIT_INTERRUPTED, however late)."""
     import signal
 
     from tqdm import tqdm
 
     from station.interrupts import EXIT_INTERRUPTED, StopRequest
     from station.matching import summary_text
-    from station.trials.match import match_real_run
+    from station.trials.match import ENSEMBLE_DIR, match_real_run
+    from station.trials.trajectory import TRAJECTORY_FILE
 
     span = max(0.0, float(real.table["t_s"].max()) - offset_s)
     with (
@@ -251,9 +252,11 @@ def finish_match(
         except KeyboardInterrupt:
             outcome = None
     if outcome is None:
+        ensemble = out / ENSEMBLE_DIR / TRAJECTORY_FILE
+        done = f", the simulated runs in {ensemble}" if ensemble.is_file() else ""
         print(
-            f"kilostation {what}: interrupted during the simulated runs; the real run is kept "
-            f"in {real.folder}; compare it with --real-from {out}",
+            f"kilostation {what}: interrupted before the comparison; the real run is kept "
+            f"in {real.folder}{done}; compare it with --real-from {out}",
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
@@ -269,4 +272,10 @@ def finish_match(
     )
     if outcome.files.recording is not None:
         print(f"open the recording: rerun {outcome.files.recording}")
+    if request.requested:  # Ctrl-C came after the last safe point: everything is written
+        print(
+            f"kilostation {what}: interrupted once the match was written; all of it is kept",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     return 0

@@ -226,8 +226,8 @@ def match_real_run(
 ) -> MatchOutcome:
     """Simulate ``runs`` runs of ``spec`` from the real run's start (robots with a profile in
     ``profiles`` as the lab measured them), compare, write everything into ``out``. ``stop``
-    and ``progress`` are those of ``run_ensemble`` (KeyboardInterrupt when stopped; nothing
-    of the comparison is written then)."""
+    and ``progress`` are those of ``run_ensemble`` (KeyboardInterrupt when stopped, also once
+    the ensemble is written; nothing of the comparison is written then)."""
     start = start_poses(real.table, spec.arena)
     world = ensemble_world(spec, start, runs, registry, profiles and profiles.robots)
     end_t_s = float(real.table["t_s"].max())
@@ -245,6 +245,8 @@ def match_real_run(
     )
     state_names = tuple(getattr(world.controller, "state_names", ()))
     ensemble_path = write_table(ensemble, out / ENSEMBLE_DIR / TRAJECTORY_FILE, state_names)
+    if stop is not None and stop():  # a safe point: the ensemble is kept, nothing compared
+        raise KeyboardInterrupt
     table = compared_table(real)
     table = table[table["uid"].isin(start.uid)]
     declared = None if real.from_camera else success_state(state_names)

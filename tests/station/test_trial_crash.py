@@ -1,4 +1,5 @@
-"""A trial's data survives a crash and a full disk; a safe stop that fails says why."""
+"""A trial's data survives a crash and a full disk; a late Ctrl-C in a match exits 130; a
+safe stop that fails says why."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import contextlib
 import io
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -150,6 +152,32 @@ def test_a_full_disk_pauses_the_swarm_keeps_what_was_written_and_exits_2(
     table = read_trajectory(out).to_pandas()
     assert table["t_s"].nunique() == summary["samples"]  # all that the summary says is there
     assert f"kept {summary['samples']} samples" in err[-1]
+
+
+@pytest.mark.slow
+def test_ctrl_c_late_in_a_match_from_a_kept_run_exits_130_and_keeps_what_finished(tmp_path):
+    spec = write_spec(tmp_path, 12.0)
+    run = tmp_path / "run"
+    assert main(["trial", "run", str(spec), "--backend", "sim", "--out", str(run)]) == 0
+    match = tmp_path / "match"
+    process = subprocess.Popen(
+        [str(KILOSTATION), "trial", "match", str(spec), "--real-from", str(run), "--runs", "2",
+         "--out", str(match)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
+    ensemble = match / "ensemble" / "trajectory.parquet"
+    deadline = time.monotonic() + 180
+    while not ensemble.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert process.poll() is None, "the match ended before it could be interrupted"
+    process.send_signal(signal.SIGINT)  # the simulated runs are done: later than any check
+    _, err = process.communicate(timeout=180)
+    assert process.returncode == 130, err
+    assert "kilostation trial match: interrupted" in err
+    assert pd.read_parquet(ensemble)["run"].nunique() == 2  # what finished is kept
+    assert (match / "real" / "trajectory.parquet").is_file()
 
 
 class _SilentLinkBackend(SimBackend):
