@@ -10,7 +10,7 @@ its work (a study, a trial, a tracking session), so a bad ``--out`` costs nothin
   file is replaced; its folder is made if missing.
 
 ``write_durably`` writes a file whole or not at all (a crash or a full disk never leaves a
-torn one); ``overwrite_in_place`` updates a small file where no room is left for a new one.
+torn one; with ``sync`` it is on the disk when it returns, so a power cut keeps it too); ``overwrite_in_place`` updates a small file where no room is left for a new one.
 
 A path that is a file where a folder is wanted (or the reverse), or a folder that cannot be
 made or written, is an OutputError naming the option and the path.
@@ -65,22 +65,27 @@ def prepare_output_file(path: str | Path, option: str = "--out") -> Path:
     return path
 
 
-def write_durably(path: str | Path, write: Callable[[BinaryIO], None]) -> Path:
+def write_durably(
+    path: str | Path, write: Callable[[BinaryIO], None], *, sync: bool = True
+) -> Path:
     """Write ``path`` whole or not at all: ``write(file)`` fills a hidden temporary beside
-    it, which is synced to the disk and renamed over ``path`` (a crash or a full disk leaves
-    the earlier file, never a torn one; the temporary is removed on failure)."""
+    it, which is renamed over ``path`` (a crash of the process or a full disk leaves the
+    earlier file, never a torn one; the temporary is removed on failure). With ``sync`` the
+    file and the rename are synced to the disk first, so a power cut keeps them too."""
     path = Path(path)
     temporary = path.with_name(f".{path.name}.tmp")
     try:
         with open(temporary, "wb") as file:
             write(file)
             file.flush()
-            os.fsync(file.fileno())
+            if sync:
+                os.fsync(file.fileno())
         os.replace(temporary, path)
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
-    _sync_folder(path.parent)
+    if sync:
+        _sync_folder(path.parent)
     return path
 
 

@@ -144,9 +144,9 @@ def run_trial(
     writer = TrajectoryWriter(out / TRAJECTORY_FILE, run=run)
     state = _Progress()
 
-    def record(status: str) -> dict[str, Any]:
+    def record(status: str, sync: bool = True) -> dict[str, Any]:
         summary = _summary(backend, spec, program, uids, state, writer, success, status)
-        _write_summary(out / SUMMARY_FILE, summary)
+        _write_summary(out / SUMMARY_FILE, summary, sync)
         return summary
 
     root = "/sim" if backend.name == "sim" else "/real"
@@ -161,7 +161,7 @@ def run_trial(
 
             def flushed() -> None:  # a segment is on the disk: the recording and summary too
                 flush_recording(stream, out / RECORDING_FILE)
-                record(RUNNING)
+                record(RUNNING, sync=writer.synced)
 
             writer.on_flush = flushed
             failure = _guarded(
@@ -270,12 +270,12 @@ def _no_room(folder: Path) -> bool:
         return False
 
 
-def _write_summary(path: Path, summary: dict[str, Any]) -> None:
-    """summary.json, written whole; on a full disk over the blocks of the last one (so that
-    it still says how the trial ended)."""
+def _write_summary(path: Path, summary: dict[str, Any], sync: bool = True) -> None:
+    """summary.json, written whole (synced to the disk with ``sync``); on a full disk over
+    the blocks of the last one (so that it still says how the trial ended)."""
     data = (json.dumps(summary, indent=2) + "\n").encode()
     try:
-        write_durably(path, lambda file: file.write(data))
+        write_durably(path, lambda file: file.write(data), sync=sync)
     except OSError as error:
         if not (disk_full(error) and path.is_file()):
             raise

@@ -7,8 +7,10 @@ is the program's own state where the backend knows it (the simulator), else the 
 the file's metadata names the codes.
 
 Rows go out at least every ``flush_every_s`` lab seconds, each flush a finished Parquet file
-of its own (``trajectory.segments/part-NNNNNN.parquet``, synced and renamed into place), so
-a ``kill -9`` or a power cut loses at most that much. A normal end joins the segments into
+of its own (``trajectory.segments/part-NNNNNN.parquet``, renamed into place whole), so a
+``kill -9`` loses at most that much. Segments are synced to the disk at most once a wall
+second (``sync_every_s``: a sync costs tens of ms, and at 10x a lab second is 0.1 wall s), so
+a power cut loses at most that much more; a segment torn by one is skipped by the readers. A normal end joins the segments into
 ``trajectory.parquet`` (one row group per segment) and removes them; ``read_trajectory``
 reads a trial folder either way.
 """
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -92,12 +95,16 @@ class TrajectoryWriter:
         run: int = 0,
         flush_every_s: float = 1.0,
         on_flush: Callable[[], None] | None = None,
+        sync_every_s: float = 1.0,
     ) -> None:
         self.path = Path(path)
         self.segments = self.path.parent / SEGMENTS_DIR
         self.run = int(run)
         self.flush_every_s = float(flush_every_s)
         self.on_flush = on_flush
+        self.sync_every_s = float(sync_every_s)
+        self.synced = True  # whether the last segment was synced to the disk
+        self._synced_at = -float("inf")  # time.monotonic() of the last sync
         self.rows = 0
         self.samples = 0
         self.kept_rows = 0  # ... of them on the disk, and the trial time of the last one
@@ -151,15 +158,20 @@ class TrajectoryWriter:
             },
             schema=self._schema(),
         )
+        now = time.monotonic()
+        self.synced = now - self._synced_at >= self.sync_every_s
         try:
             self.segments.mkdir(parents=True, exist_ok=True)
             write_durably(
                 self.segments / f"part-{self._segment:06d}.parquet",
                 lambda file: pq.write_table(table, file),
+                sync=self.synced,
             )
         except OSError as error:
             self.failure = error
             raise
+        if self.synced:
+            self._synced_at = now
         self._segment += 1
         self._pending.clear()
         self.kept_rows, self.kept_samples, self.kept_t_s = self.rows, self.samples, self._pending_t
@@ -188,19 +200,19 @@ def segment_files(segments: Path) -> list[Path]:
 
 
 def join_segments(segments: Path, path: Path, schema: pa.Schema | None = None) -> Path:
-    """The segments as one Parquet file ``path`` (a row group each), written durably; then
-    the segments folder is removed. ``schema``: that of an empty file (no segments)."""
-    parts = segment_files(segments)
-    if not parts and schema is None:
-        raise FileNotFoundError(2, "no trajectory segments", str(segments))
-    schema = pq.read_schema(parts[0]) if parts else schema
+    """The readable segments as one Parquet file ``path`` (a row group each), written
+    durably; then the segments folder is removed. ``schema``: that of an empty file."""
+    tables = [t for t in map(_read_segment, segment_files(segments)) if t is not None]
+    if not tables and schema is None:
+        raise FileNotFoundError(2, "no readable trajectory segment", str(segments))
+    schema = tables[0].schema if tables else schema
 
     def write(file) -> None:
         with pq.ParquetWriter(file, schema) as out:
-            if not parts:
+            if not tables:
                 out.write_table(schema.empty_table())
-            for part in parts:
-                out.write_table(pq.read_table(part, schema=schema))
+            for table in tables:
+                out.write_table(table.cast(schema))
 
     write_durably(path, write)
     shutil.rmtree(segments, ignore_errors=True)
@@ -226,9 +238,18 @@ def read_trajectory(folder: str | Path) -> pa.Table:
         raise FileNotFoundError(2, f"no {TRAJECTORY_FILE} nor {SEGMENTS_DIR}", str(folder))
     if source.is_file():
         return pq.read_table(source)
-    parts = segment_files(source)
-    schema = pq.read_schema(parts[0])
-    return pa.concat_tables([pq.read_table(part, schema=schema) for part in parts])
+    tables = [table for table in map(_read_segment, segment_files(source)) if table is not None]
+    if not tables:
+        raise FileNotFoundError(2, "no readable trajectory segment", str(source))
+    return pa.concat_tables([t.cast(tables[0].schema) for t in tables])
+
+
+def _read_segment(part: Path) -> pa.Table | None:
+    """One segment's table; None for one a power cut tore (written but never synced)."""
+    try:
+        return pq.read_table(part)
+    except (OSError, pa.ArrowInvalid):
+        return None
 
 
 def table_state_names(table: pa.Table) -> tuple[str, ...]:

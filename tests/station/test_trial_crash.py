@@ -212,3 +212,24 @@ def test_a_safe_stop_that_fails_says_why(tmp_path):
         cut.cut = True
         raise TrialError("the camera went dark")
     assert notes[-1] == "safe stop failed: TimeoutError"
+
+
+def test_a_segment_torn_by_a_power_cut_is_skipped_by_the_readers(tmp_path):
+    """Segments are synced at most once a wall second: one a power cut tore (written, never
+    synced) is left out, and the rows of every other segment are read and joined."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from station.trials.trajectory import SEGMENTS_DIR, join_segments, read_trajectory
+
+    segments = tmp_path / SEGMENTS_DIR
+    segments.mkdir()
+    for k in range(3):
+        pq.write_table(
+            pa.table({"t_s": [float(k)], "uid": [k]}), segments / f"part-{k:06d}.parquet"
+        )
+    (segments / "part-000003.parquet").write_bytes(b"PAR1\x00\x00")  # torn
+    assert read_trajectory(tmp_path).column("uid").to_pylist() == [0, 1, 2]
+    joined = join_segments(segments, tmp_path / "trajectory.parquet")
+    assert pq.read_table(joined).column("t_s").to_pylist() == [0.0, 1.0, 2.0]
+    assert not segments.exists()
