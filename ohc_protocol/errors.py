@@ -21,6 +21,10 @@ class LinkOpenError(OHCError):
     """The OHC's serial port could not be opened."""
 
 
+class PortRefusedError(LinkOpenError):
+    """A port name that is not a device path nor a URL a lab needs (``spy://`` writes files)."""
+
+
 class LinkLostError(OHCError):
     """The OHC's serial port failed while in use (unplugged, closed by the other side)."""
 

@@ -1,10 +1,11 @@
-"""The serial link to the OHC: 38400 8N1, no flow control, any pyserial URL.
+"""The serial link to the OHC: 38400 8N1, no flow control, a device or a lab's pyserial URL.
 
-A device path, a pty and ``loop://`` all open through ``serial.serial_for_url``; with no port
-named, the one FTDI OHC attached is used. The OHC never replies, so the link keeps track of
-what it left the OHC doing: a repeating broadcast (FORWARDMSG, FORWARDRAWMSG) is always ended
-with STOP, after the duration the caller sets, on close, on an exception and on Ctrl-C,
-unless the caller explicitly asked to keep it going.
+A device path, a pty and ``loop://`` (or another URL ``ports.check_port_name`` allows) all
+open through ``serial.serial_for_url``; with no port named, the one FTDI OHC attached is
+used. The OHC never replies, so the link keeps track of what it left the OHC doing: a
+repeating broadcast (FORWARDMSG, FORWARDRAWMSG) is always ended with STOP, after the
+duration the caller sets, on close, on an exception and on Ctrl-C, unless the caller
+explicitly asked to keep it going.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from ohc_protocol.packets import (
     PacketType,
     Stop,
 )
-from ohc_protocol.ports import find_ohc_port
+from ohc_protocol.ports import check_port_name, find_ohc_port
 
 BAUDRATE = 38400
 WRITE_TIMEOUT_S = 2.0
@@ -37,6 +38,7 @@ DEFAULT_PACKET_GAP_S = 0.130
 
 def open_serial(url: str, *, timeout_s: float | None = 0.0) -> serial.SerialBase:
     """Open ``url`` at 38400 8N1 without flow control; an error names the port."""
+    check_port_name(url)
     try:
         return serial.serial_for_url(
             url,

@@ -1,16 +1,50 @@
-"""Finding the OHC: its FTDI FT232 USB-serial chip has VID 0x0403, PID 0x6001."""
+"""Finding the OHC (its FTDI FT232 USB-serial chip has VID 0x0403, PID 0x6001), and which
+port names may be opened at all.
+
+A port is a device path (a serial device or a pty) or one of the pyserial URLs a lab needs to
+reach an OHC: ``loop://`` (rehearsal), ``socket://`` and ``rfc2217://`` (an OHC behind a
+network serial server). Every other URL is refused, above all those that write files
+(``spy://...?file=`` truncates the file it names) or search devices (``hwgrep://``).
+"""
 
 from __future__ import annotations
 
+import os
+import stat
 from collections.abc import Sequence
 
 from serial.tools import list_ports
 from serial.tools.list_ports_common import ListPortInfo
 
-from ohc_protocol.errors import PortNotFoundError
+from ohc_protocol.errors import PortNotFoundError, PortRefusedError
 
 OHC_VID = 0x0403
 OHC_PID = 0x6001
+URL_SCHEMES = ("loop", "socket", "rfc2217")  # the pyserial URLs a port may be
+
+
+def check_port_name(port: str) -> str:
+    """``port`` if it may be opened: a device path or an allowed URL (``URL_SCHEMES``);
+    otherwise a PortRefusedError that says what is allowed."""
+    allowed = ", ".join(f"{scheme}://" for scheme in URL_SCHEMES)
+    if "://" in port:
+        scheme = port.split("://", 1)[0].lower()
+        if scheme not in URL_SCHEMES:
+            raise PortRefusedError(
+                f"serial port {port} refused: {scheme}:// is not allowed; a port is a device "
+                f"path, a pty or one of {allowed}"
+            )
+        return port
+    try:
+        mode = os.stat(port).st_mode
+    except (OSError, ValueError):
+        return port  # not there (yet): opening it says so
+    if not stat.S_ISCHR(mode):
+        raise PortRefusedError(
+            f"serial port {port} refused: not a serial device; a port is a device path, "
+            f"a pty or one of {allowed}"
+        )
+    return port
 
 
 def describe_port(port: ListPortInfo) -> str:

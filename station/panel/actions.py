@@ -20,6 +20,8 @@ from pydantic import (
 )
 
 from ohc_protocol.calib import MOTOR_SAFE_MAX, UID_MAX
+from ohc_protocol.errors import PortRefusedError
+from ohc_protocol.ports import check_port_name
 from station.errors import StationError
 
 MAX_BROADCAST_S = 3600.0
@@ -144,6 +146,15 @@ class Connect(_Action):
 
     action: Literal["connect"]
     port: str = Field(min_length=1, max_length=500)
+
+    @field_validator("port")
+    @classmethod
+    def _openable(cls, port: str) -> str:
+        """Refused here, before the backend in use is closed: only ports a lab needs."""
+        try:
+            return check_port_name(port)
+        except PortRefusedError as error:
+            raise ValueError(str(error)) from None
 
 
 class Ports(_Action):

@@ -1,11 +1,18 @@
 """The serial link: settings, port discovery, broadcasts always ended by STOP, pacing, failures."""
 
+import socket
+
 import pytest
 import serial
 from serial.tools.list_ports_common import ListPortInfo
 
 from ohc_protocol.decoder import decode_stream
-from ohc_protocol.errors import LinkLostError, LinkOpenError, PortNotFoundError
+from ohc_protocol.errors import (
+    LinkLostError,
+    LinkOpenError,
+    PortNotFoundError,
+    PortRefusedError,
+)
 from ohc_protocol.link import OHCLink
 from ohc_protocol.messages import Message, MessageType
 from ohc_protocol.packets import ForwardMsg, LedToggle, Stop
@@ -149,10 +156,35 @@ def test_loop_url_reads_back_exact_bytes():
     assert isinstance(serial.serial_for_url("loop://"), serial.SerialBase)
 
 
-def test_spy_url_logs_the_wire(wire, tmp_path):
-    log = tmp_path / "wire.txt"
-    with OHCLink(f"spy://{wire.port}?file={log}", packet_gap_s=0.0) as link:
-        link.send(LedToggle())
-    assert wire.packets() == [LedToggle()]
-    text = log.read_text()
-    assert "TX" in text and "55 01 00" in text
+@pytest.mark.parametrize("scheme", ["spy", "SPY", "hwgrep", "alt", "cp2110"])
+def test_urls_a_lab_does_not_need_are_refused_and_write_nothing(wire, tmp_path, scheme):
+    kept = tmp_path / "notes.txt"
+    kept.write_text("a file spy:// would truncate\n")
+    with pytest.raises(PortRefusedError) as refusal:
+        OHCLink(f"{scheme}://{wire.port}?file={kept}", packet_gap_s=0.0)
+    assert f"{scheme.lower()}:// is not allowed" in str(refusal.value)
+    assert "loop://, socket://, rfc2217://" in str(refusal.value)
+    assert kept.read_text() == "a file spy:// would truncate\n"
+    assert wire.packets() == []
+
+
+def test_a_file_that_is_not_a_device_is_refused(tmp_path):
+    kept = tmp_path / "calibration.json"
+    kept.write_text("{}")
+    with pytest.raises(PortRefusedError, match="calibration.json refused: not a serial device"):
+        OHCLink(str(kept))
+    assert kept.read_text() == "{}"
+
+
+def test_a_socket_url_reaches_an_ohc_behind_a_network_serial_server():
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        url = f"socket://127.0.0.1:{server.getsockname()[1]}"
+        with OHCLink(url, packet_gap_s=0.0) as link:
+            peer, _ = server.accept()
+            link.send(LedToggle())
+        with peer:
+            peer.settimeout(5.0)
+            wanted, received = LedToggle().encode(), b""
+            while len(received) < len(wanted) and (data := peer.recv(64)):
+                received += data
+            assert received == wanted

@@ -229,6 +229,16 @@ def test_bad_files_and_ports_are_one_line_errors(tmp_path, capsys):
     one_line_error(capsys.readouterr().err, "cannot open serial port", "ttyNONE")
 
 
+def test_a_port_url_that_writes_files_is_one_line_and_leaves_the_file(wire, tmp_path, capsys):
+    kept = tmp_path / "roster.toml"
+    kept.write_text("[robots]\n")
+    assert main(["ohc", "run", "--port", f"spy://{wire.port}?file={kept}"]) == 2
+    one_line_error(
+        capsys.readouterr().err, "spy:// is not allowed", "loop://, socket://, rfc2217://"
+    )
+    assert kept.read_text() == "[robots]\n" and wire.packets() == []
+
+
 @pytest.mark.skipif(any(is_ohc(p) for p in serial_ports()), reason="an FTDI OHC is attached")
 def test_no_port_and_no_ohc_lists_the_ports(capsys):
     assert main(["ohc", "run"]) == 2
