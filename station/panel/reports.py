@@ -2,13 +2,16 @@
 ``report.md`` as an HTML page, its figures beside it (``/trials/<folder>/figures/<png>``).
 
 Only folders directly in the panel's trials folder are served, and only their report and
-figures: a name with a path in it, or a file that is not there, is "not found".
+figures, as regular files that resolve inside the trials folder (``station.panel.confined``):
+a name with a path in it, a file that is not there or a link out of the folder is "not found".
 """
 
 from __future__ import annotations
 
 import html
 from pathlib import Path
+
+from station.panel.confined import file_inside, folder_inside
 
 TRIALS_URL = "/trials"
 REPORT_PAGE = "report"
@@ -31,19 +34,25 @@ def trial_folder(trials_out: Path, name: str) -> Path:
     """The trial folder ``name`` directly in ``trials_out``."""
     if not name or Path(name).name != name or name.startswith("."):
         raise NotServed(name)
-    folder = Path(trials_out) / name
-    if not folder.is_dir():
+    folder = folder_inside(trials_out, name)
+    if folder is None:
         raise NotServed(name)
     return folder
+
+
+def _served(trials_out: Path, path: Path) -> Path:
+    """``path``, a regular file inside ``trials_out`` once its links are followed."""
+    found = file_inside(trials_out, path)
+    if found is None:
+        raise NotServed(str(path))
+    return found
 
 
 def report_html(trials_out: Path, name: str) -> str:
     """The trial's ``report.md`` as a page (tables and figures as Markdown gives them)."""
     import markdown
 
-    path = trial_folder(trials_out, name) / REPORT_FILE
-    if not path.is_file():
-        raise NotServed(f"{name}/{REPORT_FILE}")
+    path = _served(trials_out, trial_folder(trials_out, name) / REPORT_FILE)
     body = markdown.markdown(path.read_text(encoding="utf-8"), extensions=["tables"])
     return PAGE.format(title=html.escape(f"matched trial {name}"), body=body)
 
@@ -52,7 +61,4 @@ def figure_path(trials_out: Path, name: str, file: str) -> Path:
     """One of the trial's figures (a PNG in its ``figures`` folder)."""
     if Path(file).name != file or not file.endswith(".png"):
         raise NotServed(file)
-    path = trial_folder(trials_out, name) / FIGURES / file
-    if not path.is_file():
-        raise NotServed(f"{name}/{FIGURES}/{file}")
-    return path
+    return _served(trials_out, trial_folder(trials_out, name) / FIGURES / file)

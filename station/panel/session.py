@@ -31,6 +31,7 @@ from sim_backend.errors import SimError
 from station.backend import Backend, BackendError
 from station.errors import StationError
 from station.panel import actions as act
+from station.panel.confined import file_inside
 from station.panel.connect import Connector, port_choices
 from station.panel.reports import REPORT_PAGE, TRIALS_URL
 from vision_tracker.errors import TrackerError
@@ -451,7 +452,7 @@ class PanelSession:
         from station.trials.runner import check_trial_inputs, run_trial
         from station.trials.spec import load_trial_spec
 
-        spec_path = Path(action.spec).expanduser()
+        spec_path = self._spec_path(action.spec)
         spec = load_trial_spec(spec_path)
         registry = self.connector.registry
         check_trial_inputs(spec, registry)
@@ -501,6 +502,22 @@ class PanelSession:
         )
         if action.matched and ended:
             self._match(spec, out, action.runs, status)
+
+    def _spec_path(self, typed: str) -> Path:
+        """The spec a tab named: one of ``specs`` (as given, or the same file) or a file in
+        the trials folder (a path relative to it, or absolute); any other path is refused
+        with the same words, whether or not a file is there (every tab reads the log)."""
+        given = Path(typed).expanduser()
+        for spec in self.specs:
+            if typed == str(spec) or _same_file(given, spec):
+                return spec
+        found = file_inside(self.trials_out, given)
+        if found is None:
+            raise act.ActionError(
+                f"refused: {typed!r} is not a trial spec of this panel (one of --spec, or a "
+                f"file in its trials folder {self.trials_out})"
+            )
+        return found
 
     def _match(self, spec, out: Path, runs: int, status: dict[str, Any]) -> None:
         """A matched trial's simulated side and comparison, after its real run in
@@ -553,3 +570,11 @@ class PanelSession:
         except USER_ERRORS as error:
             self._error(f"safe stop failed: {error}")
         self._update(broadcast=None, calib={**self.state["calib"], "open": False})
+
+
+def _same_file(path: Path, other: Path) -> bool:
+    """Whether two paths name the same file (False if either cannot be read)."""
+    try:
+        return path.samefile(other)
+    except (OSError, ValueError):
+        return False

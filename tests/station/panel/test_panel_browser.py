@@ -236,12 +236,13 @@ def test_closing_the_last_tab_makes_the_safe_stop(panel, browser):
 def test_a_trial_from_a_spec_shows_its_time_and_successes_and_writes_its_files(
     panel, browser, tmp_path
 ):
-    spec = tmp_path / "short.toml"
+    spec = panel.session.trials_out / "short.toml"
+    spec.parent.mkdir()
     spec.write_text(
         f'program = "cpvm"\nduration_s = 8\nsample_hz = 4\nseed = 1\n[robots]\ncount = {ROBOTS}\n'
     )
     browser.open_panel(panel.url)
-    browser.fill("trial-spec", spec)
+    browser.fill("trial-spec", spec.name)  # a spec in the trials folder, by its name
     browser.click("btn-trial")
     browser.wait_for(lambda: browser.text("trial-status").startswith("running"), WAIT_S)
     status = browser.wait_for(
@@ -260,8 +261,9 @@ def test_a_trial_from_a_spec_shows_its_time_and_successes_and_writes_its_files(
     assert load_registry().get("cpvm").program.sha256 == panel.lab.robots[0].program_hash
 
 
-def test_a_matched_trial_shows_its_headline_and_opens_its_report(panel, browser, tmp_path):
-    spec = tmp_path / "match.toml"
+def test_a_matched_trial_shows_its_headline_and_opens_its_report(panel, browser):
+    spec = panel.session.trials_out / "match.toml"
+    spec.parent.mkdir()
     spec.write_text(
         f'program = "cpvm"\nduration_s = 8\nsample_hz = 4\nseed = 1\n[robots]\ncount = {ROBOTS}\n'
     )

@@ -60,6 +60,7 @@ def sim(tmp_path, warm_kernels):
     session = PanelSession(
         sim_connector(3, 1, 20.0, load_registry()), trials_out=tmp_path / "trials"
     )
+    session.trials_out.mkdir()  # where the page's trial specs are
     session.connect()
     session.start()
     tab = Tab()
@@ -125,7 +126,7 @@ def test_refusals_name_what_is_wrong_and_send_nothing(sim):
 
 def test_an_action_while_a_trial_runs_is_refused_and_stop_ends_the_trial(sim, tmp_path):
     session, tab = sim
-    spec = tmp_path / "long.toml"
+    spec = session.trials_out / "long.toml"
     spec.write_text('program = "cpvm"\nduration_s = 600\n[robots]\ncount = 3\n')
     session.submit({"action": "trial_start", "spec": str(spec)})
     wait_for(lambda: (session.state["trial"] or {}).get("t_s", 0) > 1.0, "the trial to run")
@@ -184,6 +185,77 @@ def test_a_port_that_cannot_be_opened_is_shown_and_the_panel_waits_for_another(t
             session.close()
 
 
+def test_connect_refuses_a_url_that_writes_files_and_stays_connected(tmp_path):
+    from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
+    from station.panel.connect import lab_connector
+
+    kept = tmp_path / "kept.txt"
+    kept.write_text("not to be truncated\n")
+    with VirtualLab(LiveLabConfig(robots=2, time_scale=10.0, seed=2)) as lab:
+        session = PanelSession(
+            lab_connector(lab.lab_file(), None, load_registry()), trials_out=tmp_path
+        )
+        try:
+            session.connect()
+            session.start()
+            tab = Tab()
+            session.add_listener(tab)
+            session.submit({"action": "connect", "port": f"spy://{lab.port}?file={kept}"})
+            session.submit({"action": "connect", "port": f"hwgrep://{lab.port}"})
+            wait_for(lambda: len(tab.texts("error")) == 2, "the refusals")
+            for error, scheme in zip(tab.texts("error"), ("spy", "hwgrep"), strict=True):
+                assert f"{scheme}:// is not allowed" in error, error
+                assert "a device path, a pty or one of loop://, socket://, rfc2217://" in error
+            assert kept.read_text() == "not to be truncated\n"
+            assert session.state["connected"] and session.state["port"] == lab.port
+            session.submit({"action": "led"})
+            assert lab.wait_until(lambda ohc: ohc.status()["ohc"]["led"], WAIT_S)
+        finally:
+            session.close()
+
+
+def test_a_spec_outside_the_trials_folder_is_refused_saying_nothing_about_it(sim, tmp_path):
+    session, tab = sim
+    secret = tmp_path / "secret.toml"
+    secret.write_text('password = "hunter2"\n[vault]\nkey = 1\n')
+    (session.trials_out / "linked.toml").symlink_to(secret)
+    typed = [str(secret), str(tmp_path / "missing.toml"), "linked.toml", "../secret.toml", "/etc"]
+    for path in typed:
+        session.submit({"action": "trial_start", "spec": path})
+    wait_for(lambda: len(tab.texts("error")) == len(typed), "the refusals")
+    folder = session.trials_out
+    for error, path in zip(tab.texts("error"), typed, strict=True):
+        assert error == (
+            f"the trial: refused: {path!r} is not a trial spec of this panel (one of --spec, "
+            f"or a file in its trials folder {folder})"
+        )
+    assert session.state["trial"] is None and tab.texts("sent") == []
+    (folder / "bad.toml").write_text("program = 3\n")  # inside: its problems are told
+    session.submit({"action": "trial_start", "spec": "bad.toml"})
+    wait_for(lambda: len(tab.texts("error")) == len(typed) + 1, "the spec's problem")
+    assert "bad.toml" in tab.texts("error")[-1] and "program" in tab.texts("error")[-1]
+
+
+def test_a_spec_given_with_spec_is_found_by_its_path(tmp_path, warm_kernels):
+    spec = tmp_path / "given.toml"
+    spec.write_text('program = "cpvm"\nduration_s = 2\n[robots]\ncount = 2\n')
+    session = PanelSession(
+        sim_connector(2, 1, 20.0, load_registry()), trials_out=tmp_path / "trials", specs=(spec,)
+    )
+    session.connect()
+    session.start()
+    try:
+        tab = Tab()
+        session.add_listener(tab)
+        assert session.state["specs"] == [str(spec)]
+        session.submit({"action": "trial_start", "spec": str(spec)})
+        wait_for(lambda: (session.state["trial"] or {}).get("running") is False, "the trial")
+        assert session.state["trial"]["error"] is None, tab.texts("error")
+        assert Path(session.state["trial"]["out"]).parent == tmp_path / "trials"
+    finally:
+        session.close("the test ended")
+
+
 def test_a_listening_tab_gets_the_simulated_camera_with_every_robot(sim):
     session, tab = sim
     pump = ViewPump(session)
@@ -206,7 +278,7 @@ def test_a_matched_trial_runs_the_swarm_then_the_simulated_runs_and_serves_its_r
     from station.panel import reports
 
     session, tab = sim
-    spec = tmp_path / "match.toml"
+    spec = session.trials_out / "match.toml"
     spec.write_text('program = "cpvm"\nduration_s = 6\nsample_hz = 4\n[robots]\ncount = 3\n')
     session.submit({"action": "trial_start", "spec": str(spec), "matched": True, "runs": 3})
     wait_for(lambda: (session.state["trial"] or {}).get("phase") == "done", "the match")
@@ -227,7 +299,7 @@ def test_a_matched_trial_runs_the_swarm_then_the_simulated_runs_and_serves_its_r
 
 def test_stop_during_the_simulated_runs_keeps_the_real_run(sim, tmp_path):
     session, tab = sim
-    spec = tmp_path / "match.toml"
+    spec = session.trials_out / "match.toml"
     spec.write_text('program = "cpvm"\nduration_s = 40\nsample_hz = 20\n[robots]\ncount = 3\n')
     session.submit({"action": "trial_start", "spec": str(spec), "matched": True, "runs": 1000})
     wait_for(lambda: (session.state["trial"] or {}).get("phase") == "simulating", "simulating")
@@ -246,9 +318,9 @@ def test_a_matched_trial_of_a_program_the_simulator_cannot_run_is_refused_first(
 
     image = tmp_path / "unregistered.hex"
     image.write_text(stand_in_hex("unregistered"))
-    spec = tmp_path / "match.toml"
+    spec = session.trials_out / "match.toml"
     spec.write_text(f'program = "{image}"\nduration_s = 6\n[robots]\ncount = 3\n')
     session.submit({"action": "trial_start", "spec": str(spec), "matched": True})
     wait_for(lambda: tab.texts("error"), "the refusal")
     assert "no simulator controller" in tab.texts("error")[0], tab.texts("error")
-    assert not (tmp_path / "trials").exists() or not any((tmp_path / "trials").iterdir())
+    assert list(session.trials_out.iterdir()) == [spec]  # no trial folder
