@@ -1,7 +1,7 @@
 """``kilostation panel``: the control panel in a browser, over any backend.
 
 Serves the page on 127.0.0.1 and prints its URL; ``--host`` serves it to other machines,
-behind a token the URL carries. Ctrl-C (or the last tab closed for ``--grace`` seconds)
+behind a token the URL carries (over HTTPS with ``--certfile``). Ctrl-C (or the last tab closed for ``--grace`` seconds)
 makes the safe stop: robots paused, the broadcast stopped.
 """
 
@@ -73,7 +73,7 @@ def register(subparsers) -> None:
         default=[],
         metavar="TOML",
         dest="specs",
-        help="a trial spec offered in the page (repeatable; any path can be typed there too)",
+        help="a trial spec offered in the page (repeatable; a TOML in --out can be typed there too)",
     )
     parser.add_argument(
         "--out",
@@ -85,6 +85,20 @@ def register(subparsers) -> None:
         "--host",
         default=None,
         help="serve to other machines on this address (e.g. 0.0.0.0), behind a token",
+    )
+    parser.add_argument(
+        "--certfile",
+        type=Path,
+        default=None,
+        metavar="PEM",
+        help="serve over HTTPS with this certificate (the token then never crosses in clear)",
+    )
+    parser.add_argument(
+        "--keyfile",
+        type=Path,
+        default=None,
+        metavar="PEM",
+        help="the certificate's private key (default: in --certfile)",
     )
     parser.add_argument(
         "--http-port",
@@ -115,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
     from station.trials.spec import load_trial_spec
 
     kind = _backend_kind(args)
+    certificate = _certificate(args)
     registry = load_registry(args.programs)
     for spec in args.specs:
         load_trial_spec(spec)  # a bad spec is refused now, not when chosen in the page
@@ -135,6 +150,7 @@ def run(args: argparse.Namespace) -> int:
             grace_s=args.grace,
             token=token,
             notify=_to_stderr,
+            certificate=certificate,
         )
         server.start()
         session.start()
@@ -142,6 +158,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"kilostation panel: {server.url}", flush=True)
         if token is not None:
             print(f"kilostation panel: token {token} (the URL carries it)", flush=True)
+            if certificate is None:
+                _to_stderr(
+                    "plain HTTP: the token crosses the network in clear (--certfile serves HTTPS)"
+                )
         print(
             f"kilostation panel: {connector.description}; Ctrl-C ends the panel "
             "(robots paused, broadcast stopped)",
@@ -180,6 +200,18 @@ def _backend_kind(args: argparse.Namespace) -> str:
     if args.backend == "real" and args.camera is None:
         raise OptionError("--backend real needs --camera (and --roster)")
     return args.backend
+
+
+def _certificate(args: argparse.Namespace):
+    """The HTTPS certificate named (None: plain HTTP), checked before anything is opened."""
+    from station.options import OptionError
+    from station.panel.server import Certificate
+
+    if args.certfile is None:
+        if args.keyfile is not None:
+            raise OptionError("--keyfile is the key of --certfile: give --certfile too")
+        return None
+    return Certificate(args.certfile, args.keyfile).check()
 
 
 def _connector(kind: str, args: argparse.Namespace, connection, registry):

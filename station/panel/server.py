@@ -6,7 +6,9 @@ newest view); what the tab sends are actions (``station.panel.actions``). When t
 has been closed for ``grace_s`` wall seconds the session makes the safe stop (a reload or a
 moment without network does not). Served on 127.0.0.1; on another host only with a token:
 the URL printed carries it once and the page keeps it in a cookie, and every request
-without it is refused.
+without it is refused. Every request must name the panel's own address and come from its own
+page (``station.panel.origin``). With a certificate and its key the panel is served over
+HTTPS, so the token does not cross the network in clear.
 """
 
 from __future__ import annotations
@@ -16,15 +18,18 @@ import contextlib
 import json
 import secrets
 import socket
+import ssl
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from http.cookies import SimpleCookie
 from pathlib import Path
 from typing import Any
 
 from station.errors import StationError
 from station.panel import reports
+from station.panel.origin import OriginGate, OwnAddress
 from station.panel.session import PanelSession
 
 STATIC = Path(__file__).with_name("static")
@@ -35,7 +40,35 @@ _VIEW = object()  # in a tab's queue: "the newest view is waiting"
 
 
 class PanelServerError(StationError):
-    """The panel cannot serve (the address is taken, the host cannot be bound)."""
+    """The panel cannot serve (the address is taken, the host cannot be bound, the
+    certificate or its key cannot be read)."""
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The HTTPS certificate (PEM) and its private key (None: the key is in ``certfile``)."""
+
+    certfile: Path
+    keyfile: Path | None = None
+
+    def check(self) -> Certificate:
+        """This certificate, if it and its key can be loaded; else one line saying which."""
+        files = [path for path in (self.certfile, self.keyfile) if path is not None]
+        for path in files:
+            if not Path(path).is_file():
+                raise PanelServerError(f"cannot serve HTTPS: {path} is not a file")
+        try:
+            ssl.create_default_context(ssl.Purpose.CLIENT_AUTH).load_cert_chain(
+                self.certfile, self.keyfile
+            )
+        except ssl.SSLError:
+            raise PanelServerError(
+                f"cannot serve HTTPS with {' and '.join(map(str, files))}: not a PEM "
+                "certificate and its private key"
+            ) from None
+        except OSError as error:
+            raise PanelServerError(f"cannot serve HTTPS: {error.strerror or error}") from None
+        return self
 
 
 class _Tab:
@@ -101,13 +134,15 @@ class _Tabs:
 
 def build_app(
     session: PanelSession,
+    own: OwnAddress,
     *,
     token: str | None = None,
     grace_s: float = DEFAULT_GRACE_S,
     notify: Callable[[str], None] = print,
 ):
     """The ASGI app: ``/`` (the page), ``/static/...``, ``/ws``, matched trials' reports
-    (``station.panel.reports``); behind the token if given."""
+    (``station.panel.reports``); only for requests to ``own`` address from its own page,
+    behind the token if given."""
     from starlette.applications import Starlette
     from starlette.responses import FileResponse, HTMLResponse, PlainTextResponse, Response
     from starlette.routing import Mount, Route, WebSocketRoute
@@ -165,7 +200,8 @@ def build_app(
         ]
     )
     app.state.tabs = tabs
-    return app if token is None else TokenGate(app, token)
+    gated = app if token is None else TokenGate(app, token, secure=own.scheme == "https")
+    return OriginGate(gated, own)
 
 
 async def _send_to(ws, tab: _Tab) -> None:
@@ -182,11 +218,13 @@ async def _send_to(ws, tab: _Tab) -> None:
 
 
 class TokenGate:
-    """ASGI middleware: every request carries the token (``?token=`` or the cookie it sets)."""
+    """ASGI middleware: every request carries the token (``?token=`` or the cookie it sets;
+    ``secure``: a cookie the browser sends over HTTPS only)."""
 
-    def __init__(self, app, token: str) -> None:
+    def __init__(self, app, token: str, *, secure: bool = False) -> None:
         self.app = app
         self.token = token
+        self.secure = secure
 
     async def __call__(self, scope, receive, send) -> None:
         if scope["type"] not in ("http", "websocket"):
@@ -219,6 +257,7 @@ class TokenGate:
         cookie[TOKEN_COOKIE]["httponly"] = True
         cookie[TOKEN_COOKIE]["samesite"] = "Strict"
         cookie[TOKEN_COOKIE]["path"] = "/"
+        cookie[TOKEN_COOKIE]["secure"] = self.secure
         header = cookie.output(header="").strip().encode()
 
         async def sending(message) -> None:
@@ -233,7 +272,7 @@ class PanelServer:
     """The app served by uvicorn in a thread, on a socket bound first (so the URL is known).
 
     ``host`` 127.0.0.1 needs no token; any other host gets a new token, in ``url``.
-    ``port`` 0 takes a free port.
+    ``port`` 0 takes a free port. ``certificate``: served over HTTPS with it.
     """
 
     def __init__(
@@ -245,8 +284,12 @@ class PanelServer:
         grace_s: float = DEFAULT_GRACE_S,
         token: str | None = None,
         notify: Callable[[str], None] = print,
+        certificate: Certificate | None = None,
     ) -> None:
         import uvicorn
+
+        if certificate is not None:
+            certificate.check()
 
         self.token = token
         try:
@@ -257,10 +300,14 @@ class PanelServer:
             ) from None
         bound = self._socket.getsockname()[1]
         shown = f"[{host}]" if ":" in host else host
-        self.url = f"http://{shown}:{bound}/" + (f"?token={token}" if token else "")
-        self.app = build_app(session, token=token, grace_s=grace_s, notify=notify)
+        own = OwnAddress.of(host, bound, tls=certificate is not None)
+        self.url = f"{own.scheme}://{shown}:{bound}/" + (f"?token={token}" if token else "")
+        self.app = build_app(session, own, token=token, grace_s=grace_s, notify=notify)
+        tls = {}
+        if certificate is not None:
+            tls = {"ssl_certfile": certificate.certfile, "ssl_keyfile": certificate.keyfile}
         config = uvicorn.Config(
-            self.app, log_level="warning", lifespan="off", ws="websockets-sansio"
+            self.app, log_level="warning", lifespan="off", ws="websockets-sansio", **tls
         )
         self._server = uvicorn.Server(config)
         self._thread = threading.Thread(

@@ -98,6 +98,7 @@ def test_the_panel_on_a_lab_file_serves_its_token_holders_and_stops_the_swarm_on
                 process.communicate()
         assert process.returncode == 0, err
         assert "safe stop (Ctrl-C ended the panel): paused every robot" in err, err
+        assert "plain HTTP: the token crosses the network in clear" in err, err
         assert set(lab.status()["states"]) == {"IDLE"}
         assert lab.status()["ohc"]["broadcast"] is None
 
