@@ -18,6 +18,8 @@ from pydantic import (
 )
 
 from ohc_protocol.calib import MOTOR_SAFE_MAX, UID_MAX
+from ohc_protocol.errors import PortRefusedError
+from ohc_protocol.ports import check_port_name
 from ohc_protocol.strict import StrictModel
 from station.errors import StationError
 
@@ -143,6 +145,15 @@ class Connect(_Action):
 
     action: Literal["connect"]
     port: str = Field(min_length=1, max_length=500)
+
+    @field_validator("port")
+    @classmethod
+    def _openable(cls, port: str) -> str:
+        """Refused here, before the backend in use is closed: only ports a lab needs."""
+        try:
+            return check_port_name(port)
+        except PortRefusedError as error:
+            raise ValueError(str(error)) from None
 
 
 class Ports(_Action):
