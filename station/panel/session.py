@@ -28,7 +28,7 @@ from ohc_protocol import calib
 from ohc_protocol.errors import OHCError
 from ohc_protocol.program import Program, parse_hex
 from sim_backend.errors import SimError
-from station.backend import Backend, BackendError
+from station.backend import Backend, BackendError, describe_error
 from station.errors import StationError
 from station.panel import actions as act
 from station.panel.confined import file_inside
@@ -568,7 +568,7 @@ class PanelSession:
         try:
             backend.safe_stop(reason)
         except USER_ERRORS as error:
-            self._error(f"safe stop failed: {error}")
+            self._error(f"safe stop failed: {describe_error(error)}")
         self._update(broadcast=None, calib={**self.state["calib"], "open": False})
 
 
