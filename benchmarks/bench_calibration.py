@@ -33,9 +33,9 @@ from calibration.motors import MotorOptions, calibrate_motors
 from calibration.roster import read_roster
 from calibration.session import Session
 from sim_backend.programs import load_registry
+from sim_backend.virtual_lab.true_motion import reach_of, true_figures
 from sim_backend.world.config import WorldConfig
 from station.sim_backend import SimBackend
-from tests.calibration.rigs import reach_of, true_figures
 from vision_tracker.roster import Roster
 
 SPACING_MM = 170.0  # 30 robots on a 6 x 5 grid well inside the 1113 x 889 mm arena
@@ -81,10 +81,10 @@ def bench_motors(robots: int, seed: int, folder: Path) -> dict:
     options = MotorOptions(arena_mm=(1113.0, 889.0))
     start = time.perf_counter()
     with swarm(robots, seed, uids, uids, Roster.from_tags(uids)) as backend:
-        before = true_figures(backend)
-        reach = reach_of(backend)
+        before = true_figures(backend.live)
+        reach = reach_of(backend.live)
         result = calibrate_motors(backend, program, Session(folder, notify=lambda t: None), options)
-        after = true_figures(backend)
+        after = true_figures(backend.live)
     wall = time.perf_counter() - start
     can = (reach["left_deg_s"] >= 45) & (reach["right_deg_s"] >= 45) & (reach["speed_mm_s"] >= 10)
     spread = max(

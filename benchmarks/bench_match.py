@@ -18,7 +18,7 @@ from station.matching.context import MatchContext, MatchSettings
 from station.matching.envelope import compare_envelope
 from station.matching.motion import compare_motion
 from station.matching.swarm import compare_swarm
-from tests.station.matching.synthetic import add_noise, table, walk
+from station.matching.synthetic import add_noise, table, walk
 
 
 def parabolic(x, y):

@@ -67,3 +67,14 @@ def test_calibration_uses_only_the_interface_of_the_station():
     for path in sorted((ROOT / "calibration").rglob("*.py")):
         station_modules = {m for m in imported_modules(path) if m.split(".")[0] == "station"}
         assert station_modules <= {"station.backend"}, (path, station_modules)
+
+
+def test_the_benchmarks_import_nothing_from_the_tests():
+    """``make bench`` runs them outside the test suite, where ``tests`` may be another
+    project's package (pyswarms installs one): what they share with the tests is library code."""
+    wrong = {}
+    for path in sorted((ROOT / "benchmarks").glob("*.py")):
+        from_tests = {m for m in imported_modules(path) if m.split(".")[0] == "tests"}
+        if from_tests:
+            wrong[path.name] = sorted(from_tests)
+    assert not wrong, f"benchmarks importing from the tests: {wrong}"

@@ -14,8 +14,9 @@ from calibration.motors import RECORD, MotorOptions, calibrate_motors
 from calibration.profiles import load_profiles, profiles_table
 from calibration.session import Session
 from sim_backend.programs import load_registry
+from sim_backend.virtual_lab.true_motion import reach_of, true_figures
 
-from .rigs import counting_cancel, reach_of, robot_backend, true_figures
+from .rigs import counting_cancel, robot_backend
 
 PROGRAM = load_registry().get("calibration").program
 ARENA = (1113.0, 889.0)
@@ -36,10 +37,10 @@ def spread_pct(figures: dict[str, np.ndarray]) -> float:
 def test_every_robot_that_can_reach_the_targets_ends_within_5_percent(tmp_path):
     uids = list(range(1, 9))
     with robot_backend(uids, seed=4) as backend:
-        before = true_figures(backend)
-        reach = reach_of(backend)
+        before = true_figures(backend.live)
+        reach = reach_of(backend.live)
         result = calibrate_motors(backend, PROGRAM, quiet(tmp_path), MotorOptions(arena_mm=ARENA))
-        after = true_figures(backend)  # what the EEPROM values now make each robot do
+        after = true_figures(backend.live)  # what the EEPROM values now make each robot do
     assert spread_pct(before) >= 25.0
     can = (reach["left_deg_s"] >= 45.0) & (reach["right_deg_s"] >= 45.0)
     can &= reach["speed_mm_s"] >= 10.0
@@ -113,7 +114,7 @@ def test_the_stock_path_refines_and_saves_one_robot_at_a_time(tmp_path):
     uids = [2, 5, 7]
     placed: list[int | None] = []
     with robot_backend(uids, seed=5) as backend:
-        reach = reach_of(backend)
+        reach = reach_of(backend.live)
 
         def place(uid):
             placed.append(uid)
@@ -122,7 +123,7 @@ def test_the_stock_path_refines_and_saves_one_robot_at_a_time(tmp_path):
         result = calibrate_motors(
             backend, PROGRAM, quiet(tmp_path), MotorOptions(arena_mm=ARENA), place=place
         )
-        after = true_figures(backend)
+        after = true_figures(backend.live)
         saved_uids = backend.live.swarm.eeprom[:, 0xB0]
     assert placed == [2, 5, 7, None]
     can = (reach["left_deg_s"] >= 45) & (reach["right_deg_s"] >= 45) & (reach["speed_mm_s"] >= 10)

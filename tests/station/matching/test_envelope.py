@@ -6,7 +6,7 @@ import pytest
 
 from station.matching.align import align
 from station.matching.envelope import compare_envelope
-from tests.station.matching.synthetic import table
+from station.matching.synthetic import table
 
 SAMPLES = 41
 T = np.linspace(0.0, 4.0, SAMPLES)

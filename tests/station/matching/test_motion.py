@@ -6,7 +6,7 @@ import pytest
 from station.matching import MatchSettings
 from station.matching.align import align
 from station.matching.motion import LEFT, RIGHT, STRAIGHT, compare_motion, labels, rates, segments
-from tests.station.matching.synthetic import add_noise, table, walk
+from station.matching.synthetic import add_noise, table, walk
 
 ROBOTS = 8
 SPEEDS = np.linspace(5.0, 12.0, ROBOTS)  # mm/s

@@ -13,7 +13,7 @@ from station.matching.swarm import (
     success_figures,
     success_times,
 )
-from tests.station.matching.synthetic import table
+from station.matching.synthetic import table
 
 STEP = 0.1
 T = np.round(np.arange(0, 60.0 + 1e-9, STEP), 10)

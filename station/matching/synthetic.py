@@ -1,5 +1,6 @@
 """Synthetic Kilobot trajectories with known motion: straight drives, pivots about a rear leg
-and still spells, with optional camera noise, as trajectory tables (DESIGN's columns)."""
+and still spells, with optional camera noise, as trajectory tables (DESIGN's columns); what
+the matched comparison is checked and timed against (its tests and benchmark)."""
 
 from __future__ import annotations
 
