@@ -12,14 +12,14 @@ the measured ones.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable
 from datetime import UTC, datetime
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from calibration.errors import CalibrationError
+from ohc_protocol.files import load_json_file, validate_file
 
 PROFILES = "profiles"
 
@@ -119,20 +119,8 @@ def profile_path(folder: str | Path, uid: int) -> Path:
 def load_profile(path: str | Path) -> RobotProfile:
     """One profile; a bad file is one CalibrationError naming it and the keys."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise CalibrationError(f"profile {path}: no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise CalibrationError(f"profile {path}: cannot read it: {error}") from None
-    try:
-        profile = RobotProfile.model_validate(data)
-    except ValidationError as error:
-        problems = "; ".join(
-            f"{'.'.join(str(p) for p in item['loc']) or 'file'}: {item['msg']}"
-            for item in error.errors()
-        )
-        raise CalibrationError(f"profile {path}: {problems}") from None
+    data = load_json_file(path, what="profile", error=CalibrationError)
+    profile = validate_file(RobotProfile, data, path, what="profile", error=CalibrationError)
     if path.stem != str(profile.uid):
         raise CalibrationError(f"profile {path}: holds uid {profile.uid}, not {path.stem}")
     return profile

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from calibration.errors import CalibrationError, Interrupted
+from ohc_protocol.files import load_json_file
 
 Progress = Callable[[float, str], None]  # (lab seconds of the plan done, what is being done)
 
@@ -40,12 +41,9 @@ class LabFolder:
     def load(self, name: str) -> dict[str, Any] | None:
         """The JSON record ``name``, or None when it was never written."""
         path = self.file(name)
-        try:
-            return json.loads(path.read_text())
-        except FileNotFoundError:
+        if not path.exists():
             return None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-            raise CalibrationError(f"lab folder record {path}: cannot read it: {error}") from None
+        return load_json_file(path, what="lab folder record", error=CalibrationError)
 
     def save(self, name: str, record: dict[str, Any]) -> Path:
         """Write ``record`` as JSON to ``name`` (a temporary file renamed over it)."""

@@ -1,7 +1,8 @@
 """Reading the files a user names: any fault is one line naming the file (and line, if known).
 
 Every package reads user files (rosters, calibrations, layouts, world and study TOML,
-kilombo.json, Intel-HEX programs) through these functions; this is the lowest package, so
+kilombo.json, profiles, lab-folder records, study settings, Intel-HEX programs) through these
+functions (``parse_toml`` / ``parse_json`` for text already read, e.g. a file's metadata); this is the lowest package, so
 every other one may import it. Each function takes ``what`` (the kind of file, for the
 message: "roster file") and ``error`` (the caller's user-error class: ``RosterError``,
 ``ConfigError``...), so a fault is raised as the caller's own error type::
@@ -26,6 +27,7 @@ from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
 Model = TypeVar("Model", bound=BaseModel)
+TOO_DEEP = "nested too deeply"
 ErrorType = type[Exception]
 
 
@@ -49,18 +51,22 @@ def read_text_file(
         ) from None
 
 
-def load_toml_file(path: str | Path, *, what: str, error: ErrorType) -> dict[str, Any]:
-    """A TOML file as a dict; a syntax error names the file and the parser's line and column."""
-    text = read_text_file(path, what=what, error=error)
+def parse_toml(text: str, path: str | Path, *, what: str, error: ErrorType) -> dict[str, Any]:
+    """TOML text read from ``path`` as a dict; a syntax error, or nesting deeper than the
+    parser can follow, raises ``error`` naming the file."""
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as problem:
         raise error(f"{what} {path}: not valid TOML: {problem}") from None
+    except RecursionError:
+        raise error(
+            f"{what} {path}: not readable TOML: {TOO_DEEP} (arrays or tables inside one another)"
+        ) from None
 
 
-def load_json_file(path: str | Path, *, what: str, error: ErrorType) -> Any:
-    """A JSON file's value; a syntax error names the file, line and column."""
-    text = read_text_file(path, what=what, error=error)
+def parse_json(text: str | bytes, path: str | Path, *, what: str, error: ErrorType) -> Any:
+    """JSON text read from ``path`` (a file, or a field of one) as its value; a syntax error
+    names the line and column, nesting deeper than the parser can follow says so."""
     try:
         return json.loads(text)
     except json.JSONDecodeError as problem:
@@ -68,6 +74,22 @@ def load_json_file(path: str | Path, *, what: str, error: ErrorType) -> Any:
             f"{what} {path}: not valid JSON: line {problem.lineno}, column {problem.colno}: "
             f"{problem.msg}"
         ) from None
+    except UnicodeDecodeError as problem:
+        raise error(f"{what} {path}: not valid JSON: not UTF-8 text ({problem.reason})") from None
+    except RecursionError:
+        raise error(
+            f"{what} {path}: not readable JSON: {TOO_DEEP} (arrays or objects inside one another)"
+        ) from None
+
+
+def load_toml_file(path: str | Path, *, what: str, error: ErrorType) -> dict[str, Any]:
+    """A TOML file as a dict; a syntax error names the file and the parser's line and column."""
+    return parse_toml(read_text_file(path, what=what, error=error), path, what=what, error=error)
+
+
+def load_json_file(path: str | Path, *, what: str, error: ErrorType) -> Any:
+    """A JSON file's value; a syntax error names the file, line and column."""
+    return parse_json(read_text_file(path, what=what, error=error), path, what=what, error=error)
 
 
 def validate_file(
@@ -78,6 +100,8 @@ def validate_file(
         return model.model_validate(data)
     except ValidationError as problem:
         raise error(f"{what} {path}: {describe_problems(problem)}") from None
+    except RecursionError:
+        raise error(f"{what} {path}: values {TOO_DEEP}") from None
 
 
 def field_path(loc: tuple[int | str, ...]) -> str:

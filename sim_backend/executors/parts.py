@@ -19,6 +19,7 @@ from typing import Any
 
 import pandas as pd
 
+from ohc_protocol.files import load_json_file
 from sim_backend.errors import SimError
 
 PARTS_FOLDER = "parts"  # a study's parts, under its output folder
@@ -88,10 +89,7 @@ class PartStore:
         settings = json.loads(json.dumps(settings))
         path = folder / SETTINGS_FILE
         if path.exists():
-            try:
-                there = json.loads(path.read_text())
-            except (OSError, ValueError) as error:
-                raise PartsError(f"{where}: cannot read {path}: {error}") from None
+            there = load_json_file(path, what="study settings", error=PartsError)
             diff = differences(settings, there)
             if diff:
                 raise PartsError(

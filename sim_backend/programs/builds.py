@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ohc_protocol.errors import OHCError
+from ohc_protocol.files import load_json_file
 from ohc_protocol.program import load_hex
 from sim_backend.errors import SimError
 
@@ -50,8 +51,9 @@ def read_manifest(folder: Path | None = None) -> dict[str, BuiltImage]:
     path = folder / MANIFEST
     if not path.is_file():
         return {}
+    data = load_json_file(path, what="build manifest", error=FirmwareBuildError)
     try:
-        entries = json.loads(path.read_text())["programs"]
+        entries = data["programs"]
         return {
             name: BuiltImage(
                 name, FIRMWARE / e["source"], folder / e["hex"], e["sha256"], int(e["pages"])

@@ -30,6 +30,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ohc_protocol.files import parse_json
 from ohc_protocol.kilolib import TICKS_PER_SECOND
 from sim_backend.programs import ProgramBundle, ProgramRegistry
 from sim_backend.world.config import BODY_DIAMETER_MM, ArenaConfig
@@ -227,4 +228,6 @@ def read_state_names(path: str | Path) -> tuple[str, ...]:
     """What the ``state`` codes of a trajectory file mean (its metadata), or () if unsaid."""
     meta = pq.read_schema(path).metadata or {}
     raw = meta.get(STATE_NAMES_KEY.encode())
-    return tuple(json.loads(raw)) if raw else ()
+    if not raw:
+        return ()
+    return tuple(parse_json(raw, path, what="state names of trajectory file", error=EnsembleError))

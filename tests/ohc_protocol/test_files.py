@@ -9,6 +9,8 @@ from ohc_protocol.files import (
     field_path,
     load_json_file,
     load_toml_file,
+    parse_json,
+    parse_toml,
     read_text_file,
     validate_file,
 )
@@ -55,6 +57,14 @@ def test_syntax_errors_name_the_line(tmp_path):
     json.write_text('{"a": 1,\n "b": }')
     with pytest.raises(FileFault, match=r"a.json: not valid JSON: line 2, column 7"):
         load_json_file(json, what="calibration file", error=FileFault)
+
+
+def test_nesting_deeper_than_the_parser_follows_is_one_line():
+    """Thousands of nested arrays made tomllib and json raise RecursionError."""
+    with pytest.raises(FileFault, match=r"^spec a.toml: not readable TOML: nested too deeply"):
+        parse_toml("x = " + "[" * 3000 + "]" * 3000, "a.toml", what="spec", error=FileFault)
+    with pytest.raises(FileFault, match=r"^record a.json: not readable JSON: nested too deeply"):
+        parse_json("[" * 100_000 + "]" * 100_000, "a.json", what="record", error=FileFault)
 
 
 def test_wrong_values_name_every_key(tmp_path):
