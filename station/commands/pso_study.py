@@ -140,7 +140,21 @@ def _names(text: str, option: str, allowed: tuple[str, ...]) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     """Run the study with a progress bar; on Ctrl-C write what finished and exit 130."""
     config = study_config_from(args)
+    check_fits(config, args)
     return run_study_to(config, args.out, make_executor(args))
+
+
+def check_fits(config, args: argparse.Namespace) -> None:
+    """Refuse, before any work, a study that would not fit in this machine's memory."""
+    from sim_backend.pso.footprint import study_footprint
+    from station.memory import check_memory, local_workers
+
+    check_memory(
+        study_footprint(config, local_workers(args)).total,
+        f"pso-study of {config.runs} runs x {config.iterations} iterations x "
+        f"{config.particles} particles",
+        "--runs, --iterations or --particles",
+    )
 
 
 def run_study_to(config, out_dir: Path, executor=None) -> int:

@@ -270,6 +270,7 @@ def run(args: argparse.Namespace) -> int:
     from station.outputs import prepare_output_dir
 
     config = build_config(args)
+    check_fits(config, args)
     executor = make_executor(args)
     out = prepare_output_dir(args.out, "--out")
     if args.sensitivity:
@@ -305,6 +306,18 @@ def run(args: argparse.Namespace) -> int:
         )
         return EXIT_INTERRUPTED
     return 0
+
+
+def check_fits(config, args: argparse.Namespace) -> None:
+    """Refuse, before any work, a study that would not fit in this machine's memory."""
+    from sim_backend.study.footprint import study_footprint
+    from station.memory import check_memory, local_workers
+
+    check_memory(
+        study_footprint(config, local_workers(args)).total,
+        f"swarm-study of {config.runs} runs x {config.robots} robots",
+        "--runs or --robots",
+    )
 
 
 def run_sensitivity_table(config, out, executor) -> int:

@@ -41,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
     from station.outputs import prepare_output_dir
 
     sweep = load_sweep(args.spec)
+    check_fits(sweep, args)
     executor = make_executor(args)
     out = prepare_output_dir(args.out, "--out")
     head_start = finished_sweep_ticks(sweep, out)
@@ -69,3 +70,19 @@ def run(args: argparse.Namespace) -> int:
         )
         return EXIT_INTERRUPTED
     return 0
+
+
+def check_fits(sweep, args: argparse.Namespace) -> None:
+    """Refuse, before any work, a sweep that would not fit in this machine's memory."""
+    from sim_backend.executors.footprint import combined
+    from sim_backend.study.footprint import study_footprint
+    from station.memory import check_memory, local_workers
+
+    workers = local_workers(args)
+    needed = combined([study_footprint(p.study, workers) for p in sweep.points]).total
+    runs = sum(point.study.runs for point in sweep.points)
+    check_memory(
+        needed,
+        f"sweep {args.spec} of {len(sweep.points)} points ({runs} runs)",
+        "the runs or robots of its points",
+    )

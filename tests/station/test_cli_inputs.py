@@ -74,3 +74,43 @@ def test_every_json_record_reader_names_a_file_nested_too_deeply(tmp_path):
     pq.write_table(table, tmp_path / "trajectory.parquet")
     with pytest.raises(EnsembleError, match=r"trajectory\.parquet: .*nested too deeply"):
         read_state_names(tmp_path / "trajectory.parquet")
+
+
+# -- 3. sizes that would not fit in memory: refused before any work, saying how much ---------
+HUGE = [
+    (["pso-study", "--out", "{out}", "--iterations", "1000000000000"], "pso-study of 100 runs"),
+    (["pso-study", "--out", "{out}", "--runs", "10000000000"], "pso-study of 10000000000 runs"),
+    (["pso-study", "--out", "{out}", "--particles", "100000000000"], "100000000000 particles"),
+    (["swarm-study", "--out", "{out}", "--runs", "100000000000"], "swarm-study of 100000000000"),
+    (["sweep", "{spec}", "--out", "{out}"], "sweep"),
+]
+
+
+@pytest.mark.parametrize(("argv", "what"), HUGE, ids=[" ".join(c[0][:1] + c[0][3:4]) for c in HUGE])
+def test_a_study_too_large_for_memory_is_refused_before_any_work(tmp_path, capsys, argv, what):
+    """`pso-study --iterations 1000000000000` grew to 17 GB before it failed."""
+    spec = tmp_path / "sweep.toml"
+    spec.write_text("[study]\nruns = 100000000000\n[grid]\nrobots = [5, 10]\n")
+    out = tmp_path / "out"
+    argv = [a.replace("{out}", str(out)).replace("{spec}", str(spec)) for a in argv]
+    one_line(capsys, run_cli(argv), what, "would need about", "TB of memory", "available")
+    assert not out.exists()
+
+
+def test_the_particle_estimate_counts_every_array_a_block_draws():
+    """The estimate is the arrays' own sizes (pulls, noise draws, swarm, progression)."""
+    import numpy as np
+
+    from sim_backend.pso.config import StudyConfig
+    from sim_backend.pso.footprint import block_bytes
+    from sim_backend.pso.motion import initial_swarm, random_pulls
+    from sim_backend.pso.noise import kernel_draws
+    from sim_backend.pso.study import problem_for
+
+    config = StudyConfig(iterations=7, particles=5, functions=("sphere",))
+    rng = np.random.default_rng(0)
+    x, v = initial_swarm(problem_for(config, "sphere"), 8, 5, rng)
+    pulls = random_pulls(8, config.swarm_params(0.1), 2, rng)
+    draws = kernel_draws(8, 7, 5, 0.1, rng)
+    drawn = pulls.nbytes + draws.nbytes + x.nbytes + v.nbytes
+    assert drawn <= block_bytes(config, 8) <= drawn + 4 * x.nbytes + 8 * 8 * (7 + 1)
