@@ -18,6 +18,7 @@ text (byte 0xff)`` or ``roster file r.toml: robot[0].tag: Input should be ...``.
 from __future__ import annotations
 
 import json
+import math
 import tomllib
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -122,6 +123,13 @@ def describe_problems(
     problems = []
     for item in items:
         message = item["msg"].removeprefix("Value error, ")
+        if _is_nan(item.get("input")):
+            message = "is not a number (NaN)"  # not "should be <= 1000000", which NaN also fails
         where = name(tuple(item["loc"]))
         problems.append(f"{where}: {message}" if where else message)
     return "; ".join(problems)
+
+
+def _is_nan(value: Any) -> bool:
+    """True for a float NaN (TOML's ``nan``, JSON's ``NaN``), which fails every bound."""
+    return isinstance(value, float) and math.isnan(value)

@@ -90,7 +90,8 @@ class Number:
         if value is None or not self.accepts(value):
             hidden = self.integer and self.high == MAX_INT and value is not None
             limit = f" (at most {MAX_INT})" if hidden and value > MAX_INT else ""
-            raise argparse.ArgumentTypeError(f"must be {self.describe()}{limit}, got {text!r}")
+            nan = ", which is not a number" if value is not None and math.isnan(value) else ""
+            raise argparse.ArgumentTypeError(f"must be {self.describe()}{limit}, got {text!r}{nan}")
         return value * self.scale if self.scale != 1.0 else value
 
     def _parse(self, text: str) -> int | float | None:

@@ -114,3 +114,30 @@ def test_the_particle_estimate_counts_every_array_a_block_draws():
     draws = kernel_draws(8, 7, 5, 0.1, rng)
     drawn = pulls.nbytes + draws.nbytes + x.nbytes + v.nbytes
     assert drawn <= block_bytes(config, 8) <= drawn + 4 * x.nbytes + 8 * 8 * (7 + 1)
+
+
+# -- 5. NaN is "not a number", not a bound it fails ------------------------------------------
+NAN_CASES = [
+    ("spec.toml", 'program = "cpvm"\nduration_s = nan\n[robots]\ncount = 3\n', "duration_s"),
+    ("world.toml", "robots = 5\n[comms]\nmsg_success = nan\n", "comms.msg_success"),
+]
+
+
+@pytest.mark.parametrize(("name", "text", "key"), NAN_CASES, ids=[c[0] for c in NAN_CASES])
+def test_a_nan_in_a_file_is_named_as_not_a_number(tmp_path, capsys, name, text, key):
+    """`duration_s = nan` (valid TOML) got "Input should be less than or equal to 1000000"."""
+    path = tmp_path / name
+    path.write_text(text)
+    out = tmp_path / "out"
+    if name == "spec.toml":
+        argv = ["trial", "run", str(path), "--backend", "sim", "--out", str(out)]
+    else:
+        argv = ["sim", "run", "--world", str(path), "--out", str(out)]
+    err = one_line(capsys, run_cli(argv), str(path), f"{key}: is not a number")
+    assert "less than" not in err and "finite" not in err
+    assert not out.exists()
+
+
+def test_a_nan_option_is_named_as_not_a_number(tmp_path, capsys):
+    status = run_cli(["sim", "run", "--out", str(tmp_path / "o"), "--duration", "nan"])
+    one_line(capsys, status, "argument --duration: must be", "got 'nan', which is not a number")
