@@ -29,6 +29,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import importlib
+import inspect
 import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -36,10 +37,10 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ohc_protocol.errors import OHCError
-from ohc_protocol.files import load_toml_file, validate_file
+from ohc_protocol.files import describe_problems, load_toml_file, validate_file
 from ohc_protocol.program import Program, load_hex
 from sim_backend.controllers.interface import Controller
 from sim_backend.errors import SimError
@@ -107,10 +108,32 @@ class ProgramBundle:
             raise ProgramRegistryError(f"program {self.name!r} has no C source to run")
         return self._instantiate(self.c_controller, {**self.c_options, **overrides})
 
+    def check_options(self, overrides: Mapping[str, Any], where: str) -> None:
+        """Refuse, before any work, simulator options (``where``: the spec's table) that the
+        controller does not take: a Python controller is made once; the compiled ones (which
+        build C) have their factory's arguments checked."""
+        if self.controller in (C_PROGRAM_FACTORY, NATIVE_PVM_FACTORY):
+            factory = _import_callable(self.controller, f"program {self.name!r}")
+            try:
+                inspect.signature(factory).bind(**{**self.options, **overrides})
+            except TypeError as error:
+                raise ProgramRegistryError(
+                    f"{where}: program {self.name!r}'s controller {error}"
+                ) from None
+            return
+        try:
+            self.make_controller(**overrides)
+        except ProgramRegistryError as error:
+            raise ProgramRegistryError(f"{where}: {error}") from None
+
     def _instantiate(self, spec: str, options: Mapping[str, Any]) -> Controller:
         factory = _import_callable(spec, f"program {self.name!r}")
         try:
             controller = factory(**options)
+        except ValidationError as error:  # a ValueError: its problems on one line
+            raise ProgramRegistryError(
+                f"program {self.name!r}: {spec} refused its options: {describe_problems(error)}"
+            ) from None
         except (TypeError, ValueError) as error:
             raise ProgramRegistryError(
                 f"program {self.name!r}: {spec} refused its options: {error}"
@@ -330,6 +353,8 @@ def load_program_file(path: Path) -> ProgramBundle:
     """A bundle from a user's program TOML file; a bad file is one error naming it."""
     data = load_toml_file(path, what="program file", error=ProgramRegistryError)
     spec = validate_file(ProgramFile, data, path, what="program file", error=ProgramRegistryError)
+    if spec.controller is not None:  # a controller module that is missing: now, not mid-trial
+        _import_callable(spec.controller, f"program file {path}: controller")
     if spec.c_source is None:
         return ProgramBundle(
             name=spec.name,

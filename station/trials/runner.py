@@ -179,7 +179,9 @@ def trial_program(
 def check_trial_inputs(spec: TrialSpec, registry: ProgramRegistry) -> None:
     """Read what the spec names (its program, light map and roster), so that a bad one is
     refused before anything opens or is written."""
-    trial_program(spec, registry)
+    _, bundle = trial_program(spec, registry)
+    if bundle is not None and spec.sim.controller:
+        bundle.check_options(spec.sim.controller, "[sim.controller]")
     light_field(spec.field, spec.arena)
     if spec.robots.roster is not None:
         Roster.load(spec.robots.roster)

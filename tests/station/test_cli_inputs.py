@@ -141,3 +141,33 @@ def test_a_nan_in_a_file_is_named_as_not_a_number(tmp_path, capsys, name, text, 
 def test_a_nan_option_is_named_as_not_a_number(tmp_path, capsys):
     status = run_cli(["sim", "run", "--out", str(tmp_path / "o"), "--duration", "nan"])
     one_line(capsys, status, "argument --duration: must be", "got 'nan', which is not a number")
+
+
+# -- 4. controller options and modules checked when the spec and program files are read -------
+def test_a_controller_option_the_controller_does_not_take_is_refused_first(tmp_path, capsys):
+    """It was refused mid-upload, after the output folder was written, in 8 lines."""
+    spec = tmp_path / "spec.toml"
+    spec.write_text(
+        'program = "cpvm"\nduration_s = 5\n[robots]\ncount = 3\n'
+        '[sim]\ncontroller = { bogus = 1, classify = "step" }\n'
+    )
+    out = tmp_path / "out"
+    status = run_cli(["trial", "run", str(spec), "--backend", "sim", "--out", str(out)])
+    one_line(capsys, status, "[sim.controller]", "bogus: Extra inputs are not permitted")
+    assert not out.exists()
+
+
+def test_a_program_file_whose_controller_module_is_missing_is_refused_when_read(tmp_path, capsys):
+    """It was found only mid-trial."""
+    from sim_backend.programs.registry import IMAGES
+
+    (tmp_path / "walk.hex").write_bytes((IMAGES / "hello.hex").read_bytes())
+    program = tmp_path / "walk.toml"
+    program.write_text('name = "walker"\nhex = "walk.hex"\ncontroller = "no_such_mod.w:Walk"\n')
+    spec = tmp_path / "spec.toml"
+    spec.write_text('program = "walker"\nduration_s = 5\n[robots]\ncount = 3\n')
+    out = tmp_path / "out"
+    argv = ["trial", "run", str(spec), "--backend", "sim", "--programs", str(program)]
+    status = run_cli([*argv, "--out", str(out)])
+    one_line(capsys, status, f"program file {program}: controller: cannot import no_such_mod.w")
+    assert not out.exists()
