@@ -120,11 +120,12 @@ def test_a_program_name_registered_twice_is_refused(tmp_path):
         load_registry([tmp_path], environ={})
 
 
-def test_a_controller_that_cannot_be_imported_is_named(tmp_path):
+def test_a_controller_that_cannot_be_imported_is_named_when_the_file_is_read(tmp_path):
     write_program(tmp_path, controller="no_such_module:Thing")
-    bundle = load_registry([tmp_path], environ={}).get("walk")
-    with pytest.raises(ProgramRegistryError, match="cannot import no_such_module"):
-        bundle.make_controller()
+    with pytest.raises(
+        ProgramRegistryError, match=r"program file .*walk.toml: controller: cannot import no_such"
+    ):
+        load_registry([tmp_path], environ={})
 
 
 def test_a_missing_image_is_named_and_does_not_break_hash_lookups(tmp_path):
