@@ -32,6 +32,5 @@ def test_a_number_that_is_not_finite_is_named(tmp_path, number):
     )
     with pytest.raises(CalibrationError) as caught:
         load_profile(path)
-    assert str(caught.value) == (
-        f"profile {path}: distance.rms_error_mm: Input should be a finite number"
-    )
+    problem = "is not a number (NaN)" if number == "NaN" else "Input should be a finite number"
+    assert str(caught.value) == (f"profile {path}: distance.rms_error_mm: {problem}")

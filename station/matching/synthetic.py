@@ -1,10 +1,13 @@
 """Synthetic Kilobot trajectories with known motion: straight drives, pivots about a rear leg
-and still spells, with optional camera noise, as trajectory tables (DESIGN's columns)."""
+and still spells, with optional camera noise, as trajectory tables (DESIGN's columns); what
+the matched comparison is checked and timed against (its tests and benchmark)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+
+from ohc_protocol.kilolib import TICKS_PER_SECOND
 
 LEG_MM = 16.5
 LEG_ANGLE_RAD = np.radians(125.5)
@@ -73,7 +76,9 @@ def table(poses: dict[str, np.ndarray], uids: np.ndarray | None = None) -> pd.Da
         {
             "run": np.repeat(np.arange(runs), samples * robots),
             "t_s": np.tile(np.repeat(t, robots), runs),
-            "tick": np.tile(np.repeat(np.rint(t * 31).astype(np.int64), robots), runs),
+            "tick": np.tile(
+                np.repeat(np.rint(t * TICKS_PER_SECOND).astype(np.int64), robots), runs
+            ),
             "uid": np.tile(uids, runs * samples),
             "x_mm": poses["x_mm"].ravel(),
             "y_mm": poses["y_mm"].ravel(),
