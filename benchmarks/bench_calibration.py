@@ -29,12 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from calibration.motors import MotorOptions, calibrate_motors
-from calibration.roster import read_roster
-from calibration.session import Session
 from sim_backend.programs import load_registry
 from sim_backend.world.config import WorldConfig
-from station.sim_backend import SimBackend
+from station.backend.sim import SimBackend
+from station.procedures.calibration.motors import MotorOptions, calibrate_motors
+from station.procedures.calibration.roster import read_roster
+from station.procedures.calibration.session import Session
 from tests.calibration.rigs import reach_of, true_figures
 from vision_tracker.roster import Roster
 

@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 from sim_backend.virtual_lab.hard_frames import CASES, HardFrame, hard_frames
-from vision_tracker.detection import DETECTORS, DetectorConfig, TagDetector
+from vision_tracker.tag_detector import DETECTORS, DetectorConfig, TagDetector
 
 REFINEMENTS = {
     "aruco": ("edges", "none", "subpix", "contour", "apriltag"),

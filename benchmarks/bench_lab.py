@@ -63,7 +63,7 @@ def wrap(owner, name: str, part: str) -> None:
 
 def instrument() -> None:
     """Time the station's stages: decoding, tracking, recording, writing the trajectory."""
-    from station.trials import runner, trajectory
+    from station.procedures.trials import runner, trajectory
     from vision_tracker import pipeline, sources
 
     wrap(sources.MjpegStreamSource, "_frame", "decoding")
@@ -122,9 +122,9 @@ def process_cpu_s(pid: int | None) -> float:
 
 
 def measure(scale: float, lab_s: float, robots: int, in_process: bool) -> dict:
-    from station.real_backend import VirtualBackend
-    from station.trials.runner import run_trial
-    from station.trials.spec import trial_spec_from_dict
+    from station.backend.real import VirtualBackend
+    from station.procedures.trials.runner import run_trial
+    from station.procedures.trials.spec import trial_spec_from_dict
 
     spec = trial_spec_from_dict(
         {"program": "s-cpvm", "duration_s": lab_s, "sample_hz": 10, "robots": {"count": robots}}
@@ -197,8 +197,13 @@ def measure_ensemble(runs: int, robots: int, lab_s: float, scale: float) -> dict
     from sim_backend.world.config import WorldConfig
     from sim_backend.world.formation import initial_poses
     from sim_backend.world.rng import setup_generator
-    from station.trials.ensemble import StartPoses, ensemble_world, run_ensemble, sample_ticks
-    from station.trials.spec import trial_spec_from_dict
+    from station.procedures.trials.ensemble import (
+        StartPoses,
+        ensemble_world,
+        run_ensemble,
+        sample_ticks,
+    )
+    from station.procedures.trials.spec import trial_spec_from_dict
 
     spec = trial_spec_from_dict(
         {"program": "s-cpvm", "duration_s": lab_s, "sample_hz": 10, "robots": {"count": robots}}

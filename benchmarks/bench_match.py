@@ -12,13 +12,13 @@ import time
 
 import numpy as np
 
-from station.matching.align import align
-from station.matching.compare import compare
-from station.matching.context import MatchContext, MatchSettings
-from station.matching.envelope import compare_envelope
-from station.matching.motion import compare_motion
-from station.matching.swarm import compare_swarm
-from tests.station.matching.synthetic import add_noise, table, walk
+from station.procedures.matching.align import align
+from station.procedures.matching.compare import compare
+from station.procedures.matching.context import MatchContext, MatchSettings
+from station.procedures.matching.envelope import compare_envelope
+from station.procedures.matching.motion import compare_motion
+from station.procedures.matching.swarm import compare_swarm
+from tests.station.procedures.matching.synthetic import add_noise, table, walk
 
 
 def parabolic(x, y):

@@ -40,7 +40,9 @@ msg_success = [1.0, 0.8]
 def time_command(argv: list[str]) -> float:
     """Wall seconds of one kilostation command in a fresh process."""
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "station.cli", *argv], check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "station.apps.cli", *argv], check=True, capture_output=True
+    )
     return time.perf_counter() - start
 
 

@@ -35,9 +35,9 @@ from sim_backend.virtual_lab.camera import (
 )
 from sim_backend.virtual_lab.stream import DEFAULT_QUALITY
 from vision_tracker.arena import ArenaLayout, Intrinsics, calibrate_arena
-from vision_tracker.detection import DetectorConfig, TagDetector
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
+from vision_tracker.tag_detector import DetectorConfig, TagDetector
 
 FPS = 30.0
 CLEAN_LIGHT = Imaging()

@@ -20,10 +20,10 @@ from selenium.webdriver.chrome.service import Service
 
 from sim_backend.programs import load_registry
 from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
-from station.panel.connect import lab_connector
-from station.panel.server import PanelServer
-from station.panel.session import PanelSession
-from station.panel.view import ViewPump
+from station.apps.panel.connect import lab_connector
+from station.apps.panel.server import PanelServer
+from station.apps.panel.session import PanelSession
+from station.apps.panel.view import ViewPump
 
 WIDTH, HEIGHT = 1500, 960
 SHOWN_WIDTH = 1200  # px of the PNG in the README

@@ -1,8 +1,12 @@
 """The packages' import rules (DESIGN.md, kept acyclic): who may import whom.
 
-ohc_protocol is the lowest package (the protocol and kilolib's facts); vision_tracker may import
-it; sim_backend may import both; calibration may import the leaves, sim_backend and
-station.backend; the controller interface station/backend.py imports no other station module.
+Packages: ohc_protocol is the lowest (the protocol and kilolib's facts); vision_tracker may
+import it; sim_backend (the simulator) both; calibration (data and models) those three and no
+station module. The station in three layers, each importing only those below it:
+``station.backend`` (the interface, its backends, the opener), ``station.procedures`` (what
+drives a Backend) and ``station.apps`` (commands, panel); ``station.errors`` and
+``station.outputs`` are shared by all. The interface module itself imports no other station
+module, and no command imports another command.
 """
 
 import ast
@@ -16,27 +20,21 @@ ALLOWED = {
     "ohc_protocol": {"ohc_protocol"},
     "vision_tracker": {"vision_tracker", "ohc_protocol"},
     "sim_backend": {"sim_backend", "ohc_protocol", "vision_tracker"},
-    "calibration": {"calibration", "ohc_protocol", "vision_tracker", "sim_backend", "station"},
+    "calibration": {"calibration", "ohc_protocol", "vision_tracker", "sim_backend"},
     "station": set(OURS),
+}
+SHARED = {"station.errors", "station.outputs"}
+STATION_LAYERS = {
+    "station.errors": set(),
+    "station.outputs": {"station.errors"},
+    "station.backend": {"station.backend"} | SHARED,
+    "station.procedures": {"station.backend", "station.procedures"} | SHARED,
+    "station.apps": {"station.backend", "station.procedures", "station.apps"} | SHARED,
 }
 
 
-def imported_packages(path: Path) -> set[str]:
-    """Top-level names of our packages that a module imports (absolute imports)."""
-    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-    found = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names = [node.module]
-        else:
-            continue
-        found.update(name.split(".")[0] for name in names if name.split(".")[0] in OURS)
-    return found
-
-
 def imported_modules(path: Path) -> set[str]:
+    """Dotted names of every module ``path`` imports absolutely (at any depth)."""
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
     found = set()
     for node in ast.walk(tree):
@@ -44,26 +42,78 @@ def imported_modules(path: Path) -> set[str]:
             found.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             found.add(node.module)
+            found.update(f"{node.module}.{alias.name}" for alias in node.names)
     return found
+
+
+def station_layer(module: str) -> str | None:
+    """The layer (a key of STATION_LAYERS) a station module belongs to."""
+    parts = module.split(".")
+    if parts[0] != "station" or len(parts) < 2:
+        return None
+    layer = ".".join(parts[:2])
+    return layer if layer in STATION_LAYERS else None
+
+
+def module_name(path: Path) -> str:
+    return ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
 
 
 @pytest.mark.parametrize("package", OURS)
 def test_a_package_imports_only_what_its_rule_allows(package):
     wrong = {}
     for path in sorted((ROOT / package).rglob("*.py")):
-        extra = imported_packages(path) - ALLOWED[package]
+        tops = {m.split(".")[0] for m in imported_modules(path)} & set(OURS)
+        extra = tops - ALLOWED[package]
         if extra:
             wrong[str(path.relative_to(ROOT))] = sorted(extra)
     assert not wrong, f"imports against the rules: {wrong}"
 
 
+def test_every_station_module_is_in_a_layer():
+    loose = [
+        module_name(p)
+        for p in sorted((ROOT / "station").rglob("*.py"))
+        if module_name(p) != "station" and station_layer(module_name(p)) is None
+    ]
+    assert not loose, f"station modules outside the layers: {loose}"
+
+
+@pytest.mark.parametrize("layer", sorted(STATION_LAYERS))
+def test_a_station_layer_imports_only_the_layers_below(layer):
+    wrong = {}
+    for path in sorted((ROOT / "station").rglob("*.py")):
+        if station_layer(module_name(path)) != layer:
+            continue
+        used = {station_layer(m) for m in imported_modules(path)} - {None}
+        extra = used - STATION_LAYERS[layer] - {layer}
+        if extra:
+            wrong[str(path.relative_to(ROOT))] = sorted(extra)
+    assert not wrong, f"imports against the layers: {wrong}"
+
+
 def test_the_controller_interface_imports_no_other_station_module():
-    modules = imported_modules(ROOT / "station" / "backend.py")
-    station_modules = {m for m in modules if m.split(".")[0] == "station"}
-    assert not station_modules, station_modules
+    modules = imported_modules(ROOT / "station" / "backend" / "interface.py")
+    assert not {m for m in modules if m.split(".")[0] == "station"}
 
 
-def test_calibration_uses_only_the_interface_of_the_station():
-    for path in sorted((ROOT / "calibration").rglob("*.py")):
-        station_modules = {m for m in imported_modules(path) if m.split(".")[0] == "station"}
-        assert station_modules <= {"station.backend"}, (path, station_modules)
+def test_no_command_imports_another_command():
+    commands = ROOT / "station" / "apps" / "commands"
+    wrong = {}
+    for path in sorted(commands.glob("*.py")):
+        own = module_name(path)
+        others = {
+            m
+            for m in imported_modules(path)
+            if m.startswith("station.apps.commands.") and not own.startswith(m)
+        }
+        others = {m for m in others if m.count(".") == 3}  # modules, not their names
+        if others:
+            wrong[path.name] = sorted(others)
+    assert not wrong, f"commands importing commands: {wrong}"
+
+
+def test_the_rules_see_imports_inside_functions(tmp_path):
+    module = tmp_path / "late.py"
+    module.write_text("def f():\n    from station.apps.cli import main\n")
+    assert "station.apps.cli" in imported_modules(module)

@@ -19,7 +19,7 @@ from vision_tracker.detections import Detections, side_lengths
 from vision_tracker.errors import DetectorConfigError
 
 if TYPE_CHECKING:
-    from vision_tracker.detection import DetectorConfig
+    from vision_tracker.tag_detector import DetectorConfig
 
 FAMILIES = {
     "DICT_APRILTAG_16h5": "tag16h5",

@@ -25,9 +25,9 @@ from pydantic import (
 )
 
 from ohc_protocol.files import describe_problems, load_json_file, load_toml_file, validate_file
-from vision_tracker.detection import Detections
 from vision_tracker.errors import ArenaCalibrationError
 from vision_tracker.layout import CORNER_TAG_SIZE_MM, corner_tag_centres
+from vision_tracker.tag_detector import Detections
 
 # A homography this ill-conditioned maps pixels to nonsense (and cannot be inverted).
 MAX_HOMOGRAPHY_CONDITION = 1e12

@@ -15,7 +15,7 @@ import numpy as np
 from vision_tracker.detections import Detections, normalise
 
 if TYPE_CHECKING:
-    from vision_tracker.detection import DetectorConfig
+    from vision_tracker.tag_detector import DetectorConfig
 
 REFINEMENTS = {
     "none": cv2.aruco.CORNER_REFINE_NONE,

@@ -24,11 +24,11 @@ import numpy as np
 
 from ohc_protocol.kilolib import TICKS_PER_SECOND
 from vision_tracker.arena import ArenaCalibration
-from vision_tracker.detection import Detections, DetectorConfig, TagDetector, merge
 from vision_tracker.detections import side_lengths
 from vision_tracker.errors import ArenaCalibrationError, RosterError
 from vision_tracker.frames import Frame, as_frame
 from vision_tracker.roster import Roster
+from vision_tracker.tag_detector import Detections, DetectorConfig, TagDetector, merge
 from vision_tracker.tracker import (
     LOST,
     STATE_NAMES,

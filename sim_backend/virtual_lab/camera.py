@@ -26,6 +26,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from sim_backend.errors import SimError
+from sim_backend.virtual_lab.camera_sensor import Imaging, Sensor, quantise
 from sim_backend.virtual_lab.drawing import (
     add_texture,
     fill_polygons,
@@ -35,7 +36,6 @@ from sim_backend.virtual_lab.drawing import (
     polygon_edges,
     tag_square,
 )
-from sim_backend.virtual_lab.sensor import Imaging, Sensor, quantise
 from sim_backend.world.config import BODY_DIAMETER_MM
 from vision_tracker.layout import (
     ARENA_HEIGHT_MM,

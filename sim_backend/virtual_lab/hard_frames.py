@@ -22,8 +22,8 @@ from pydantic import BaseModel, ConfigDict
 
 from sim_backend.errors import SimError
 from sim_backend.virtual_lab.camera import CameraModel, VirtualCamera, WorldState
+from sim_backend.virtual_lab.camera_sensor import Imaging
 from sim_backend.virtual_lab.drawing import fill_polygons, polygon_edges
-from sim_backend.virtual_lab.sensor import Imaging
 
 CELLS_36H11 = 8  # cells across a 36h11 tag's black square (6 data + the border)
 STANDARD_TAG_MM = 20.0

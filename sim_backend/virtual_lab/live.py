@@ -40,7 +40,7 @@ from sim_backend.world.world import World
 from . import bootloader as bl
 from . import eeprom as ee
 from .cohorts import Cohort
-from .senses import Senses
+from .robot_senses import Senses
 from .states import BOOTLOADER, RUNNING
 from .swarm import Swarm
 from .truths import MIN_DISTANCE_MM, PhysicalTruths

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim_backend.world.config import WorldConfig
-from station.sim_backend import SimBackend
+from station.backend.sim import SimBackend
 from vision_tracker.roster import Roster
 
 

@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calibration.motors import MotorOptions, calibrate_motors
-from calibration.session import Session
 from sim_backend.programs import load_registry
 from sim_backend.programs.stand_in import stand_in_hex
 from sim_backend.world.config import MotionConfig, WorldConfig
 from station.backend import BackendError
-from station.sim_backend import SimBackend
+from station.backend.sim import SimBackend
+from station.procedures.calibration.motors import MotorOptions, calibrate_motors
+from station.procedures.calibration.session import Session
 
 from .rigs import robot_backend
 
@@ -87,7 +87,7 @@ def test_trial_run_takes_a_labs_profiles_on_the_sim_backend_only(tmp_path, capsy
     import pandas as pd
 
     from calibration.profiles import save_section
-    from station.cli import main
+    from station.apps.cli import main
 
     lab = tmp_path / "lab"
     for uid in (4, 9):
@@ -118,7 +118,7 @@ def test_trial_match_simulates_the_robots_as_the_labs_profiles_measured_them(
     import json
 
     from calibration.profiles import save_section
-    from station.cli import main
+    from station.apps.cli import main
 
     lab = tmp_path / "lab"
     for uid in (4, 9):
@@ -164,10 +164,10 @@ def test_trial_match_simulates_the_robots_as_the_labs_profiles_measured_them(
 def test_a_matched_trial_with_the_labs_profiles_diverges_less(tmp_path, square_registry):
     """Calibrate a lab's robots, run a trial on them, and match it twice: the ensemble of
     robots as the calibration measured them stays closer to the real run than the preset's."""
-    from station.commands.trial_match import real_run
-    from station.trials.match import match_real_run
-    from station.trials.profiles import load_lab_profiles
-    from station.trials.spec import trial_spec_from_dict
+    from station.apps.commands.trial_match import real_run
+    from station.procedures.trials.match import match_real_run
+    from station.procedures.trials.profiles import load_lab_profiles
+    from station.procedures.trials.spec import trial_spec_from_dict
 
     lab, registry = tmp_path / "lab", square_registry
     spec = trial_spec_from_dict(

@@ -8,7 +8,7 @@ from ohc_protocol.program import load_hex
 from sim_backend.programs import builtin_registry
 from sim_backend.programs.builds import BUILD_ENV, build_dir
 from sim_backend.programs.registry import program_sources
-from station.cli import main
+from station.apps.cli import main
 from tests.firmware.helpers import kilolib_double, needs_avr
 
 

@@ -17,9 +17,9 @@ from sim_backend.virtual_lab.camera import (
     WorldState,
 )
 from tests.vision_tracker.scenes import calibrated, grid_state
-from vision_tracker.detection import DetectorConfig, TagDetector
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
+from vision_tracker.tag_detector import DetectorConfig, TagDetector
 
 SMALL = CameraModel(width_px=480, height_px=270)
 

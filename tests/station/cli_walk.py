@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterator
 
-from station.cli import build_parser, main
+from station.apps.cli import build_parser, main
 
 
 def leaf_parsers(

@@ -11,7 +11,7 @@ def warm_kernels() -> None:
     start in a process loads them, holding the interpreter for about a second)."""
     from sim_backend.programs import load_registry
     from sim_backend.world.config import WorldConfig
-    from station.sim_backend import SimBackend
+    from station.backend.sim import SimBackend
 
     with SimBackend(WorldConfig(robots=2), notify=lambda text: None) as backend:
         backend.upload(load_registry().get("cpvm").program)

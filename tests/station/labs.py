@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from sim_backend.virtual_lab.lab import VirtualLab
-from station.tracking import arena_from_image
+from station.backend.camera import arena_from_image
 from vision_tracker.arena import ArenaLayout
 from vision_tracker.roster import Roster, RosterEntry
 

@@ -9,7 +9,7 @@ import pandas as pd
 from sim_backend.controllers.pvm import STATE_NAMES
 from sim_backend.native.thesis import rgb
 from sim_backend.programs.builds import FIRMWARE
-from station.cli import main
+from station.apps.cli import main
 
 SMALL = ["--robots", "8", "--duration", "10", "--seed", "3"]
 

@@ -5,9 +5,9 @@ import json
 import pandas as pd
 import pytest
 
-from station.cli import build_parser
-from station.commands.pso_study import study_config_from
-from station.commands.sim import build_world_config
+from station.apps.cli import build_parser
+from station.apps.commands.pso_study import study_config_from
+from station.apps.commands.sim import build_world_config
 from tests.station.cli_walk import run_cli
 from vision_tracker.arena import ArenaCalibration, ArenaLayout
 

@@ -14,7 +14,7 @@ import matplotlib.image
 import pandas as pd
 import pytest
 
-from station.cli import main
+from station.apps.cli import main
 
 SPEC_COLUMNS = [
     "function",

@@ -9,15 +9,15 @@ from sim_backend.programs import load_registry
 from sim_backend.virtual_lab.camera import VirtualCamera
 from sim_backend.virtual_lab.hard_frames import hard_frames
 from sim_backend.world.config import WorldConfig
-from station import options
+from station.apps import options
 from station.backend import BackendError
-from station.real_backend import RealBackend
-from station.sim_backend import SimBackend
+from station.backend.real import RealBackend
+from station.backend.sim import SimBackend
 from tests.station.cli_walk import leaf_parsers, run_cli
 from tests.station.test_trial_run import write_spec
 from tests.vision_tracker.scenes import empty_state
-from vision_tracker.detection import DETECTORS
 from vision_tracker.roster import Roster
+from vision_tracker.tag_detector import DETECTORS
 
 
 def test_every_command_that_finds_tags_takes_the_detector_option():

@@ -24,8 +24,8 @@ from ohc_protocol.calib import (
 from ohc_protocol.messages import Message, MessageType, boot_size_message
 from ohc_protocol.packets import BootPage, ForwardMsg, ForwardMsgSingle, LedToggle, Stop
 from ohc_protocol.ports import is_ohc, serial_ports
-from station.cli import main
-from station.commands.ohc import BROADCASTS
+from station.apps.cli import main
+from station.apps.commands.ohc import BROADCASTS
 from tests.ohc_protocol.wire import PtyWire
 
 

@@ -14,7 +14,7 @@ from intelhex import IntelHex
 from ohc_protocol.link import OHCLink
 from ohc_protocol.program import load_hex
 from ohc_protocol.upload import UploadConfig, upload
-from station.cli import main
+from station.apps.cli import main
 
 virtual_ohc = pytest.importorskip(
     "sim_backend.virtual_lab.ohc", reason="the virtual OHC (sim_backend.virtual_lab) is not there"

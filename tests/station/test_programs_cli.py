@@ -6,7 +6,7 @@ import re
 
 from sim_backend.programs import builtin_registry
 from sim_backend.programs.stand_in import write_stand_in
-from station.cli import main
+from station.apps.cli import main
 
 
 def user_program(tmp_path):

@@ -20,8 +20,8 @@ from sim_backend.study.config import Condition, StudyConfig
 from sim_backend.study.output import write_outputs
 from sim_backend.study.runner import run_study
 from sim_backend.study.summary import SUMMARY_COLUMNS
-from station.cli import main
-from station.recording import read_entities, recording_ids
+from station.apps.cli import main
+from station.procedures.recording import read_entities, recording_ids
 
 QUICK_SMALL = ["--robots", "12", "--runs", "2", "--duration", "20"]
 
@@ -445,7 +445,7 @@ def test_swarm_study_sensitivity_writes_its_table(tmp_path):
 
 
 def test_sim_run_takes_kilombos_rules_for_a_kilombo_file_unless_a_preset_says(tmp_path):
-    from station.commands.sim import base_world
+    from station.apps.commands.sim import base_world
 
     path = tmp_path / "kilombo.json"
     path.write_text('{"nBots": 6, "timeStep": 0.04}')

@@ -11,8 +11,8 @@ import pandas as pd
 import pytest
 
 from sim_backend.virtual_lab.camera import Imaging, VirtualCamera, WorldState
-from station.cli import main
-from station.recording import read_entities, recording_ids
+from station.apps.cli import main
+from station.procedures.recording import read_entities, recording_ids
 from tests.vision_tracker.scenes import empty_state, grid_state
 
 ROBOTS = 6

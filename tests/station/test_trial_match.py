@@ -21,13 +21,13 @@ import pytest
 from sim_backend.controllers.pvm import STATE_NAMES as PVM_STATES
 from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
 from sim_backend.world.config import WorldConfig
-from station.cli import main
-from station.commands.demo import matched_lab_trial
-from station.matching.recording import read_blueprint
-from station.recording import read_entities, recording_ids
-from station.trials.ensemble import START_SD_MM, read_state_names
-from station.trials.spec import load_trial_spec, trial_spec_from_dict
-from tests.station.matching.test_outputs import TOP_KEYS
+from station.apps.cli import main
+from station.apps.commands.demo import matched_lab_trial
+from station.procedures.matching.recording import read_blueprint
+from station.procedures.recording import read_entities, recording_ids
+from station.procedures.trials.ensemble import START_SD_MM, read_state_names
+from station.procedures.trials.spec import load_trial_spec, trial_spec_from_dict
+from tests.station.procedures.matching.test_outputs import TOP_KEYS
 
 pytestmark = pytest.mark.usefixtures("warm_kernels")
 

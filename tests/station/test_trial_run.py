@@ -15,8 +15,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from sim_backend.programs.stand_in import write_stand_in
-from station.cli import main
-from station.recording import read_entities, recording_ids
+from station.apps.cli import main
+from station.procedures.recording import read_entities, recording_ids
 
 SPEC = """
 program = "s-cpvm"
@@ -135,9 +135,9 @@ def test_options_that_do_not_fit_the_backend_are_refused(tmp_path, capsys):
 
 def test_the_runner_stops_when_asked_and_keeps_what_it_recorded(tmp_path):
     from sim_backend.world.config import WorldConfig
-    from station.sim_backend import SimBackend
-    from station.trials.runner import run_trial
-    from station.trials.spec import load_trial_spec
+    from station.backend.sim import SimBackend
+    from station.procedures.trials.runner import run_trial
+    from station.procedures.trials.spec import load_trial_spec
 
     spec = load_trial_spec(write_spec(tmp_path, 60.0))
     seen: list[float] = []

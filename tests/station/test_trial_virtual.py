@@ -15,11 +15,11 @@ import pytest
 
 from sim_backend.virtual_lab.camera import CameraFrame
 from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
-from station.cli import main
-from station.real_backend import RealBackend, lab_connection
-from station.recording import read_entities
-from station.trials.runner import run_trial
-from station.trials.spec import trial_spec_from_dict
+from station.apps.cli import main
+from station.backend.real import RealBackend, lab_connection
+from station.procedures.recording import read_entities
+from station.procedures.trials.runner import run_trial
+from station.procedures.trials.spec import trial_spec_from_dict
 from tests.station.labs import roster_and_calibration
 from vision_tracker.pipeline import TRAJECTORY_COLUMNS
 from vision_tracker.tracker import PREDICTED, SEEN

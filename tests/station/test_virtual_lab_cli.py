@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from sim_backend.virtual_lab.labfile import LabFileError, load_lab_file
-from station.cli import main
+from station.apps.cli import main
 from tests.sim_backend.virtual_lab.wire import command, open_port, packet
 from tests.station.cli_walk import run_cli
 
@@ -27,7 +27,7 @@ def read_line(process, timeout_s=10.0):
 
 def test_sigterm_stops_it_cleanly_too():
     process = subprocess.Popen(
-        [sys.executable, "-m", "station.cli", "virtual-lab", "--robots", "2", "--no-camera"],
+        [sys.executable, "-m", "station.apps.cli", "virtual-lab", "--robots", "2", "--no-camera"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

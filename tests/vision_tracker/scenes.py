@@ -12,7 +12,7 @@ from sim_backend.virtual_lab.camera import (
     WorldState,
 )
 from vision_tracker.arena import calibrate_arena
-from vision_tracker.detection import DetectorConfig, TagDetector
+from vision_tracker.tag_detector import DetectorConfig, TagDetector
 
 TAG_HEIGHT_MM = ArenaScene().tag_height_mm
 DEGRADED = Imaging(blur_sigma_px=1.0, noise_sigma=5.0, vignetting=0.3, light_gradient=0.2)

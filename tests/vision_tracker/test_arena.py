@@ -16,10 +16,10 @@ from vision_tracker.arena import (
     calibrate_arena,
     load_layout,
 )
-from vision_tracker.detection import DetectorConfig, TagDetector
 from vision_tracker.errors import ArenaCalibrationError
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
+from vision_tracker.tag_detector import DetectorConfig, TagDetector
 
 
 @pytest.fixture(scope="module")

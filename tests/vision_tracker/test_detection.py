@@ -8,7 +8,7 @@ from pydantic import ValidationError
 
 from sim_backend.virtual_lab.camera import VirtualCamera, WorldState
 from tests.vision_tracker.scenes import TAG_HEIGHT_MM, grid_state
-from vision_tracker.detection import DetectorConfig, TagDetector, normalise
+from vision_tracker.tag_detector import DetectorConfig, TagDetector, normalise
 
 
 def quads(n, seed=0):

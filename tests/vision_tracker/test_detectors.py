@@ -10,9 +10,9 @@ from sim_backend.virtual_lab.camera import ArenaScene, VirtualCamera
 from sim_backend.virtual_lab.hard_frames import hard_frames
 from tests.vision_tracker.scenes import calibrated, grid_state
 from vision_tracker.corners import refine_edges
-from vision_tracker.detection import DetectorConfig, TagDetector
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
+from vision_tracker.tag_detector import DetectorConfig, TagDetector
 
 
 def detector(kind: str, **settings) -> TagDetector:

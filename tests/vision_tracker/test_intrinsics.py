@@ -6,7 +6,7 @@ import pytest
 from pydantic import ValidationError
 
 from sim_backend.virtual_lab.camera import CameraModel, Imaging, VirtualCamera, board_corners
-from station.cli import main
+from station.apps.cli import main
 from vision_tracker.arena import Intrinsics, load_intrinsics
 from vision_tracker.errors import ArenaCalibrationError
 from vision_tracker.intrinsics import CharucoBoardSpec, calibrate_intrinsics
@@ -120,9 +120,9 @@ def test_tracking_through_a_fitted_lens_meets_the_degraded_bound():
         rms,
     )
     from vision_tracker.arena import calibrate_arena
-    from vision_tracker.detection import DetectorConfig, TagDetector
     from vision_tracker.pipeline import TrackingPipeline
     from vision_tracker.roster import Roster
+    from vision_tracker.tag_detector import DetectorConfig, TagDetector
 
     camera = VirtualCamera(
         CameraModel(dist_coeffs=(-0.12, 0.03, 0, 0, 0)), imaging=DEGRADED, seed=8

@@ -5,9 +5,9 @@ import pytest
 
 from sim_backend.virtual_lab.camera import VirtualCamera, WorldState
 from tests.vision_tracker.scenes import calibrated, grid_state
-from vision_tracker.detection import DetectorConfig
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
+from vision_tracker.tag_detector import DetectorConfig
 from vision_tracker.tracker import TrackerConfig
 
 FPS = 30.0

@@ -25,7 +25,7 @@ from sim_backend.study.runner import (
     run_study,
     total_robot_ticks,
 )
-from station.cli import main
+from station.apps.cli import main
 from tests.sim_backend.executors.faults import die_once_midway
 
 SMALL = StudyConfig(

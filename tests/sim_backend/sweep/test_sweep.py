@@ -10,7 +10,7 @@ from sim_backend.study.runner import world_config
 from sim_backend.sweep.runner import run_sweep
 from sim_backend.sweep.spec import SweepSpecError, load_sweep, parse_sweep
 from sim_backend.world.rules import resolve_rules
-from station.cli import main
+from station.apps.cli import main
 
 GRID = """
 [study]

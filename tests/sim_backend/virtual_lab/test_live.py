@@ -20,10 +20,10 @@ from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
 from sim_backend.virtual_lab.labfile import LabFile
 from sim_backend.world.config import TICKS_PER_SECOND
 from vision_tracker.arena import ArenaLayout, calibrate_arena
-from vision_tracker.detection import TagDetector
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
 from vision_tracker.sources import open_source
+from vision_tracker.tag_detector import TagDetector
 
 from .motors import LEFT, common_value
 

@@ -12,7 +12,7 @@ from sim_backend.programs import builtin_registry, load_registry
 from sim_backend.programs.stand_in import stand_in_hex
 from sim_backend.virtual_lab import eeprom as ee
 from sim_backend.virtual_lab.live import LiveWorld
-from sim_backend.virtual_lab.senses import Senses
+from sim_backend.virtual_lab.robot_senses import Senses
 from sim_backend.virtual_lab.swarm import Swarm
 from sim_backend.virtual_lab.truths import draw_truths
 from sim_backend.world.config import WorldConfig

@@ -1,0 +1,543 @@
+"""``kilostation calibrate roster | motors | distance | show``: calibrating the swarm itself.
+
+Each procedure runs on a backend (``--backend sim | virtual | real``) and keeps what it
+measured in a lab folder (the LAB argument), so an interrupted procedure resumes when run
+again with the same folder; a first Ctrl-C stops it at the next step, pauses the robots and
+stops the broadcast (exit 130). ``sim`` rehearses on the virtual lab's physical robots in
+process (``--robots``, ``--seed``); ``virtual`` drives a virtual lab through its pty and
+camera stream (``--lab`` its lab file, or one started for the purpose); ``real`` drives an
+OHC and a camera (``--port``, ``--camera``, ``--calibration``, or ``--lab``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+from pathlib import Path
+from typing import Any
+
+from ohc_protocol.calib import UID_BITS
+from station.apps import options
+from station.errors import StationError
+
+BACKEND_NAMES = ("sim", "virtual", "real")
+
+
+def add_backend_options(parser: argparse.ArgumentParser) -> None:
+    """The options every swarm procedure takes: the lab folder and where the swarm is."""
+    parser.add_argument(
+        "lab_folder", metavar="LAB", help="the lab's calibration folder (made if missing)"
+    )
+    parser.add_argument(
+        "--backend", required=True, metavar="|".join(BACKEND_NAMES), help="where the swarm is"
+    )
+    parser.add_argument("--lab", type=Path, default=None, help="lab file (virtual-lab --describe)")
+    parser.add_argument("--port", default=None, help="the OHC's serial port (real)")
+    parser.add_argument("--camera", default=None, help="camera: device index or URL (real)")
+    parser.add_argument(
+        "--calibration", type=Path, default=None, help="arena calibration file (real, virtual)"
+    )
+    parser.add_argument(
+        "--time-scale",
+        type=options.time_scale,
+        default=None,
+        help="lab seconds per wall second (virtual)",
+    )
+    parser.add_argument(
+        "--robots",
+        type=options.integer(1, options.MAX_LAB_ROBOTS),
+        default=10,
+        help="sim, or a virtual lab started here (10)",
+    )
+    parser.add_argument(
+        "--seed", type=options.seed, default=1, help="sim, or a virtual lab started here"
+    )
+    parser.add_argument(
+        "--spacing-mm",
+        type=options.positive_mm,
+        default=200.0,
+        help="sim, or a virtual lab started here: robots on a grid this far apart",
+    )
+
+
+def register_roster(group: argparse._SubParsersAction) -> None:
+    """Add ``calibrate roster``."""
+    parser = group.add_parser(
+        "roster",
+        help="read every robot's uid with READUID and the camera; write LAB/roster.toml",
+        description=(
+            "Track the robots by their tags alone, drive them straight briefly (each tag's "
+            "heading offset), then ask READUID bit by bit: robots whose bit is 1 turn left, "
+            "and the camera reads every robot's uid at once. Writes LAB/roster.toml with "
+            "every robot read completely and reports duplicate uids, robots never seen, "
+            "robots that never moved and unreadable bits."
+        ),
+    )
+    add_backend_options(parser)
+    parser.add_argument(
+        "--tags",
+        default=None,
+        help="the robots' tag ids, e.g. 1-30,40 (default: the lab file's roster, or 1..robots)",
+    )
+    parser.add_argument(
+        "--bits", type=options.integer(1, UID_BITS), default=16, help="uid bits to read (16)"
+    )
+    parser.add_argument(
+        "--bit-s", type=options.positive_seconds, default=2.5, help="lab seconds per bit (2.5)"
+    )
+    parser.add_argument(
+        "--straight-value",
+        type=options.integer(1, 255),
+        default=70,
+        help="both motors in the drive (70)",
+    )
+    parser.add_argument("--force", action="store_true", help="allow values above 90")
+    parser.set_defaults(handler=run_roster)
+
+
+def run_roster(args: argparse.Namespace) -> int:
+    """Read the roster and print what was read."""
+    from station.procedures.calibration.roster import RosterOptions, read_roster
+    from vision_tracker.roster import Roster
+
+    settings = RosterOptions(
+        bits=args.bits, bit_s=args.bit_s, straight_value=args.straight_value, force=args.force
+    )
+    connection = _read_inputs(args)
+    tags = _tags(args, connection)
+    backend = open_swarm(args, connection, Roster.from_tags(tags))
+    with progress_session(args, settings.plan_s(), "roster") as session, backend:
+        result = guarded(lambda: read_roster(backend, tags, session, settings), backend)
+    if result is None:
+        return _interrupted()
+    print(f"{'tag':>5} {'uid':>6} {'offset_deg':>10}  bits (0 first)")
+    for reading in result.readings:
+        bits = "".join("?" if b < 0 else str(b) for b in reading.bits)
+        uid = "-" if reading.uid is None else str(reading.uid)
+        offset = "-" if reading.heading_offset_deg is None else f"{reading.heading_offset_deg:.1f}"
+        print(f"{reading.tag:>5} {uid:>6} {offset:>10}  {bits}")
+    print(
+        f"roster: {len(result.roster)} of {len(result.readings)} robots written to "
+        f"{result.roster_path} in {result.lab_s:.0f} lab s; {len(result.problems)} problems",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def register_motors(group: argparse._SubParsersAction) -> None:
+    """Add ``calibrate motors``."""
+    parser = group.add_parser(
+        "motors",
+        help="measure every robot's motors with the camera, write per-robot values, verify",
+        description=(
+            "Sweep the stock CALIB modes (every robot with the same values) and measure each "
+            "robot's pivot rates, speed and drift with the camera; fit per-robot curves; "
+            "upload the station's calibration program and refine each robot's values near "
+            "the targets (addressed writes, motion checks), then RESET and verify. Writes "
+            "LAB/profiles/<uid>.json and prints every robot's error against the targets."
+        ),
+    )
+    add_backend_options(parser)
+    parser.add_argument(
+        "--roster", type=Path, default=None, help="roster TOML (default: LAB/roster.toml)"
+    )
+    parser.add_argument(
+        "--turn-deg-s", type=options.positive_float, default=45.0, help="pivot rate target (45)"
+    )
+    parser.add_argument(
+        "--speed-mm-s", type=options.positive_float, default=10.0, help="speed target (10)"
+    )
+    parser.add_argument(
+        "--rounds", type=options.integer(1, 10), default=3, help="refining rounds (3)"
+    )
+    parser.add_argument("--force", action="store_true", help="allow motor values above 90")
+    parser.add_argument(
+        "--stock",
+        action="store_true",
+        help="refine and save each robot with the stock CALIB modes, one robot at a time "
+        "(the station says which robot to place alone under the OHC)",
+    )
+    options.add_programs_option(parser, "program files to add")
+    parser.set_defaults(handler=run_motors)
+
+
+def run_motors(args: argparse.Namespace) -> int:
+    """Calibrate the motors and print each robot's values and errors."""
+    import numpy as np
+
+    from calibration.profiles import Provenance, now_iso
+    from sim_backend.programs import load_registry
+    from station.procedures.calibration.motors import MotorOptions, calibrate_motors
+
+    registry = load_registry(args.programs)
+    program = registry.get("calibration").program
+    connection = _read_inputs(args, roster=True)
+    roster = connection.roster
+    arena = _arena_mm(args, connection)
+    settings = MotorOptions(
+        turn_deg_s=args.turn_deg_s,
+        speed_mm_s=args.speed_mm_s,
+        rounds=args.rounds,
+        force=args.force,
+        arena_mm=arena,
+    )
+    backend = open_swarm(args, connection, roster)
+    provenance = Provenance(
+        measured_at=now_iso(),
+        camera=str(getattr(backend, "camera", "the simulator's virtual camera")),
+        arena_calibration=str(args.calibration or "made from the camera's first frame"),
+        backend=args.backend,
+    )
+    plan = settings.plan_s(len(roster))
+    place = _placer(args, backend) if args.stock else None
+    with progress_session(args, plan, "motors") as session, backend:
+        result = guarded(
+            lambda: calibrate_motors(backend, program, session, settings, provenance, place),
+            backend,
+        )
+    if result is None:
+        return _interrupted()
+    print(
+        f"{'uid':>6} {'tl':>4} {'tr':>4} {'sl':>4} {'sr':>4} {'left%':>7} {'right%':>7} "
+        f"{'speed%':>7} {'°/10cm':>7}  reach"
+    )
+    e = result.errors
+    for row, uid in enumerate(result.uids):
+        values = " ".join("   -" if np.isnan(v) else f"{int(v):>4}" for v in result.values[row])
+        errors = " ".join(
+            "      -" if np.isnan(e[k][row]) else f"{e[k][row]:>+7.1f}"
+            for k in ("left_pct", "right_pct", "speed_pct", "drift_deg_10cm")
+        )
+        print(f"{uid:>6} {values} {errors}  {'yes' if result.reachable[row] else 'NO'}")
+    within = result.within(0.05, 1.0)
+    print(
+        f"motors: {int(within.sum())} of {len(result.uids)} robots within 5% and 1 deg/10 cm "
+        f"in {result.lab_s:.0f} lab s (spread before {result.spread_before_pct:.0f}%); "
+        f"profiles in {Path(args.lab_folder) / 'profiles'}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def register_distance(group: argparse._SubParsersAction) -> None:
+    """Add ``calibrate distance``."""
+    parser = group.add_parser(
+        "distance",
+        help="a survey heard by a wired listener: fit and write its IR tables, its message model",
+        description=(
+            "Run the station's survey program (robots broadcast and move in place); the "
+            "listener, wired through its debug serial port, prints what it hears with the raw "
+            "readings, and the camera gives the true distances. Fits the listener's 14-entry "
+            "low- and high-gain tables (refusing flat, rising or sparse data), writes them with "
+            "the calibration program, and fits its message model (reception and the estimate's "
+            "bias and spread against distance) into LAB/profiles/<uid>.json. Run it once per "
+            "listener (wire each in turn); a listener surveyed before is fitted again from the "
+            "lab folder."
+        ),
+    )
+    add_backend_options(parser)
+    parser.add_argument(
+        "--roster", type=Path, default=None, help="roster TOML (default: LAB/roster.toml)"
+    )
+    parser.add_argument(
+        "--listener",
+        type=options.integer(0, 0xFFFE),
+        required=True,
+        metavar="UID",
+        help="the wired robot",
+    )
+    parser.add_argument(
+        "--debug-port",
+        default=None,
+        help="the listener's debug serial port (real, or a lab file's lab: virtual-lab --listener)",
+    )
+    parser.add_argument(
+        "--survey-s",
+        type=options.positive_seconds,
+        default=300.0,
+        help="lab seconds of survey (300)",
+    )
+    parser.add_argument("--no-write", action="store_true", help="fit, but do not write the tables")
+    options.add_programs_option(parser, "program files to add")
+    parser.set_defaults(handler=run_distance, spacing_mm=50.0)  # a survey needs robots in range
+
+
+def run_distance(args: argparse.Namespace) -> int:
+    """Survey with one listener and print its tables and message model."""
+    from calibration.profiles import Provenance, now_iso
+    from sim_backend.programs import load_registry
+    from station.procedures.calibration.distance import DistanceOptions, calibrate_distance
+
+    registry = load_registry(args.programs)
+    programs = {
+        "survey_program": registry.get("survey").program,
+        "calibration_program": registry.get("calibration").program,
+    }
+    connection = _read_inputs(args, roster=True)
+    settings = DistanceOptions(survey_s=args.survey_s, write=not args.no_write)
+    backend = open_swarm(args, connection, connection.roster)
+    with progress_session(args, settings.plan_s(), "distance") as session, backend:
+        port = args.debug_port or _wire(backend, args.listener)
+        provenance = Provenance(
+            measured_at=now_iso(),
+            camera=str(getattr(backend, "camera", "the simulator's virtual camera")),
+            arena_calibration=str(args.calibration or "made from the camera's first frame"),
+            backend=args.backend,
+        )
+        result = guarded(
+            lambda: calibrate_distance(
+                backend, args.listener, port, session, options=settings,
+                provenance=provenance, **programs,
+            ),
+            backend,
+        )  # fmt: skip
+    if result is None:
+        return _interrupted()
+    print(f"{'entry_mm':>8} {'low':>5} {'high':>5} {'readings':>8}")
+    for k, (low, high, n) in enumerate(
+        zip(result.tables.low, result.tables.high, result.tables.support, strict=True)
+    ):
+        print(f"{33 + 5 * k:>8} {low:>5} {high:>5} {n:>8}")
+    model = result.model
+    print(f"{'bin_mm':>8} {'p_heard':>7} {'bias_mm':>7} {'sd_mm':>6} {'sent':>6}")
+    for row in zip(
+        model.distance_mm,
+        model.reception,
+        model.bias_mm,
+        model.spread_mm,
+        model.samples,
+        strict=True,
+    ):
+        cells = (
+            [f"{row[0]:>8.0f}"]
+            + [f"{'-':>7}" if v is None else f"{v:>7.3f}" for v in row[1:4]]
+            + [f"{row[4]:>6}"]
+        )
+        print(" ".join(cells))
+    written = "written to its EEPROM" if result.written else "not written (--no-write)"
+    print(
+        f"distance: robot {args.listener} heard {result.survey.sender.size} messages; tables "
+        f"{written}; estimates {result.rms_error_mm:.2f} mm RMS off the camera at 33..100 mm",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _wire(backend, uid: int) -> str:
+    """The listener's debug port where the station can wire it itself (a lab in process)."""
+    if hasattr(backend, "wire_listener"):
+        return backend.wire_listener(uid)
+    lab = getattr(backend, "lab", None)
+    if lab is not None:
+        return lab.wire_listener(uid)
+    raise StationError("--debug-port is needed: where is the listener's debug serial port?")
+
+
+def _placer(args: argparse.Namespace, backend):
+    """How robots are placed under the OHC one at a time: the simulator's reach, or the user."""
+    if args.backend == "sim":
+        return lambda uid: backend.reach(None if uid is None else [uid])
+    if args.backend == "virtual":
+        raise StationError(
+            "--stock needs robots placed by hand under the OHC; a virtual lab's OHC reaches "
+            "every robot (calibrate without --stock: the calibration program addresses each)"
+        )
+
+    def ask(uid: int | None) -> None:
+        if uid is None:
+            text = "put every robot back in the OHC's range, then press Enter: "
+        else:
+            text = f"place robot {uid} alone under the OHC (the others out of range), then press Enter: "
+        input(text)
+
+    return ask
+
+
+def register_show(group: argparse._SubParsersAction) -> None:
+    """Add ``calibrate show``."""
+    parser = group.add_parser(
+        "show",
+        help="print a lab's robot profiles as a table",
+        description="Print every robot profile of a lab folder (LAB/profiles/<uid>.json).",
+    )
+    parser.add_argument("lab_folder", metavar="LAB", help="the lab's calibration folder")
+    parser.set_defaults(handler=run_show)
+
+
+def run_show(args: argparse.Namespace) -> int:
+    """Print the profiles."""
+    from calibration.profiles import load_profiles, profiles_table
+
+    print(profiles_table(load_profiles(args.lab_folder).values()))
+    return 0
+
+
+# ----- shared by the procedures ------------------------------------------------------------
+def _arena_mm(args: argparse.Namespace, connection) -> tuple[float, float] | None:
+    """The arena's size, where the station knows it (a lab file; the sim's world)."""
+    if connection.lab is not None:
+        arena = connection.lab.arena
+        return (arena.width_mm, arena.height_mm)
+    if args.backend in ("sim", "virtual"):
+        from sim_backend.world.config import ArenaConfig
+
+        arena = ArenaConfig()
+        return (arena.width_mm, arena.height_mm)
+    return None
+
+
+def parse_tags(text: str) -> list[int]:
+    """Tag ids from "1-30,40"; a bad list is a StationError naming --tags."""
+    tags: list[int] = []
+    for part in text.split(","):
+        first, dash, last = part.strip().partition("-")
+        if not first.isdigit() or (dash and not last.isdigit()):
+            raise StationError(f"--tags: {part.strip()!r} is not a tag id or a range like 1-30")
+        low, high = int(first), int(last) if dash else int(first)
+        if high < low:
+            raise StationError(f"--tags: the range {part.strip()!r} runs backwards")
+        tags.extend(range(low, high + 1))
+    if len(set(tags)) != len(tags):
+        raise StationError("--tags: a tag id is listed twice")
+    return tags
+
+
+def _tags(args: argparse.Namespace, connection) -> list[int]:
+    if args.tags is not None:
+        return parse_tags(args.tags)
+    if connection.lab is not None:
+        return [line.tag for line in connection.lab.roster]
+    if args.backend == "real":
+        raise StationError("--tags is needed: which tags are on the robots?")
+    return list(range(1, args.robots + 1))
+
+
+def _read_inputs(args: argparse.Namespace, *, roster: bool = False):
+    """The files the user named (lab file, arena calibration and, with ``roster``, the roster:
+    ``--roster`` or LAB/roster.toml) read and checked, then the lab folder made: each fault
+    one error naming its file, before any work."""
+    from station.outputs import prepare_output_dir
+    from station.procedures.trials.backends import read_connection
+
+    roster_path = None
+    if roster:
+        roster_path = args.roster or Path(args.lab_folder) / "roster.toml"
+        if args.roster is None and not roster_path.is_file():
+            raise StationError(
+                f"{roster_path}: no roster (run calibrate roster first, or give --roster)"
+            )
+    connection = read_connection(args.lab, args.calibration, roster_path)
+    prepare_output_dir(args.lab_folder, "LAB")
+    return connection
+
+
+def open_swarm(args: argparse.Namespace, connection, roster) -> Any:
+    """The backend the user named, tracking the robots by ``roster``."""
+    from station.backend import backend_class
+
+    name = args.backend
+    if name not in BACKEND_NAMES:
+        backend_class(name)  # says which name was meant
+    if name == "sim":
+        return _sim_swarm(args, roster)
+    if name == "virtual":
+        from station.backend.real import VirtualBackend
+
+        if args.lab is not None:
+            return VirtualBackend(args.lab, roster=roster, calibration=connection.calibration)
+        lab = {"robots": args.robots, "seed": args.seed, "time_scale": args.time_scale or 1.0}
+        lab["world"] = {"formation": {"kind": "grid", "spacing_mm": args.spacing_mm}}
+        return VirtualBackend(lab_options=lab, roster=roster)
+    from station.backend.real import RealBackend, lab_connection
+
+    if connection.lab is not None:
+        link = lab_connection(connection.lab) | {"roster": roster}
+        if args.time_scale is not None:
+            link["time_scale"] = args.time_scale
+        return RealBackend(**link, calibration=connection.calibration)
+    if args.camera is None:
+        raise StationError("the real backend needs --camera (or --lab)")
+    return RealBackend(
+        args.port,
+        args.camera,
+        roster=roster,
+        calibration=connection.calibration,
+        time_scale=args.time_scale or 1.0,
+    )
+
+
+def _sim_swarm(args: argparse.Namespace, roster) -> Any:
+    """The virtual lab's physical robots in process, uids 1..robots carrying tags = uids."""
+    from sim_backend.world.config import WorldConfig
+    from station.backend.sim import SimBackend
+
+    world = WorldConfig(
+        robots=args.robots,
+        seed=args.seed,
+        formation={"kind": "grid", "spacing_mm": args.spacing_mm},
+    )
+    uids = list(range(1, args.robots + 1))
+    return SimBackend(
+        world,
+        uids=uids,
+        physical=True,
+        tracked=True,
+        tags=uids,
+        roster=roster,
+        camera_fps=4.0,
+        paced=args.time_scale is not None,
+        time_scale=args.time_scale or 1.0,
+    )
+
+
+@contextlib.contextmanager
+def progress_session(args: argparse.Namespace, plan_s: float, what: str):
+    """A calibration Session on the lab folder with a progress bar (lab seconds, rate, ETA)
+    and the one Ctrl-C mechanism (the session's cancel)."""
+    from tqdm import tqdm
+
+    from station.apps.interrupts import StopRequest
+    from station.procedures.calibration.session import Session
+
+    with (
+        StopRequest("stopping after this step; what was measured is kept") as stop,
+        tqdm(
+            total=round(plan_s, 1),
+            unit="lab s",
+            desc=f"calibrate {what}",
+            file=sys.stderr,
+            disable=None,
+        ) as bar,
+    ):
+
+        def progress(lab_s: float, doing: str) -> None:
+            bar.set_postfix_str(doing, refresh=False)
+            bar.update(round(lab_s, 2))
+
+        def notify(text: str) -> None:
+            bar.write(f"calibrate {what}: {text}", file=sys.stderr)
+
+        yield Session(Path(args.lab_folder), progress=progress, cancel=stop, notify=notify)
+
+
+def guarded(work, backend):
+    """Run ``work()``; an interruption pauses the robots and gives None (what was measured
+    stays in the lab folder)."""
+    from calibration.errors import Interrupted
+
+    try:
+        return work()
+    except Interrupted:
+        backend.safe_stop("interrupted")
+        return None
+
+
+def _interrupted() -> int:
+    from station.apps.interrupts import EXIT_INTERRUPTED
+
+    print(
+        "kilostation calibrate: interrupted; run it again with the same LAB to resume",
+        file=sys.stderr,
+    )
+    return EXIT_INTERRUPTED

@@ -1,0 +1,231 @@
+"""``kilostation panel``: the control panel in a browser, over any backend.
+
+Serves the page on 127.0.0.1 and prints its URL; ``--host`` serves it to other machines,
+behind a token the URL carries. Ctrl-C (or the last tab closed for ``--grace`` seconds)
+makes the safe stop: robots paused, the broadcast stopped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+
+from station.apps.options import (
+    MAX_TIME_SCALE,
+    add_detector_option,
+    add_programs_option,
+    integer,
+    positive_seconds,
+    seed,
+    time_scale,
+)
+
+DEFAULT_HTTP_PORT = 8765
+DEFAULT_OUT = "panel-trials"
+panel_robots = integer(1, 500, what="a number of robots")  # tagged below the corner tags' ids
+http_port = integer(0, 65535, what="a TCP port")
+
+
+def register(subparsers) -> None:
+    """Add the ``panel`` subcommand."""
+    parser = subparsers.add_parser(
+        "panel",
+        help="the control panel in a browser: kilogui's buttons, the live tracked arena, trials",
+        description=(
+            "Serve the control panel on 127.0.0.1 (print its URL): serial port, bootload, "
+            "upload, run, pause, sleep, wakeup, voltage, reset, charge, stop, the OHC's LED, "
+            "user messages, the calibration dialog, the camera with the tracked robots, "
+            "trials and a log of every command sent. Backends: --lab LAB (a virtual lab's "
+            "file), --backend virtual (a virtual lab started for the panel), --backend real "
+            "(--port, --camera, --calibration, --roster) or --backend sim."
+        ),
+    )
+    parser.add_argument("--lab", type=Path, default=None, help="lab file (virtual-lab --describe)")
+    parser.add_argument(
+        "--backend", default=None, metavar="sim|virtual|real", help="the backend (with no --lab)"
+    )
+    parser.add_argument(
+        "--port", default=None, help="the OHC's serial port (real; default: the one attached)"
+    )
+    parser.add_argument("--camera", default=None, help="camera: device index or URL (real)")
+    parser.add_argument(
+        "--calibration", type=Path, default=None, help="arena calibration file (real, virtual)"
+    )
+    parser.add_argument("--roster", type=Path, default=None, help="roster TOML (real)")
+    parser.add_argument(
+        "--time-scale",
+        type=time_scale,
+        default=None,
+        help=f"lab seconds per wall second (sim, virtual; at most {MAX_TIME_SCALE:g})",
+    )
+    parser.add_argument(
+        "--robots", type=panel_robots, default=10, help="robots (sim, virtual; default 10)"
+    )
+    parser.add_argument("--seed", type=seed, default=0, help="seed (sim, virtual; default 0)")
+    add_programs_option(parser)
+    parser.add_argument(
+        "--spec",
+        action="append",
+        type=Path,
+        default=[],
+        metavar="TOML",
+        dest="specs",
+        help="a trial spec offered in the page (repeatable; any path can be typed there too)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path(DEFAULT_OUT),
+        help=f"folder of the trials run from the panel (default {DEFAULT_OUT})",
+    )
+    parser.add_argument(
+        "--host",
+        default=None,
+        help="serve to other machines on this address (e.g. 0.0.0.0), behind a token",
+    )
+    parser.add_argument(
+        "--http-port",
+        type=http_port,
+        default=DEFAULT_HTTP_PORT,
+        help=f"TCP port of the page (default {DEFAULT_HTTP_PORT}; 0: any free one)",
+    )
+    parser.add_argument(
+        "--grace",
+        type=positive_seconds,
+        default=10.0,
+        metavar="S",
+        help="seconds after the last tab closed before the safe stop (default 10)",
+    )
+    add_detector_option(parser)
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Open the backend, serve the panel until Ctrl-C, make the safe stop."""
+    from sim_backend.programs import load_registry
+    from station.apps.interrupts import StopRequest
+    from station.apps.panel.server import LOOPBACK, PanelServer, new_token
+    from station.apps.panel.session import PanelSession
+    from station.apps.panel.view import ViewPump
+    from station.outputs import prepare_output_dir
+    from station.procedures.trials.backends import read_connection
+    from station.procedures.trials.spec import load_trial_spec
+
+    kind = _backend_kind(args)
+    registry = load_registry(args.programs)
+    for spec in args.specs:
+        load_trial_spec(spec)  # a bad spec is refused now, not when chosen in the page
+    connection = read_connection(args.lab, args.calibration, args.roster)
+    out = prepare_output_dir(args.out, "--out")
+    connector = _connector(kind, args, connection, registry)
+    connector.options["detector"] = args.detector
+    session = PanelSession(connector, trials_out=out, specs=tuple(args.specs), echo=_to_stderr)
+    server = None
+    view = ViewPump(session)
+    try:
+        session.connect(required=not (kind == "real" and args.port is None))
+        token = None if args.host is None else new_token()
+        server = PanelServer(
+            session,
+            host=args.host or LOOPBACK,
+            port=args.http_port,
+            grace_s=args.grace,
+            token=token,
+            notify=_to_stderr,
+        )
+        server.start()
+        session.start()
+        view.start()
+        print(f"kilostation panel: {server.url}", flush=True)
+        if token is not None:
+            print(f"kilostation panel: token {token} (the URL carries it)", flush=True)
+        print(
+            f"kilostation panel: {connector.description}; Ctrl-C ends the panel "
+            "(robots paused, broadcast stopped)",
+            file=sys.stderr,
+            flush=True,
+        )
+        with StopRequest(
+            "pausing the robots and closing the panel", signals=(signal.SIGINT, signal.SIGTERM)
+        ) as stop:
+            while not stop():
+                time.sleep(0.1)
+    finally:
+        view.close()
+        session.close("Ctrl-C ended the panel")
+        if server is not None:
+            server.close()
+    return 0
+
+
+def _backend_kind(args: argparse.Namespace) -> str:
+    """The backend named: --lab is the virtual backend on that lab."""
+    from station.apps.options import OptionError
+    from station.backend import backend_class
+
+    if args.lab is not None:
+        if args.backend not in (None, "virtual"):
+            raise OptionError(
+                f"--lab is a virtual lab: it cannot be used with --backend {args.backend}"
+            )
+        return "virtual"
+    if args.backend is None:
+        raise OptionError(
+            "choose a backend: --lab LAB, --backend sim, --backend virtual or --backend real"
+        )
+    backend_class(args.backend)  # an unknown name: "did you mean"
+    if args.backend == "real" and args.camera is None:
+        raise OptionError("--backend real needs --camera (and --roster)")
+    return args.backend
+
+
+def _connector(kind: str, args: argparse.Namespace, connection, registry):
+    """How the panel opens its backend, from the options (those that do not apply refused)."""
+    from station.apps.panel.connect import lab_connector, real_connector, sim_connector
+    from station.procedures.trials.backends import refuse_options
+
+    scale = args.time_scale or 1.0
+    if kind == "sim":
+        refuse_options(
+            "--backend sim",
+            port=args.port,
+            camera=args.camera,
+            calibration=args.calibration,
+            roster=args.roster,
+        )
+        return sim_connector(args.robots, args.seed, scale, registry)
+    if kind == "real":
+        return real_connector(
+            args.port, args.camera, connection.calibration, connection.roster, scale, registry
+        )
+    refuse_options("the virtual backend", camera=args.camera, roster=args.roster)
+    if connection.lab is not None:
+        refuse_options("--lab (the lab file sets its clock)", time_scale=args.time_scale)
+        connector = lab_connector(connection.lab, connection.calibration, registry)
+    else:
+        connector = _own_lab(args, scale, connection.calibration, registry)
+    if args.port is not None:
+        connector.port = args.port
+    return connector
+
+
+def _own_lab(args: argparse.Namespace, scale: float, calibration, registry):
+    """A virtual lab started for the panel (closed with it)."""
+    from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
+    from station.apps.panel.connect import lab_connector
+
+    config = LiveLabConfig(
+        robots=args.robots,
+        seed=args.seed,
+        time_scale=scale,
+        programs=tuple(str(path) for path in args.programs),
+    )
+    lab = VirtualLab(config, registry=registry)
+    return lab_connector(lab.lab_file(), calibration, registry, lab=lab)
+
+
+def _to_stderr(text: str) -> None:
+    print(f"kilostation panel: {text}", file=sys.stderr, flush=True)

@@ -1,0 +1,71 @@
+"""``kilostation sweep``: a grid or a list of swarm studies, summarised in one table."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from station.apps.executors import add_executor_options
+
+
+def register(subparsers) -> None:
+    """Add the ``sweep`` subcommand."""
+    parser = subparsers.add_parser(
+        "sweep",
+        help="run a grid or a list of swarm studies and tabulate each point's summary",
+        description=(
+            "Runs every point of SPEC.toml (a [study] table of base settings, then a [grid] of "
+            "value lists or [[points]] tables) as a swarm study; writes sweep.parquet, "
+            "sweep.csv, sweep.md and figures/<parameter>.png (each metric against each swept "
+            "parameter) under --out, and each point's finished chunks under "
+            "--out/points/<point>/parts: the same command again computes only what is missing."
+        ),
+    )
+    parser.add_argument("spec", type=Path, metavar="SPEC.toml", help="the sweep file")
+    parser.add_argument("--out", required=True, type=Path, help="output folder")
+    add_executor_options(parser)
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the sweep with one progress bar; a first Ctrl-C cancels what is running and writes
+    the table of what finished (exit 130)."""
+    from tqdm import tqdm
+
+    from sim_backend.sweep.outputs import write_sweep
+    from sim_backend.sweep.runner import finished_sweep_ticks, run_sweep, sweep_robot_ticks
+    from sim_backend.sweep.spec import load_sweep
+    from station.apps.executors import make_executor
+    from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
+    from station.outputs import prepare_output_dir
+
+    sweep = load_sweep(args.spec)
+    executor = make_executor(args)
+    out = prepare_output_dir(args.out, "--out")
+    head_start = finished_sweep_ticks(sweep, out)
+    with (
+        executor,
+        StopRequest("writing the points finished so far") as stop,
+        tqdm(
+            total=sweep_robot_ticks(sweep),
+            initial=head_start,
+            unit="robot-ticks",
+            unit_scale=True,
+            desc="sweep",
+            file=sys.stderr,
+            disable=None,
+        ) as bar,
+    ):
+        result = run_sweep(sweep, out, executor, bar.update, stop)
+    written = write_sweep(result, sweep, out, args.spec.name)
+    print(f"sweep: {result.points_complete} of {result.points_total} points finished; wrote")
+    for path in written:
+        print(f"  {path}")
+    if not result.complete:
+        print(
+            "kilostation sweep: interrupted; the same command computes only what is missing",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    return 0

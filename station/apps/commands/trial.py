@@ -1,0 +1,173 @@
+"""``kilostation trial run``: one trial from a spec on the sim, virtual or real backend
+(``trial match`` is in ``trial_match.py``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from station.apps.commands.trial_match import register_match
+from station.apps.options import (
+    add_detector_option,
+    add_programs_option,
+    add_swarm_options,
+    non_negative_int,
+)
+
+BACKEND_NAMES = ("sim", "virtual", "real")
+
+
+def register(subparsers) -> None:
+    """Add the ``trial`` subcommand and its ``run`` action."""
+    parser = subparsers.add_parser(
+        "trial",
+        help="trials from a spec on any backend, and matched real and simulated trials",
+        description="Trials from a trial spec (TOML) on the sim, virtual or real backend; "
+        "a real trial matched against simulated runs of it.",
+    )
+    actions = parser.add_subparsers(
+        dest="trial_action", metavar="ACTION", required=True, parser_class=type(parser)
+    )
+    run_parser = actions.add_parser(
+        "run",
+        help="run one trial: DIR/trajectory.parquet, DIR/trial.rrd, DIR/summary.json",
+        description=(
+            "Upload the spec's program (if it asks), broadcast its start commands, observe "
+            "the swarm for its duration, broadcast its end commands. Writes "
+            "DIR/trajectory.parquet (run, t_s, tick, uid, x_mm, y_mm, theta_rad, state, and "
+            "light, led where known), DIR/trial.rrd and DIR/summary.json (successes, times "
+            "to success, final distances to the field's minimum). Ctrl-C or an error pauses "
+            "the robots, stops the broadcast and keeps what was recorded."
+        ),
+    )
+    run_parser.add_argument("spec", type=Path, help="trial spec (TOML)")
+    run_parser.add_argument(
+        "--backend", required=True, metavar="|".join(BACKEND_NAMES), help="where the trial runs"
+    )
+    run_parser.add_argument("--out", required=True, type=Path, help="output folder")
+    add_swarm_options(
+        run_parser,
+        "lab seconds per wall second (virtual: the lab started for the trial; sim: paced)",
+    )
+    add_programs_option(run_parser)
+    run_parser.add_argument(
+        "--tracked",
+        action="store_true",
+        help="sim: observe through the virtual camera and the tracker",
+    )
+    run_parser.add_argument(
+        "--profiles",
+        type=Path,
+        default=None,
+        metavar="LAB",
+        help="sim: robots as a lab's calibration measured them (LAB/profiles/<uid>.json)",
+    )
+    run_parser.add_argument(
+        "--run", type=non_negative_int, default=0, help="run number written to every row"
+    )
+    add_detector_option(run_parser)
+    run_parser.set_defaults(handler=run)
+    register_match(actions)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Open the backend, run the trial, report; 130 if interrupted."""
+    from sim_backend.programs import load_registry
+    from station.backend import backend_class
+    from station.outputs import prepare_output_dir
+    from station.procedures.trials.backends import open_trial_backend, read_connection
+    from station.procedures.trials.runner import check_trial_inputs
+    from station.procedures.trials.spec import load_trial_spec
+
+    backend_class(args.backend)  # an unknown name is refused first
+    spec = load_trial_spec(args.spec)
+    registry = load_registry(args.programs)
+    check_trial_inputs(spec, registry)  # a bad program, light map or roster: before any work
+    if args.profiles is not None:
+        check_profiles(args.backend, args.profiles)
+    connection = read_connection(args.lab, args.calibration, args.roster)
+    out = prepare_output_dir(args.out, "--out")
+    backend = open_trial_backend(
+        args.backend,
+        spec,
+        registry=registry,
+        program_paths=tuple(str(path) for path in args.programs),
+        connection=connection,
+        port=args.port,
+        camera=args.camera,
+        time_scale=args.time_scale,
+        tracked=args.tracked,
+        profiles=args.profiles,
+        detector=args.detector,
+    )
+    with backend:
+        result = run_with_progress(backend, spec, out, registry, args.run, "trial run")
+    return report(result, "trial run")
+
+
+def check_profiles(backend: str, lab: Path) -> None:
+    """``--profiles``: for the sim backend only, and a lab folder whose profiles all read."""
+    from station.apps.options import OptionError
+    from station.procedures.trials.profiles import load_lab_profiles
+
+    if backend != "sim":
+        raise OptionError(f"--profiles is for the sim backend, not the {backend} backend")
+    load_lab_profiles(lab)
+
+
+def run_with_progress(
+    backend, spec, out: Path, registry, run: int, what: str, poses_at_run: bool = False
+):
+    """``run_trial`` with a progress bar in lab seconds; the first Ctrl-C stops it cleanly."""
+    import signal
+
+    from tqdm import tqdm
+
+    from station.apps.interrupts import StopRequest
+    from station.procedures.trials.runner import run_trial
+
+    with (
+        StopRequest(
+            "pausing the robots and keeping what was recorded",
+            signals=(signal.SIGINT, signal.SIGTERM),  # `kill` ends a trial as Ctrl-C does
+        ) as request,
+        tqdm(
+            total=round(spec.duration_s, 1), unit="lab s", desc=what, file=sys.stderr, disable=None
+        ) as bar,
+    ):
+
+        def progress(t_s: float) -> None:
+            bar.update(round(min(max(t_s, 0.0), spec.duration_s) - bar.n, 1))
+
+        return run_trial(
+            backend,
+            spec,
+            out,
+            registry=registry,
+            run=run,
+            stop=request,
+            progress=progress,
+            poses_at_run=poses_at_run,
+        )
+
+
+def report(result, what: str) -> int:
+    """Say what the trial wrote and how it ended; EXIT_INTERRUPTED (130) when interrupted."""
+    from station.apps.interrupts import EXIT_INTERRUPTED
+
+    summary = result.summary
+    declared = summary.get("declared_successes")
+    claimed = "" if declared is None else f" ({declared} declared by the program)"
+    print(
+        f"{what}: {summary['program']}, {summary['robots']} robots on {summary['backend']}, "
+        f"{summary['observed_s']:.1f} lab s, {summary['successes']} successes{claimed}; wrote "
+        f"{result.out_dir / 'trajectory.parquet'}, trial.rrd and summary.json"
+    )
+    if result.interrupted:
+        print(
+            f"kilostation {what}: interrupted; kept {result.samples} samples",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    return 0

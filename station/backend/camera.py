@@ -1,0 +1,228 @@
+"""The station's camera side: an arena calibration from a frame, and a tracker fed in a thread.
+
+``arena_from_image`` finds the corner tags in one frame and fits the pixel -> millimetre
+calibration (``calibrate arena`` and a backend that calibrates itself at start both use it).
+``CameraFeed`` reads a frame source in one thread (receiving and decoding) and runs the
+frames through a ``TrackingPipeline`` in another, so both work at once; pose batches,
+stamped in lab seconds of the station's clock, go to one reader through a bounded queue.
+When tracking falls behind the camera, the oldest waiting frame is skipped (the newest is
+what matters), and when the reader falls behind, the oldest batch.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import queue
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ohc_protocol.clock import LabClock
+from vision_tracker.arena import ArenaCalibration, ArenaLayout, Intrinsics, calibrate_arena
+from vision_tracker.errors import ArenaCalibrationError
+from vision_tracker.frames import Frame
+from vision_tracker.pipeline import TrackedFrame, TrackingPipeline
+from vision_tracker.tag_detector import DetectorConfig, TagDetector
+from vision_tracker.tracker import PoseBatch
+
+DEFAULT_FAMILY = "DICT_APRILTAG_36h11"
+POLL_S = 0.1  # how often a waiting thread looks whether the feed is closing
+QUEUE_BATCHES = 256
+FRAME_BACKLOG = 2  # frames waiting for the tracker; older ones are skipped
+CORNER_TAG_MAX_PX = 600  # corner tags are larger than robots' and may be seen close up
+CALIBRATION_FRAMES = 10  # frames tried for the corner tags before calibration counts as failed
+
+
+def arena_from_image(
+    image: np.ndarray,
+    *,
+    layout: ArenaLayout | None = None,
+    intrinsics: Intrinsics | None = None,
+    camera_height_mm: float | None = None,
+    tag_height_mm: float = 0.0,
+    detector: DetectorConfig | None = None,
+) -> ArenaCalibration:
+    """The arena calibration from one grey-scale frame showing the corner tags, found with
+    ``detector`` (its family and detector; tags up to CORNER_TAG_MAX_PX a side)."""
+    config = (detector or DetectorConfig()).model_copy(
+        update={"max_tag_side_px": CORNER_TAG_MAX_PX}
+    )
+    layout = layout or ArenaLayout()
+    corner_ids = np.array(sorted(layout.corner_tags), dtype=np.int64)
+    height, width = image.shape[:2]
+    return calibrate_arena(
+        TagDetector(config).detect(image, expected=corner_ids),
+        (width, height),
+        layout=layout,
+        intrinsics=intrinsics,
+        camera_height_mm=camera_height_mm,
+        tag_height_mm=tag_height_mm,
+    )
+
+
+@dataclass(frozen=True)
+class FeedFailure:
+    """Why the camera feed stopped: what failed, in words a user can act on."""
+
+    message: str
+
+
+class CameraFeed:
+    """Frames -> tracked pose batches in a thread; ``batches()`` yields them in lab seconds.
+
+    Frame times are mapped to ``clock`` by one shift: the smallest delay seen between a frame's
+    own time and its arrival (the first frame's, lowered whenever a frame comes sooner: a
+    first frame held up by connecting or calibrating would otherwise stamp every later frame
+    late, or ahead of the clock). A camera that stamps its frames in lab seconds (the virtual
+    lab's stream) keeps its own spacing; one stamped on arrival (a device, a plain stream,
+    seconds of the monotonic clock) stays stamped on arrival, which is lab time for hardware.
+    ``make_pipeline(first_frame)`` builds the tracking pipeline (it may calibrate from it).
+    """
+
+    def __init__(
+        self,
+        frames: Iterator[Frame],
+        make_pipeline: Callable[[Frame], TrackingPipeline],
+        clock: LabClock,
+        *,
+        description: str = "camera",
+        on_close: Callable[[], None] | None = None,
+    ) -> None:
+        self.description = description
+        self.clock = clock
+        self.pipeline: TrackingPipeline | None = None
+        self.frames_seen = 0
+        self.frames_skipped = 0
+        self.batches_dropped = 0
+        self.failure: FeedFailure | None = None
+        self.latest: TrackedFrame | None = None  # the newest frame tracked (lab-s stamped)
+        self._frames = frames
+        self._make_pipeline = make_pipeline
+        self._on_close = on_close
+        self._queue: queue.Queue[PoseBatch] = queue.Queue(QUEUE_BATCHES)
+        self._waiting: queue.Queue[tuple[Frame, float] | None] = queue.Queue(FRAME_BACKLOG)
+        self._read_failure: Exception | None = None
+        self._stop = threading.Event()
+        self._started = threading.Event()
+        self._offset: float | None = None
+        self._reader = threading.Thread(target=self._read, name="camera-reader", daemon=True)
+        self._thread = threading.Thread(target=self._run, name="camera-tracker", daemon=True)
+        self._reader.start()
+        self._thread.start()
+
+    # ----- the threads -----------------------------------------------------------------
+    def _read(self) -> None:
+        """Receive and decode frames, stamping each with its arrival (lab s)."""
+        try:
+            for frame in self._frames:
+                if self._stop.is_set():
+                    return
+                self._hand_over((frame, self.clock.now()))
+        except Exception as error:  # the tracking thread reports it
+            self._read_failure = error
+        finally:
+            self._hand_over(None)
+
+    def _hand_over(self, item: tuple[Frame, float] | None) -> None:
+        """Give the tracker a frame (or the end); skip the oldest waiting one if it lags."""
+        self.frames_skipped += _put_newest(self._waiting, item)
+
+    def _arrivals(self) -> Iterator[tuple[Frame, float]]:
+        """The frames the reader hands over, until it ends (its error raised here)."""
+        while not self._stop.is_set():
+            try:
+                item = self._waiting.get(timeout=POLL_S)
+            except queue.Empty:
+                continue
+            if item is None:
+                if self._read_failure is not None:
+                    raise self._read_failure
+                return
+            yield item
+
+    def _run(self) -> None:
+        attempts = 0
+        last_t = -float("inf")
+        try:
+            for frame, arrived in self._arrivals():
+                if self._stop.is_set():
+                    return
+                if self.pipeline is None:
+                    try:
+                        self.pipeline = self._make_pipeline(frame)
+                    except ArenaCalibrationError:
+                        attempts += 1
+                        if attempts < CALIBRATION_FRAMES:
+                            continue  # a robot may hide a corner tag: try the next frame
+                        raise
+                    self._started.set()
+                delay = arrived - frame.t_s
+                self._offset = delay if self._offset is None else min(self._offset, delay)
+                t_lab = max(frame.t_s + self._offset, last_t)  # never back in time
+                last_t = t_lab
+                tracked = self.pipeline.process(replace(frame, t_s=t_lab))
+                self.latest = tracked
+                self.frames_seen += 1
+                self._put(tracked.poses)
+            if not self._stop.is_set():
+                self.failure = FeedFailure(
+                    f"{self.description} stopped delivering frames after {self.frames_seen}"
+                )
+        except ArenaCalibrationError as error:
+            self.failure = FeedFailure(
+                f"{self.description}: cannot calibrate the arena from its frames ({attempts} "
+                f"tried): {error}; a robot on a corner tag hides it: calibrate once with the "
+                "corner tags clear (kilostation calibrate arena) and pass that calibration"
+            )
+        except Exception as error:  # reported to the reader, who stops the trial
+            if not self._stop.is_set():
+                self.failure = FeedFailure(f"{self.description} failed: {error}")
+        finally:
+            self._started.set()
+
+    def _put(self, batch: PoseBatch) -> None:
+        """Queue a batch; when the reader has fallen behind, drop the oldest."""
+        self.batches_dropped += _put_newest(self._queue, batch)
+
+    # ----- the reader ------------------------------------------------------------------
+    def wait_started(self, timeout_s: float) -> bool:
+        """Wait (wall seconds) for the first frame; False if it did not come in time."""
+        return self._started.wait(timeout_s) and self.failure is None
+
+    def next_batch(self, timeout_s: float) -> PoseBatch | None:
+        """The next batch within ``timeout_s`` wall seconds, or None."""
+        try:
+            return self._queue.get(timeout=timeout_s)
+        except queue.Empty:
+            return None
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        """Stop the thread and release the source."""
+        self._stop.set()
+        if self._on_close is not None:
+            self._on_close()
+        deadline = time.monotonic() + timeout_s
+        for thread in (self._thread, self._reader):
+            if thread.is_alive() and threading.current_thread() is not thread:
+                thread.join(max(0.0, deadline - time.monotonic()))
+
+    @property
+    def alive(self) -> bool:
+        """Whether the thread still reads frames."""
+        return self._thread.is_alive()
+
+
+def _put_newest(into: queue.Queue, item) -> int:
+    """Put ``item`` in a bounded queue, taking out the oldest items to make room; how many."""
+    dropped = 0
+    while True:
+        try:
+            into.put_nowait(item)
+            return dropped
+        except queue.Full:
+            with contextlib.suppress(queue.Empty):
+                into.get_nowait()
+                dropped += 1

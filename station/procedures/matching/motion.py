@@ -1,0 +1,207 @@
+"""What the camera measured of each robot's motion: straight speed and pivot rates.
+
+Each trajectory is cut into segments from its speed and heading rate, both estimated over a
+centred window of ``rate_window_s``: a sample is *straight* when the robot moves at least
+``straight_min_mm_s`` while turning at most ``straight_max_deg_s``, a *left* or *right pivot*
+when it turns at least ``pivot_min_deg_s`` counter-clockwise or clockwise (a Kilobot pivots
+about a rear leg, so its centre moves too), and *other* otherwise (still, pushed, unknown).
+A segment is a run of equal labels; it is trimmed by half a window at both ends (where the
+window mixed two motions) and measured only if at least ``min_segment_s`` remain: its speed
+is the net displacement over its duration (mm/s), its pivot rate the net heading change
+over its duration (deg/s). A robot's figure is the median over its segments (pooled over
+runs for simulated runs). Left and right pivots are measured apart: a robot's two motors
+differ, and so do its two pivot rates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from station.procedures.matching.align import Aligned, Track
+from station.procedures.matching.context import MatchSettings
+from station.procedures.matching.stats import group_medians
+
+OTHER, STRAIGHT, LEFT, RIGHT = 0, 1, 2, 3
+KINDS = (STRAIGHT, LEFT, RIGHT)
+
+
+@dataclass(frozen=True)
+class Segments:
+    """Measured segments, one entry each: run and robot index, label, duration (s) and rate
+    (mm/s for straight segments, deg/s for pivots)."""
+
+    robot: np.ndarray
+    run: np.ndarray
+    label: np.ndarray
+    duration_s: np.ndarray
+    rate: np.ndarray
+
+
+@dataclass(frozen=True)
+class Measured:
+    """One motion per robot (robots,): the real run's median rate and segment count, the
+    model's rate, the relative error (measured - assumed) / assumed, and the same
+    measurement on simulated runs (the method's own bias)."""
+
+    rate: np.ndarray  # NaN: no segment
+    segments: np.ndarray
+    assumed: np.ndarray
+    error: np.ndarray
+    sim_rate: np.ndarray
+
+
+@dataclass(frozen=True)
+class RobotMotion:
+    """Per robot: straight speed (mm/s), left and right pivot rates (deg/s), against the model."""
+
+    uid: np.ndarray
+    straight: Measured
+    left: Measured
+    right: Measured
+    sim_segments: np.ndarray  # segments measured per simulated run (all kinds), median
+    moved_mm: np.ndarray  # the real robot's farthest distance from where it was first seen
+    sim_moved_mm: np.ndarray  # the same of its simulated copies (median over runs)
+
+    @property
+    def segments(self) -> np.ndarray:
+        """The real run's measured segments of every kind, per robot."""
+        return self.straight.segments + self.left.segments + self.right.segments
+
+
+def half_window(step_s: float, window_s: float) -> int:
+    """Samples on each side of the rate window (at least one)."""
+    return max(1, int(round(0.5 * window_s / step_s)))
+
+
+def wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles (rad) wrapped into [-pi, pi)."""
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def rates(t_s: np.ndarray, track: Track, half: int) -> tuple[np.ndarray, np.ndarray]:
+    """Speed (mm/s) and signed heading rate (deg/s) over a centred window, (runs, samples,
+    robots); NaN within ``half`` samples of the ends or next to an unknown pose."""
+    shape = track.x_mm.shape
+    speed, turn = np.full(shape, np.nan), np.full(shape, np.nan)
+    if shape[1] <= 2 * half:
+        return speed, turn
+    span = (t_s[2 * half :] - t_s[: -2 * half])[None, :, None]
+    dx = track.x_mm[:, 2 * half :] - track.x_mm[:, : -2 * half]
+    dy = track.y_mm[:, 2 * half :] - track.y_mm[:, : -2 * half]
+    dth = wrap(track.theta_rad[:, 2 * half :] - track.theta_rad[:, : -2 * half])
+    speed[:, half:-half] = np.hypot(dx, dy) / span
+    turn[:, half:-half] = np.degrees(dth) / span
+    return speed, turn
+
+
+def labels(speed: np.ndarray, turn: np.ndarray, settings: MatchSettings) -> np.ndarray:
+    """STRAIGHT, LEFT, RIGHT or OTHER per sample (int8); OTHER where the rates are unknown."""
+    out = np.full(speed.shape, OTHER, dtype=np.int8)
+    rate = np.abs(turn)
+    out[(speed >= settings.straight_min_mm_s) & (rate <= settings.straight_max_deg_s)] = STRAIGHT
+    out[turn >= settings.pivot_min_deg_s] = LEFT
+    out[turn <= -settings.pivot_min_deg_s] = RIGHT
+    return out
+
+
+def segments(t_s: np.ndarray, track: Track, settings: MatchSettings, step_s: float) -> Segments:
+    """Every measured straight and pivot segment of every run and robot."""
+    half = half_window(step_s, settings.rate_window_s)
+    speed, turn = rates(t_s, track, half)
+    runs, samples, robots = speed.shape
+    flat = np.moveaxis(labels(speed, turn, settings), 1, -1).reshape(-1)  # run, robot, sample
+    starts_flag = np.ones(flat.size, dtype=bool)
+    starts_flag[1:] = flat[1:] != flat[:-1]
+    starts_flag[::samples] = True
+    starts = np.flatnonzero(starts_flag)
+    ends = np.append(starts[1:], flat.size) - 1
+    label = flat[starts]
+    column, first = np.divmod(starts, samples)
+    last = ends - column * samples
+    first, last = first + half, last - half
+    duration = t_s[np.clip(last, 0, samples - 1)] - t_s[np.clip(first, 0, samples - 1)]
+    keep = (label != OTHER) & (last > first) & (duration >= settings.min_segment_s - 1e-9)
+    column, label, first, last, duration = (
+        column[keep],
+        label[keep],
+        first[keep],
+        last[keep],
+        duration[keep],
+    )
+    run, robot = np.divmod(column, robots)
+    dx = track.x_mm[run, last, robot] - track.x_mm[run, first, robot]
+    dy = track.y_mm[run, last, robot] - track.y_mm[run, first, robot]
+    heading = cumulative_heading(track.theta_rad)
+    dth = heading[run, last, robot] - heading[run, first, robot]
+    rate = np.where(label == STRAIGHT, np.hypot(dx, dy), np.abs(np.degrees(dth))) / duration
+    return Segments(robot=robot, run=run, label=label, duration_s=duration, rate=rate)
+
+
+def cumulative_heading(theta_rad: np.ndarray) -> np.ndarray:
+    """Heading unwrapped along time (rad), steps across unknown poses counted as zero."""
+    steps = np.nan_to_num(wrap(np.diff(theta_rad, axis=1)))
+    return np.concatenate([np.zeros_like(theta_rad[:, :1]), np.cumsum(steps, axis=1)], axis=1)
+
+
+def robot_rates(found: Segments, robots: int, kind: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per robot: the median rate of one kind of segment and how many were measured."""
+    mask = found.label == kind
+    rate = group_medians(found.robot[mask], found.rate[mask], robots)
+    return rate, np.bincount(found.robot[mask], minlength=robots)
+
+
+def farthest_from_start(track: Track) -> np.ndarray:
+    """Each run's and robot's largest distance (mm) from its first known position, (runs,
+    robots); 0 for a robot never known."""
+    known = track.known
+    first = np.argmax(known, axis=1)[:, None, :]
+    x0 = np.take_along_axis(track.x_mm, first, axis=1)
+    y0 = np.take_along_axis(track.y_mm, first, axis=1)
+    away = np.hypot(track.x_mm - x0, track.y_mm - y0)
+    return np.where(known, away, 0.0).max(axis=1)
+
+
+def segments_per_run(found: Segments, runs: int, robots: int) -> np.ndarray:
+    """Measured segments of each run and robot, (runs, robots)."""
+    return np.bincount(found.run * robots + found.robot, minlength=runs * robots).reshape(
+        runs, robots
+    )
+
+
+def compare_motion(
+    aligned: Aligned,
+    assumed_speed: np.ndarray,
+    assumed_pivots: np.ndarray,
+    settings: MatchSettings,
+) -> RobotMotion:
+    """The real robots' measured straight speeds (against ``assumed_speed``, mm/s) and left and
+    right pivot rates (against ``assumed_pivots`` (robots, 2), deg/s), and the first
+    ``settings.motion_sim_runs`` simulated runs measured the same way."""
+    robots = len(aligned.uid)
+    step = aligned.step_s
+    real = segments(aligned.t_s, aligned.real, settings, step)
+    measured = aligned.sim.first_runs(settings.motion_sim_runs)
+    sim = segments(aligned.t_s, measured, settings, step)
+    assumed = {STRAIGHT: assumed_speed, LEFT: assumed_pivots[:, 0], RIGHT: assumed_pivots[:, 1]}
+    out = {}
+    for kind in KINDS:
+        rate, count = robot_rates(real, robots, kind)
+        out[kind] = Measured(
+            rate=rate,
+            segments=count,
+            assumed=assumed[kind],
+            error=(rate - assumed[kind]) / assumed[kind],
+            sim_rate=robot_rates(sim, robots, kind)[0],
+        )
+    per_run = segments_per_run(sim, measured.x_mm.shape[0], robots)
+    return RobotMotion(
+        uid=aligned.uid,
+        straight=out[STRAIGHT],
+        left=out[LEFT],
+        right=out[RIGHT],
+        sim_segments=np.median(per_run, axis=0),
+        moved_mm=farthest_from_start(aligned.real)[0],
+        sim_moved_mm=np.median(farthest_from_start(measured), axis=0),
+    )

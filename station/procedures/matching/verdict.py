@@ -1,0 +1,195 @@
+"""One headline for a matched trial, "agree" or "disagree", and the numbers that decide it.
+
+The real run disagrees with the simulation when any check fails; each check compares one
+number with a named threshold, and every check is reported whether it fails or not. The
+thresholds keep the false alarms of a run that is itself a simulated one rare (about one
+run in seven with 50 simulated runs and 30 robots, most of it the two rank tests at 5%).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from station.procedures.matching.envelope import EnvelopeResult
+from station.procedures.matching.motion import RobotMotion
+from station.procedures.matching.swarm import SwarmResult
+
+AGREE, DISAGREE = "agree", "disagree"
+
+WASSERSTEIN_ALPHA = 0.05
+"""The final positions disagree when the Wasserstein rank test's p-value is below this."""
+
+SWARM_SHARE_MIN = 0.6
+"""The swarm disagrees when its robots spend less than this share of the time inside their
+90% envelopes (a simulated run's robots spend about 0.9 there)."""
+
+ROBOT_SHARE_MIN = 0.1
+"""A robot disagrees when it spends less than this share of the time inside its envelope
+and less than every simulated copy of it does (single simulated robots go as low as about
+0.15 when their ensemble splits between two ways around an obstacle)."""
+
+SUCCESS_PERCENTILES = (2.5, 97.5)
+"""The successes disagree when the real time to half success lies outside this range of the
+ensemble's distribution (mid-rank percentiles; two-sided 5%, as the rank test)."""
+
+MOTION_TOLERANCE = 0.25
+"""A robot's motion disagrees when its measured straight speed or left or right pivot rate
+differs from what the simulator assumed by more than this share (from at least
+MOTION_MIN_SEGMENTS segments), or when it never drove or pivoted while its simulated copies
+did."""
+
+NAMED_AT_MOST = 5
+"""A check's text names at most this many robots (match.json has them all)."""
+
+MOTION_MIN_SEGMENTS = 2
+"""Segments needed before a measured rate counts, and that the simulated copies must show
+(median per run) for a robot that never moved to count as stuck."""
+
+STUCK_SHARE = 0.25
+"""A robot with no measured segment counts as stuck only when it also got less than this
+share as far from its start as its copies did (one that reached the minimum early and
+stopped there got far enough; segments shorter than ``min_segment_s`` are not measured)."""
+
+
+@dataclass(frozen=True)
+class Check:
+    """One number against its threshold; ``fails`` says whether it calls for "disagree"."""
+
+    name: str
+    value: float
+    threshold: str
+    fails: bool
+    text: str
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The headline and every check behind it."""
+
+    headline: str
+    checks: tuple[Check, ...]
+
+    @property
+    def failing(self) -> tuple[Check, ...]:
+        """The checks that call for "disagree"."""
+        return tuple(c for c in self.checks if c.fails)
+
+
+def envelope_outliers(envelope: EnvelopeResult) -> np.ndarray:
+    """The uids inside their envelope less than ROBOT_SHARE_MIN and less than every copy."""
+    robots = envelope.robots
+    lowest_member = np.nanmin(envelope.member_shares, axis=0)
+    out = (robots.share_inside < ROBOT_SHARE_MIN) & (robots.share_inside < lowest_member)
+    return robots.uid[out]
+
+
+def motion_outliers(motion: RobotMotion) -> np.ndarray:
+    """The uids whose measured motion is not what the simulator assumed (MOTION_TOLERANCE)."""
+    off = np.zeros(len(motion.uid), dtype=bool)
+    for measured in (motion.straight, motion.left, motion.right):
+        off |= (measured.segments >= MOTION_MIN_SEGMENTS) & (
+            np.abs(measured.error) > MOTION_TOLERANCE
+        )
+    stuck = (
+        (motion.segments == 0)
+        & (motion.sim_segments >= MOTION_MIN_SEGMENTS)
+        & (motion.moved_mm < STUCK_SHARE * motion.sim_moved_mm)
+    )
+    return motion.uid[off | stuck]
+
+
+def _more(total: int) -> str:
+    """What a text adds for the robots it leaves unnamed."""
+    return f" and {total - NAMED_AT_MOST} more" if total > NAMED_AT_MOST else ""
+
+
+def _uids(uids: np.ndarray) -> str:
+    """Robots named in a text, the first NAMED_AT_MOST of them."""
+    if not len(uids):
+        return "none"
+    return ", ".join(f"uid {int(u)}" for u in uids[:NAMED_AT_MOST]) + _more(len(uids))
+
+
+def _motion_text(motion: RobotMotion, uids: np.ndarray) -> str:
+    """The named robots' measured rates against the model's (those that never moved, then the
+    largest errors first, at most NAMED_AT_MOST), or that a robot never moved."""
+    if not len(uids):
+        return "none"
+    rows = np.flatnonzero(np.isin(motion.uid, uids))
+    errors = np.column_stack([m.error[rows] for m in (motion.straight, motion.left, motion.right)])
+    worst = np.abs(np.nan_to_num(errors)).max(axis=1)
+    worst[motion.segments[rows] == 0] = np.inf
+    parts = []
+    for k in rows[np.argsort(-worst, kind="stable")][:NAMED_AT_MOST]:  # a few, for the text
+        if motion.segments[k] == 0:
+            parts.append(
+                f"uid {int(motion.uid[k])} never drove or pivoted and got "
+                f"{motion.moved_mm[k]:.0f} mm from its start (its copies "
+                f"{motion.sim_moved_mm[k]:.0f} mm)"
+            )
+            continue
+        rates = [
+            f"{name} {m.rate[k]:.1f} {unit} (model {m.assumed[k]:.1f})"
+            for name, m, unit in (
+                ("drove", motion.straight, "mm/s"),
+                ("pivoted left", motion.left, "deg/s"),
+                ("right", motion.right, "deg/s"),
+            )
+            if m.segments[k]
+        ]
+        parts.append(f"uid {int(motion.uid[k])} " + ", ".join(rates))
+    return "; ".join(parts) + _more(len(rows))
+
+
+def judge(envelope: EnvelopeResult, motion: RobotMotion, swarm: SwarmResult) -> Verdict:
+    """The headline from the final-position, envelope, success and motion checks."""
+    test = swarm.final.test
+    share = envelope.swarm_share_inside
+    strays = envelope_outliers(envelope)
+    movers = motion_outliers(motion)
+    half = swarm.successes.percentile_half
+    low, high = SUCCESS_PERCENTILES
+    checks = (
+        Check(
+            "final_positions",
+            test.p_value,
+            f"p >= {WASSERSTEIN_ALPHA:g}",
+            bool(test.p_value < WASSERSTEIN_ALPHA),
+            f"final positions: Wasserstein p-value {test.p_value:.3f} "
+            f"({test.real_mm:.1f} mm from the simulated runs, which are "
+            f"{np.median(test.baseline_mm):.1f} mm from each other)",
+        ),
+        Check(
+            "swarm_envelope_share",
+            share,
+            f">= {SWARM_SHARE_MIN:g}",
+            bool(share < SWARM_SHARE_MIN),
+            f"the robots spent {100 * share:.0f}% of the time inside their "
+            f"{100 * envelope.coverage:.0f}% envelopes",
+        ),
+        Check(
+            "robot_envelope_outliers",
+            float(len(strays)),
+            f"no robot below {ROBOT_SHARE_MIN:g} of the time inside and below every copy",
+            bool(len(strays) > 0),
+            f"robots almost never inside their envelope: {_uids(strays)}",
+        ),
+        Check(
+            "half_success_percentile",
+            half,
+            f"{low:g}..{high:g}",
+            bool(np.isfinite(half) and not low <= half <= high),
+            f"time to half success at percentile {half:.0f} of the ensemble's",
+        ),
+        Check(
+            "robot_motion",
+            float(len(movers)),
+            f"speeds and pivot rates within {100 * MOTION_TOLERANCE:.0f}% of the model",
+            bool(len(movers) > 0),
+            f"robots moving unlike the model: {_motion_text(motion, movers)}",
+        ),
+    )
+    headline = DISAGREE if any(c.fails for c in checks) else AGREE
+    return Verdict(headline=headline, checks=checks)
