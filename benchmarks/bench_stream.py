@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 from bench_tracker import calibrate, setup, start_state  # this script's folder is on the path
 
-from sim_backend.virtual_lab.camera import CameraFrame, WorldState
+from sim_backend.virtual_lab.camera import CameraFrame, RobotPoses
 from sim_backend.virtual_lab.stream import FramePublisher, MjpegServer
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
@@ -34,13 +34,13 @@ from vision_tracker.sources import MjpegStreamSource
 FRAME_S = 0.1  # lab seconds between frames (the lab's 10 frames/s)
 
 
-def state_at(start: WorldState, k: int) -> WorldState:
+def state_at(start: RobotPoses, k: int) -> RobotPoses:
     """Frame k of robots driving at 10 mm/s while turning at 0.3 rad/s (lab time k * 0.1 s)."""
     t = k * FRAME_S
     theta = start.theta_rad + 0.3 * t
     x = start.x_mm + (10 / 0.3) * (np.sin(theta) - np.sin(start.theta_rad))
     y = start.y_mm - (10 / 0.3) * (np.cos(theta) - np.cos(start.theta_rad))
-    return WorldState(x, y, theta, start.tag_ids)
+    return RobotPoses(x, y, theta, start.tag_ids)
 
 
 def lab(robots: int, degraded: bool, fps: float | None, pipe, stop) -> None:

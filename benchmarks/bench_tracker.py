@@ -30,8 +30,8 @@ from sim_backend.virtual_lab.camera import (
     ArenaScene,
     CameraModel,
     Imaging,
+    RobotPoses,
     VirtualCamera,
-    WorldState,
 )
 from sim_backend.virtual_lab.stream import DEFAULT_QUALITY
 from vision_tracker.arena import ArenaLayout, Intrinsics, calibrate_arena
@@ -61,7 +61,7 @@ def setup(degraded: bool, band: bool) -> tuple[VirtualCamera, ArenaLayout, float
     return VirtualCamera(model, scene=scene, imaging=imaging), layout, 240.0
 
 
-def start_state(n: int, seed: int, half_height_mm: float) -> WorldState:
+def start_state(n: int, seed: int, half_height_mm: float) -> RobotPoses:
     """n robots on a jittered grid over the arena, random headings, tags 0..n-1."""
     rng = np.random.default_rng(seed)
     gx, gy = np.meshgrid(
@@ -69,10 +69,10 @@ def start_state(n: int, seed: int, half_height_mm: float) -> WorldState:
     )
     cells = np.column_stack([gx.ravel(), gy.ravel()])[rng.permutation(100)[:n]]
     pos = cells + rng.uniform(-10, 10, (n, 2))
-    return WorldState(pos[:, 0], pos[:, 1], rng.uniform(-np.pi, np.pi, n), np.arange(n))
+    return RobotPoses(pos[:, 0], pos[:, 1], rng.uniform(-np.pi, np.pi, n), np.arange(n))
 
 
-def trajectory(start: WorldState, frames: int) -> list[tuple[float, WorldState]]:
+def trajectory(start: RobotPoses, frames: int) -> list[tuple[float, RobotPoses]]:
     """Robots driving at 10 mm/s while turning at 0.3 rad/s, sampled at 30 frames/s."""
     states = []
     for k in range(frames):
@@ -80,13 +80,13 @@ def trajectory(start: WorldState, frames: int) -> list[tuple[float, WorldState]]
         theta = start.theta_rad + 0.3 * t
         x = start.x_mm + (10 / 0.3) * (np.sin(theta) - np.sin(start.theta_rad))
         y = start.y_mm - (10 / 0.3) * (np.cos(theta) - np.cos(start.theta_rad))
-        states.append((t, WorldState(x, y, theta, start.tag_ids)))
+        states.append((t, RobotPoses(x, y, theta, start.tag_ids)))
     return states
 
 
 def calibrate(camera: VirtualCamera, layout: ArenaLayout, with_intrinsics: bool):
     """The arena calibration from an empty frame, as `kilostation calibrate arena` makes it."""
-    empty = WorldState(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
+    empty = RobotPoses(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
     corner_ids = np.array(sorted(layout.corner_tags), dtype=np.int64)
     detector = TagDetector(DetectorConfig(max_tag_side_px=600))
     detections = detector.detect(camera.render(empty), expected=corner_ids)
@@ -156,7 +156,7 @@ def run_case(robots: int, degraded: bool, band: bool, frames: int) -> dict:
     }
 
 
-def camera_costs(camera: VirtualCamera, states: list[tuple[float, WorldState]]) -> dict:
+def camera_costs(camera: VirtualCamera, states: list[tuple[float, RobotPoses]]) -> dict:
     """CPU cost of filming: render (fast and reference) and JPEG encode and decode, per frame."""
     quality = [cv2.IMWRITE_JPEG_QUALITY, DEFAULT_QUALITY]
     render_s = encode_s = decode_s = 0.0

@@ -116,7 +116,7 @@ class CameraFrame:
 
 
 @dataclass(frozen=True)
-class WorldState:
+class RobotPoses:
     """Robot poses to draw: arrays of shape (robots,) in mm and radians CCW from +x.
 
     ``tag_size_mm`` (robots,) gives each robot's tag side; None: the scene's ``tag_size_mm``.
@@ -259,7 +259,7 @@ class VirtualCamera:
             fill_quad(canvas, outer, outer_box, 255.0)
             add_texture(canvas, self._marker(tag_id), inner, inner_box)
 
-    def _robot_outlines(self, state: WorldState) -> np.ndarray:
+    def _robot_outlines(self, state: RobotPoses) -> np.ndarray:
         """Arena points (robots, RIM_POINTS + 8, 3) of each robot: disc rim, then tag corners."""
         sc = self.scene
         centres = np.column_stack([state.x_mm, state.y_mm]).astype(np.float64)
@@ -272,7 +272,7 @@ class VirtualCamera:
         )
         return np.concatenate([discs, tags.reshape(len(centres), 8, 3)], axis=1)
 
-    def tag_corners_px(self, state: WorldState, *, ideal: bool = False) -> np.ndarray:
+    def tag_corners_px(self, state: RobotPoses, *, ideal: bool = False) -> np.ndarray:
         """Where each robot's tag (its black square) lands: corners (robots, 4, 2) in px, in
         the tag's own order TL, TR, BR, BL; through the lens, or on the ideal canvas."""
         outlines = self._robot_outlines(state)[:, RIM_POINTS + 4 :]
@@ -307,7 +307,7 @@ class VirtualCamera:
         )
         self._draw_tags(canvas, np.array(list(corners)), self._project_ideal(quads))
 
-    def render_ideal(self, state: WorldState) -> np.ndarray:
+    def render_ideal(self, state: RobotPoses) -> np.ndarray:
         """The scene through a perfect lens on the padded canvas, float32 grey levels."""
         pad = self._pad
         canvas = np.full(
@@ -329,7 +329,7 @@ class VirtualCamera:
         exposed = quantise(self.sensor.expose(empty, self.sensor.frame_box))
         return empty, empty.copy(), exposed
 
-    def render(self, state: WorldState, frame_index: int = 0) -> np.ndarray:
+    def render(self, state: RobotPoses, frame_index: int = 0) -> np.ndarray:
         """One grey-scale frame (H x W uint8) of the world state; noise seeded by (seed, index).
 
         Only the patches around the robots are drawn and exposed; the rest is the empty
@@ -358,7 +358,7 @@ class VirtualCamera:
         self.sensor.add_noise(image, self.seed, frame_index)
         return image
 
-    def render_reference(self, state: WorldState, frame_index: int = 0) -> np.ndarray:
+    def render_reference(self, state: RobotPoses, frame_index: int = 0) -> np.ndarray:
         """The same frame as ``render``, drawn and exposed whole: the slow reference."""
         _check_state(state, len(self._dictionary.bytesList), self.scene.family)
         return self.expose(self.render_ideal(state), frame_index)
@@ -385,24 +385,24 @@ class VirtualCamera:
         return image
 
     def frames(
-        self, states: Iterable[tuple[float, WorldState]], start_index: int = 0
+        self, states: Iterable[tuple[float, RobotPoses]], start_index: int = 0
     ) -> Iterator[CameraFrame]:
         """Render a stream of (t_s, state) pairs as frames, lazily, one per state."""
         for index, (t_s, state) in enumerate(states, start=start_index):
             yield CameraFrame(self.render(state, index), float(t_s), index)
 
 
-def _tag_sides(state: WorldState, scene: ArenaScene):
+def _tag_sides(state: RobotPoses, scene: ArenaScene):
     """Each robot's tag side (mm): the state's own, or the scene's for every robot."""
     if state.tag_size_mm is None:
         return scene.tag_size_mm
     return np.asarray(state.tag_size_mm, np.float64)
 
 
-_EMPTY = WorldState(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
+_EMPTY = RobotPoses(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
 
 
-def _check_state(state: WorldState, tag_count: int, family: str) -> None:
+def _check_state(state: RobotPoses, tag_count: int, family: str) -> None:
     """Every array of a world state has one entry per robot, and every tag id exists."""
     sizes = {len(np.atleast_1d(a)) for a in (state.x_mm, state.y_mm, state.theta_rad)}
     sizes.add(len(state.tag_ids))

@@ -18,14 +18,14 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from sim_backend.virtual_lab.camera import CameraModel, Imaging, VirtualCamera, WorldState
+from sim_backend.virtual_lab.camera import CameraModel, Imaging, RobotPoses, VirtualCamera
 
 FPS = 30.0
 SPEED_MM_S = 10.0
 TURN_RAD_S = 0.3
 
 
-def scripted_states(robots: int, frames: int, seed: int) -> list[tuple[float, WorldState]]:
+def scripted_states(robots: int, frames: int, seed: int) -> list[tuple[float, RobotPoses]]:
     """Robots spread over the arena driving arcs (10 mm/s, 0.3 rad/s), one state per frame."""
     rng = np.random.default_rng(seed)
     gx, gy = np.meshgrid(np.linspace(-440, 440, 10), np.linspace(-320, 320, 10))
@@ -39,11 +39,11 @@ def scripted_states(robots: int, frames: int, seed: int) -> list[tuple[float, Wo
         theta = theta0 + TURN_RAD_S * t
         x = x0 + radius * (np.sin(theta) - np.sin(theta0))
         y = y0 - radius * (np.cos(theta) - np.cos(theta0))
-        states.append((t, WorldState(x, y, theta, np.arange(robots))))
+        states.append((t, RobotPoses(x, y, theta, np.arange(robots))))
     return states
 
 
-def truth_table(states: list[tuple[float, WorldState]]) -> pd.DataFrame:
+def truth_table(states: list[tuple[float, RobotPoses]]) -> pd.DataFrame:
     """The true poses, one row per frame and robot: t_s, uid (tag + 100), x_mm, y_mm, theta_rad."""
     return pd.DataFrame(
         {
@@ -62,7 +62,7 @@ def film(out: Path, robots: int, frames: int, seed: int, noise: float) -> None:
         raise SystemExit(f"--robots must be 1 to 100, not {robots}")
     camera = VirtualCamera(CameraModel(), imaging=Imaging(noise_sigma=noise), seed=seed)
     (out / "frames").mkdir(parents=True, exist_ok=True)
-    empty = WorldState(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
+    empty = RobotPoses(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
     cv2.imwrite(str(out / "empty.png"), camera.render(empty))
     states = scripted_states(robots, frames, seed)
     for k, frame in enumerate(camera.frames(states)):

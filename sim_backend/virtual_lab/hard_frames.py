@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict
 
 from sim_backend.errors import SimError
-from sim_backend.virtual_lab.camera import CameraModel, VirtualCamera, WorldState
+from sim_backend.virtual_lab.camera import CameraModel, RobotPoses, VirtualCamera
 from sim_backend.virtual_lab.camera_sensor import Imaging
 from sim_backend.virtual_lab.drawing import fill_polygons, polygon_edges
 
@@ -82,7 +82,7 @@ class HardFrame:
     ids: np.ndarray
     corners_px: np.ndarray
     robot: np.ndarray
-    state: WorldState
+    state: RobotPoses
     jpeg_quality: int | None
 
     def score(self, ids: np.ndarray, corners_px: np.ndarray) -> FrameScore:
@@ -188,7 +188,7 @@ def _placement(spec: HardCase, camera: VirtualCamera, px_per_mm: float, robots: 
     else:
         sides = np.full(robots, STANDARD_TAG_MM)
     ids = rng.permutation(500)[:robots]
-    return WorldState(pos[:, 0], pos[:, 1], theta, ids, sides)
+    return RobotPoses(pos[:, 0], pos[:, 1], theta, ids, sides)
 
 
 def _boxes(quads: np.ndarray, grow: np.ndarray, shape) -> np.ndarray:

@@ -26,7 +26,7 @@ from sim_backend.programs import ProgramRegistry, load_registry
 from sim_backend.world.config import TICKS_PER_SECOND, MotionConfig, WorldConfig
 from vision_tracker.layout import CORNER_TAG_IDS
 
-from .camera import ArenaScene, CameraFrame, CameraModel, Imaging, VirtualCamera, WorldState
+from .camera import ArenaScene, CameraFrame, CameraModel, Imaging, RobotPoses, VirtualCamera
 from .config import VirtualLabConfig
 from .debug_pty import DebugPty, wire
 from .labfile import LabFile
@@ -156,7 +156,7 @@ class VirtualLab:
             )
             # The first frame draws the empty arena once (the slow part); done here, before
             # anyone has the port, it cannot hold up the OHC's thread during an upload.
-            camera.render(WorldState(*(np.zeros(0),) * 3, np.zeros(0, np.int64)))
+            camera.render(RobotPoses(*(np.zeros(0),) * 3, np.zeros(0, np.int64)))
             self._camera = LiveCamera(
                 camera,
                 np.array(uids),

@@ -19,7 +19,7 @@ import numpy as np
 
 from ohc_protocol.clock import LabClock
 
-from .camera import CameraFrame, VirtualCamera, WorldState
+from .camera import CameraFrame, RobotPoses, VirtualCamera
 from .stream import FramePublisher
 
 Snapshot = Callable[[], tuple[float, np.ndarray, np.ndarray, np.ndarray]]
@@ -57,7 +57,7 @@ class LiveCamera:
         try:
             while clock.wait_until(start + index * period, self._stop.is_set):
                 t_s, x, y, theta = self._snapshot()
-                image = self.camera.render(WorldState(x, y, theta, self.tag_ids), index)
+                image = self.camera.render(RobotPoses(x, y, theta, self.tag_ids), index)
                 self.publisher.publish(CameraFrame(image, t_s, index))
                 self.rendered += 1
                 due = math.floor((clock.now() - start) / period)  # the latest frame due now

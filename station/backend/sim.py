@@ -45,7 +45,7 @@ from ohc_protocol.program import Program
 from sim_backend.errors import SimError
 from sim_backend.programs import ProgramRegistry, load_registry
 from sim_backend.virtual_lab.camera import ArenaScene, CameraModel, Imaging, VirtualCamera
-from sim_backend.virtual_lab.camera import WorldState as CameraScene
+from sim_backend.virtual_lab.camera import RobotPoses as CameraScene
 from sim_backend.virtual_lab.debug_pty import DebugPty, wire
 from sim_backend.virtual_lab.live import LiveWorld
 from sim_backend.virtual_lab.states import SLEEPING

@@ -13,8 +13,8 @@ from sim_backend.virtual_lab.camera import (
     CameraModel,
     CameraRenderError,
     Imaging,
+    RobotPoses,
     VirtualCamera,
-    WorldState,
 )
 from tests.vision_tracker.scenes import calibrated, grid_state
 from vision_tracker.pipeline import TrackingPipeline
@@ -25,7 +25,7 @@ SMALL = CameraModel(width_px=480, height_px=270)
 
 
 def one_robot(theta=0.0, tag=3):
-    return WorldState(np.array([40.0]), np.array([-30.0]), np.array([theta]), np.array([tag]))
+    return RobotPoses(np.array([40.0]), np.array([-30.0]), np.array([theta]), np.array([tag]))
 
 
 def test_frames_are_deterministic_for_a_seed():
@@ -79,7 +79,7 @@ def test_the_frame_stream_carries_times():
 
 
 def test_mismatched_world_arrays_are_an_error():
-    bad = WorldState(np.zeros(2), np.zeros(3), np.zeros(2), np.arange(2))
+    bad = RobotPoses(np.zeros(2), np.zeros(3), np.zeros(2), np.arange(2))
     with pytest.raises(CameraRenderError, match="differ in length"):
         VirtualCamera(SMALL).render(bad)
     with pytest.raises(CameraRenderError, match="tag id 587 does not exist in DICT_APRILTAG_36h11"):
@@ -96,7 +96,7 @@ def crowded_state():
     x = np.concatenate([grid.x_mm, [0.0, 33.0, -560.0, 560.0, -506.0, 300.0]])
     y = np.concatenate([grid.y_mm, [400.0, 400.0, 0.0, -100.0, -394.0, 470.0]])
     theta = np.concatenate([grid.theta_rad, [0.3, 2.0, -1.0, 0.8, 0.5, 1.5]])
-    return WorldState(x, y, theta, np.arange(36))
+    return RobotPoses(x, y, theta, np.arange(36))
 
 
 @pytest.mark.parametrize(
@@ -138,7 +138,7 @@ def test_patches_match_the_reference_anywhere_in_view(x, y, theta):
     """Robots anywhere, clipped by the frame edge or overlapping, render as the reference does."""
     camera = VirtualCamera(CameraModel(width_px=480, height_px=270, **LENS), imaging=FLAWS)
     n = len(x)
-    state = WorldState(np.array(x), np.full(n, y), theta + np.arange(n), np.arange(n))
+    state = RobotPoses(np.array(x), np.full(n, y), theta + np.arange(n), np.arange(n))
     diff = np.abs(camera.render(state, 1).astype(np.int16) - camera.render_reference(state, 1))
     assert diff.max() <= 2
 

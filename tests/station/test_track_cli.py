@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sim_backend.virtual_lab.camera import Imaging, VirtualCamera, WorldState
+from sim_backend.virtual_lab.camera import Imaging, RobotPoses, VirtualCamera
 from station.apps.cli import main
 from station.procedures.recording import read_entities, recording_ids
 from tests.vision_tracker.scenes import empty_state, grid_state
@@ -29,7 +29,7 @@ def lab(tmp_path_factory):
     for k in range(8):
         x = np.r_[start.x_mm + 3.0 * k, 0.0]
         y = np.r_[start.y_mm, 0.0]
-        state = WorldState(x, y, np.r_[start.theta_rad, 0.0], np.r_[start.tag_ids, 321])
+        state = RobotPoses(x, y, np.r_[start.theta_rad, 0.0], np.r_[start.tag_ids, 321])
         cv2.imwrite(str(frames / f"{k:03d}.png"), camera.render(state, k))
     cv2.imwrite(str(root / "empty.png"), camera.render(empty_state()))
     roster = root / "roster.toml"

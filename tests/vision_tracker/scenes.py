@@ -8,8 +8,8 @@ from sim_backend.virtual_lab.camera import (
     ArenaScene,
     CameraModel,
     Imaging,
+    RobotPoses,
     VirtualCamera,
-    WorldState,
 )
 from vision_tracker.arena import calibrate_arena
 from vision_tracker.tag_detector import DetectorConfig, TagDetector
@@ -18,7 +18,7 @@ TAG_HEIGHT_MM = ArenaScene().tag_height_mm
 DEGRADED = Imaging(blur_sigma_px=1.0, noise_sigma=5.0, vignetting=0.3, light_gradient=0.2)
 
 
-def grid_state(n: int, seed: int = 0, spread=(440.0, 320.0)) -> WorldState:
+def grid_state(n: int, seed: int = 0, spread=(440.0, 320.0)) -> RobotPoses:
     """n robots on a jittered 10 x 10 grid clear of the corner tags, random headings, tags 0..n-1."""
     rng = np.random.default_rng(seed)
     gx, gy = np.meshgrid(
@@ -26,12 +26,12 @@ def grid_state(n: int, seed: int = 0, spread=(440.0, 320.0)) -> WorldState:
     )
     cells = np.column_stack([gx.ravel(), gy.ravel()])[rng.permutation(100)[:n]]
     pos = cells + rng.uniform(-15, 15, (n, 2))
-    return WorldState(pos[:, 0], pos[:, 1], rng.uniform(-np.pi, np.pi, n), np.arange(n))
+    return RobotPoses(pos[:, 0], pos[:, 1], rng.uniform(-np.pi, np.pi, n), np.arange(n))
 
 
-def empty_state() -> WorldState:
+def empty_state() -> RobotPoses:
     """No robots: only the arena and its corner tags."""
-    return WorldState(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
+    return RobotPoses(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
 
 
 def calibrated(camera: VirtualCamera, use_intrinsics: bool = False):
@@ -56,7 +56,7 @@ def calibrated(camera: VirtualCamera, use_intrinsics: bool = False):
     )
 
 
-def pose_errors(poses, state: WorldState, uid_of_tag=lambda t: t):
+def pose_errors(poses, state: RobotPoses, uid_of_tag=lambda t: t):
     """Position (mm) and heading (rad) errors of the seen robots of a pose batch vs the truth."""
     seen = poses.state == 1
     tag = np.asarray([uid_of_tag(u) for u in poses.uid[seen]], dtype=np.int64)

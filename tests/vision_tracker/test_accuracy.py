@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim_backend.virtual_lab.camera import CameraModel, Imaging, VirtualCamera, WorldState
+from sim_backend.virtual_lab.camera import CameraModel, Imaging, RobotPoses, VirtualCamera
 from tests.vision_tracker.scenes import DEGRADED, calibrated, grid_state, pose_errors, rms
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
@@ -24,7 +24,7 @@ CASES = {
 }
 
 
-def track_one(camera: VirtualCamera, state: WorldState, use_intrinsics: bool = False):
+def track_one(camera: VirtualCamera, state: RobotPoses, use_intrinsics: bool = False):
     pipeline = TrackingPipeline(
         calibrated(camera, use_intrinsics), Roster.from_tags(list(state.tag_ids))
     )
@@ -59,7 +59,7 @@ def test_touching_robots_and_robots_at_the_arena_edge():
     x = np.array([0.0, 33.0, 66.0, -540.0, 540.0, 100.0, -100.0])
     y = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -427.0, 427.0])
     theta = np.array([0.3, -2.0, 1.2, 0.0, np.pi / 2, -np.pi / 2, 3.0])
-    state = WorldState(x, y, theta, np.arange(len(x)))
+    state = RobotPoses(x, y, theta, np.arange(len(x)))
     error_mm, error_rad = pose_errors(track_one(camera, state).poses, state)
     assert len(error_mm) == len(x)
     assert error_mm.max() < 1.0
@@ -82,7 +82,7 @@ def clean_pipeline_parts():
 def test_any_single_pose_is_recovered(clean_pipeline_parts, x, y, theta, tag):
     """Anywhere clear of the corner tags, at any heading, with any robot tag id."""
     camera, calibration = clean_pipeline_parts
-    state = WorldState(np.array([x]), np.array([y]), np.array([theta]), np.array([tag]))
+    state = RobotPoses(np.array([x]), np.array([y]), np.array([theta]), np.array([tag]))
     pipeline = TrackingPipeline(calibration, Roster.from_tags([tag]))
     error_mm, error_rad = pose_errors(
         pipeline.process_image(camera.render(state), 0.0).poses, state

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim_backend.virtual_lab.camera import CameraModel, VirtualCamera, WorldState
+from sim_backend.virtual_lab.camera import CameraModel, RobotPoses, VirtualCamera
 from tests.vision_tracker.scenes import TAG_HEIGHT_MM, calibrated, empty_state
 from vision_tracker.arena import (
     ArenaCalibration,
@@ -81,7 +81,7 @@ def test_bad_files_name_the_file_and_the_key(tmp_path, calibration):
 
 
 def test_a_corner_tag_hidden_by_a_robot_is_named(camera):
-    on_tag = WorldState(np.array([-506.5]), np.array([-394.5]), np.zeros(1), np.array([1]))
+    on_tag = RobotPoses(np.array([-506.5]), np.array([-394.5]), np.zeros(1), np.array([1]))
     found = TagDetector().detect(camera.render(on_tag))
     assert 583 not in found.ids.tolist()
     with pytest.raises(

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from sim_backend.virtual_lab.camera import VirtualCamera, WorldState
+from sim_backend.virtual_lab.camera import RobotPoses, VirtualCamera
 from tests.vision_tracker.scenes import TAG_HEIGHT_MM, grid_state
 from vision_tracker.tag_detector import DetectorConfig, TagDetector, normalise
 
@@ -80,7 +80,7 @@ def test_a_tag_cut_by_the_frame_edge_is_not_mistaken(scene):
     )
     # robot 0 sits so the frame edge cuts through its tag; robot 1 is whole, nearby
     y_cut = visible_half_mm * (1500 - TAG_HEIGHT_MM) / 1500 - 2
-    state = WorldState(
+    state = RobotPoses(
         np.array([100.0, 100.0]), np.array([y_cut, y_cut - 60]), np.zeros(2), np.array([0, 1])
     )
     found = TagDetector().detect(camera.render(state))

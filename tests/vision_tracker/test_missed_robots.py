@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sim_backend.virtual_lab.camera import VirtualCamera, WorldState
+from sim_backend.virtual_lab.camera import RobotPoses, VirtualCamera
 from tests.vision_tracker.scenes import calibrated, grid_state
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
@@ -19,9 +19,9 @@ def scene():
     return camera, calibrated(camera), grid_state(8, seed=9)
 
 
-def without(state: WorldState, robot: int) -> WorldState:
+def without(state: RobotPoses, robot: int) -> RobotPoses:
     keep = np.arange(len(state.tag_ids)) != robot
-    return WorldState(
+    return RobotPoses(
         state.x_mm[keep], state.y_mm[keep], state.theta_rad[keep], state.tag_ids[keep]
     )
 

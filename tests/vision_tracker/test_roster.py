@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sim_backend.virtual_lab.camera import VirtualCamera, WorldState
+from sim_backend.virtual_lab.camera import RobotPoses, VirtualCamera
 from tests.vision_tracker.scenes import calibrated, pose_errors
 from vision_tracker.errors import RosterError
 from vision_tracker.pipeline import TrackingPipeline
@@ -73,7 +73,7 @@ def test_heading_offset_turns_the_tag_heading_into_the_robot_heading(camera, cal
     offsets = np.array([90.0, -30.0])
     # each tag was stuck on turned by -offset, so tag heading = robot heading - offset
     tag_heading = heading - np.deg2rad(offsets)
-    state = WorldState(
+    state = RobotPoses(
         np.array([-100.0, 150.0]), np.array([50.0, -80.0]), tag_heading, np.array([3, 8])
     )
     roster = Roster.from_tags([3, 8])
@@ -84,13 +84,13 @@ def test_heading_offset_turns_the_tag_heading_into_the_robot_heading(camera, cal
         ]
     )
     result = TrackingPipeline(calibration, roster).process_image(camera.render(state), 0.0)
-    truth = WorldState(state.x_mm, state.y_mm, heading, state.tag_ids)
+    truth = RobotPoses(state.x_mm, state.y_mm, heading, state.tag_ids)
     _, error = pose_errors(result.poses, truth)
     assert np.degrees(np.abs(error)).max() < 2
 
 
 def test_an_unknown_tag_is_reported_once_and_ignored(camera, calibration):
-    state = WorldState(
+    state = RobotPoses(
         np.array([0.0, 200.0]), np.array([0.0, 100.0]), np.zeros(2), np.array([1, 77])
     )
     pipeline = TrackingPipeline(calibration, Roster.from_tags([1]))
@@ -102,7 +102,7 @@ def test_an_unknown_tag_is_reported_once_and_ignored(camera, calibration):
 
 
 def test_two_tags_with_one_id_are_flagged_once(camera, calibration):
-    state = WorldState(np.array([0.0, 300.0]), np.array([0.0, 0.0]), np.zeros(2), np.array([5, 5]))
+    state = RobotPoses(np.array([0.0, 300.0]), np.array([0.0, 0.0]), np.zeros(2), np.array([5, 5]))
     pipeline = TrackingPipeline(calibration, Roster.from_tags([5]))
     results = [pipeline.process_image(camera.render(state, k), k / 10) for k in range(3)]
     flagged = [e for r in results for e in r.events if e.kind == "duplicate_tag"]

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim_backend.virtual_lab.camera import VirtualCamera, WorldState
+from sim_backend.virtual_lab.camera import RobotPoses, VirtualCamera
 from tests.vision_tracker.scenes import calibrated, grid_state
 from vision_tracker.pipeline import TrackingPipeline, TrajectoryTable
 from vision_tracker.roster import Roster
@@ -94,7 +94,7 @@ def test_rendered_sequence_with_dropped_frames_keeps_every_identity():
         x = start.x_mm + 10 * t * np.cos(start.theta_rad)
         y = start.y_mm + 10 * t * np.sin(start.theta_rad)
         show = np.setdiff1d(np.arange(6), hidden.get(k, []))
-        state = WorldState(x[show], y[show], start.theta_rad[show], start.tag_ids[show])
+        state = RobotPoses(x[show], y[show], start.theta_rad[show], start.tag_ids[show])
         result = pipeline.process_image(camera.render(state, k), t)
         table.add(result.poses)
         assert sorted(result.poses.uid.tolist()) == list(range(200, 206))
@@ -147,7 +147,7 @@ def test_repeated_jumps_of_one_robot_are_reported_once_and_counted():
     start = grid_state(2, seed=5)
     pipeline = TrackingPipeline(calibrated(camera), Roster.from_tags([0, 1]))
     pipeline.process_image(camera.render(start, 0), 0.0)
-    far = WorldState(
+    far = RobotPoses(
         start.x_mm + np.array([150.0, 0.0]), start.y_mm, start.theta_rad, start.tag_ids
     )
     events = []

@@ -12,7 +12,8 @@ from pydantic import ValidationError
 from calibration.errors import Interrupted, MeasurementError
 from calibration.profiles import load_profiles, profiles_table
 from sim_backend.programs import load_registry
-from station.procedures.calibration.motors import RECORD, MotorOptions, calibrate_motors
+from station.procedures.calibration.motor_plan import RECORD
+from station.procedures.calibration.motors import MotorOptions, calibrate_motors
 from station.procedures.calibration.session import Session
 from tests.calibration.rigs import counting_cancel, reach_of, robot_backend, true_figures
 
