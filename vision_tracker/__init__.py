@@ -7,7 +7,7 @@ A leaf package (it imports nothing else of the station). Modules:
   H x W or H x W x 3) and ``t_s`` attributes, or ``(image, t_s)`` pairs;
 - ``sources``: camera devices, stream URLs, video files, image folders, iterators;
 - ``detections``: the one detection type (ids, corners px) and how two sets combine;
-- ``detection``: ``TagDetector``: cv2.aruco, AprilTag 3 or both (``auto``), whole frame or
+- ``tag_detector``: ``TagDetector``: cv2.aruco, AprilTag 3 or both (``auto``), whole frame or
   regions; ``aruco`` and ``apriltag3`` hold the two detectors, ``corners`` the edge-fitted
   sub-pixel corners;
 - ``layout``: the thesis arena's size and corner-tag defaults (ids, size, inset), one home;

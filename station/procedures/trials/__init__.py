@@ -1,1 +1,2 @@
-"""Trials: specs, the runner, outputs (trajectory, recording, summary)."""
+"""Trials: specs, running one on any backend, its outputs (trajectory, recording, summary),
+the simulated ensemble and the matched trial."""
