@@ -29,13 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from calibration.motors import MotorOptions, calibrate_motors
-from calibration.roster import read_roster
-from calibration.session import Session
 from sim_backend.programs import load_registry
 from sim_backend.virtual_lab.true_motion import reach_of, true_figures
 from sim_backend.world.config import WorldConfig
-from station.sim_backend import SimBackend
+from station.backend.sim import SimBackend
+from station.procedures.calibration.motors import MotorOptions, calibrate_motors
+from station.procedures.calibration.roster import read_roster
+from station.procedures.calibration.session import Session
 from vision_tracker.roster import Roster
 
 SPACING_MM = 170.0  # 30 robots on a 6 x 5 grid well inside the 1113 x 889 mm arena

@@ -10,10 +10,10 @@ import pytest
 
 from calibration.errors import CalibrationError
 from calibration.profiles import load_profile
-from calibration.session import LabFolder
 from sim_backend.executors.parts import SETTINGS_FILE, PartsError, PartStore
 from sim_backend.programs.builds import MANIFEST, FirmwareBuildError, read_manifest
-from station.trials.ensemble import STATE_NAMES_KEY, EnsembleError, read_state_names
+from station.procedures.calibration.session import LabFolder
+from station.procedures.trials.ensemble import STATE_NAMES_KEY, EnsembleError, read_state_names
 from tests.station.cli_walk import run_cli
 
 DEEP_TOML = "x = " + "[" * 3000 + "]" * 3000 + "\n"

@@ -18,12 +18,12 @@ import pandas as pd
 import pytest
 
 from sim_backend.world.config import WorldConfig
-from station.cli import main
-from station.recording import read_entities
-from station.sim_backend import SimBackend
-from station.trials.runner import TrialError, run_trial
-from station.trials.spec import load_trial_spec
-from station.trials.trajectory import SEGMENTS_DIR, read_trajectory
+from station.apps.cli import main
+from station.backend.sim import SimBackend
+from station.procedures.recording import read_entities
+from station.procedures.trials.runner import TrialError, run_trial
+from station.procedures.trials.spec import load_trial_spec
+from station.procedures.trials.trajectory import SEGMENTS_DIR, read_trajectory
 
 KILOSTATION = Path(sys.executable).with_name("kilostation")
 
@@ -220,7 +220,7 @@ def test_a_segment_torn_by_a_power_cut_is_skipped_by_the_readers(tmp_path):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from station.trials.trajectory import SEGMENTS_DIR, join_segments, read_trajectory
+    from station.procedures.trials.trajectory import SEGMENTS_DIR, join_segments, read_trajectory
 
     segments = tmp_path / SEGMENTS_DIR
     segments.mkdir()

@@ -1,1 +1,0 @@
-"""Trials: specs, the runner, outputs (trajectory, recording, summary)."""
