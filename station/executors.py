@@ -78,3 +78,16 @@ def study_parts(out, config, tables: tuple[str, ...]):
     return PartStore.open(
         out / PARTS_FOLDER, config.model_dump(mode="json"), tables, what=f"--out {out}"
     )
+
+
+def writing_outputs(out):
+    """A context for writing a study's outputs under ``out``: a full disk there is one line
+    (exit 2) that names the folder and says the finished chunks are kept."""
+    from sim_backend.executors.parts import disk_full_is_one_line
+
+    return disk_full_is_one_line(
+        out,
+        f"--out {out}",
+        "the finished chunks are kept: free some space and run the same command again to "
+        "write the outputs",
+    )

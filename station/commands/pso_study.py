@@ -8,7 +8,12 @@ import time
 from pathlib import Path
 
 from station.errors import StationError
-from station.executors import add_executor_options, make_executor, study_parts
+from station.executors import (
+    add_executor_options,
+    make_executor,
+    study_parts,
+    writing_outputs,
+)
 from station.interrupts import EXIT_INTERRUPTED, StopRequest
 from station.options import NumberList, integer, non_negative_float, positive_int, seed
 
@@ -175,7 +180,8 @@ def run_study_to(config, out_dir: Path, executor=None) -> int:
     if runs is None:
         print("pso-study: interrupted before any run finished; nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED
-    outputs = write_study(config, runs, out_dir)
+    with writing_outputs(out_dir):
+        outputs = write_study(config, runs, out_dir)
     done = len(runs)
     interrupted = done < total
     state = "interrupted: kept" if interrupted else "finished"

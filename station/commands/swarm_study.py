@@ -265,7 +265,7 @@ def run(args: argparse.Namespace) -> int:
         run_study,
         total_robot_ticks,
     )
-    from station.executors import make_executor, study_parts
+    from station.executors import make_executor, study_parts, writing_outputs
     from station.interrupts import EXIT_INTERRUPTED, StopRequest
     from station.outputs import prepare_output_dir
 
@@ -295,7 +295,8 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
-    written = write_outputs(result, config, out)
+    with writing_outputs(out):
+        written = write_outputs(result, config, out)
     print(f"swarm-study: wrote {len(written)} files under {out}")
     if not result.complete:
         print(
@@ -318,6 +319,7 @@ def run_sensitivity_table(config, out, executor) -> int:
         total_sensitivity_ticks,
         write_sensitivity,
     )
+    from station.executors import writing_outputs
     from station.interrupts import EXIT_INTERRUPTED, StopRequest
 
     head_start = finished_sensitivity_ticks(config, out)  # refuses other settings up front
@@ -333,6 +335,7 @@ def run_sensitivity_table(config, out, executor) -> int:
             file=sys.stderr,
             disable=None,
         ) as bar,
+        writing_outputs(out),
     ):
         result = run_sensitivity(
             config,
@@ -348,7 +351,8 @@ def run_sensitivity_table(config, out, executor) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
-    written = write_sensitivity(result, config, out)
+    with writing_outputs(out):
+        written = write_sensitivity(result, config, out)
     print(f"swarm-study: wrote {len(written)} files under {out} (sensitivity.md, sensitivity.csv)")
     if not result.complete:
         print(

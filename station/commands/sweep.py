@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from sim_backend.sweep.outputs import write_sweep
     from sim_backend.sweep.runner import finished_sweep_ticks, run_sweep, sweep_robot_ticks
     from sim_backend.sweep.spec import load_sweep
-    from station.executors import make_executor
+    from station.executors import make_executor, writing_outputs
     from station.interrupts import EXIT_INTERRUPTED, StopRequest
     from station.outputs import prepare_output_dir
 
@@ -58,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
         ) as bar,
     ):
         result = run_sweep(sweep, out, executor, bar.update, stop)
-    written = write_sweep(result, sweep, out, args.spec.name)
+    with writing_outputs(out):
+        written = write_sweep(result, sweep, out, args.spec.name)
     print(f"sweep: {result.points_complete} of {result.points_total} points finished; wrote")
     for path in written:
         print(f"  {path}")
