@@ -10,6 +10,7 @@ the cluster at ``--ray-address``. Every executor gives the same rows.
 from __future__ import annotations
 
 import argparse
+import sys
 
 from station.errors import StationError
 from station.options import positive_int
@@ -91,3 +92,19 @@ def writing_outputs(out):
         "the finished chunks are kept: free some space and run the same command again to "
         "write the outputs",
     )
+
+
+def stopped_at_once(command: str, out, kept: int, total: int, remove_outputs) -> int:
+    """After a second Ctrl-C: ``remove_outputs(out)`` (an earlier run's summary would describe
+    fewer runs than the parts now hold), say what the parts keep and how to finish; exit 130."""
+    from sim_backend.executors.parts import PARTS_FOLDER
+    from station.interrupts import EXIT_INTERRUPTED
+
+    remove_outputs(out)
+    print(
+        f"kilostation {command}: stopped at once: {kept} of {total} runs kept in "
+        f"{out / PARTS_FOLDER}, no summary written; the same command again computes the rest "
+        "and writes it",
+        file=sys.stderr,
+    )
+    return EXIT_INTERRUPTED

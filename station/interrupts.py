@@ -4,7 +4,8 @@ The first Ctrl-C only sets a flag that the long work checks between pieces of wo
 packets of an upload, chunks of a study, frames of tracking), so what finished is kept and
 the OHC is left quiet; the command then says it was interrupted and exits 130. A second
 Ctrl-C raises KeyboardInterrupt where the program is: context managers still run on the way
-out (the OHC link sends STOP), and the CLI prints one line and exits 130. Compiled kernels
+out (the OHC link sends STOP), and the CLI prints one line and exits 130 (a study command
+says instead what its parts keep). Compiled kernels
 cannot be interrupted mid-call anyway (a KeyboardInterrupt raised inside one comes back as a
 SystemError); a handler runs when the kernel returns.
 """

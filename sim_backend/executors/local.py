@@ -3,7 +3,9 @@
 In this process (``workers=1``) a task runs with the caller's own stop request, so a first
 Ctrl-C ends it at its next check. With ``workers > 1`` each task runs in a worker process that
 ignores Ctrl-C; reports come back on a queue, and a stop request cancels the tasks not started
-and tells the running ones (through an event) to end at their next check. Each worker process
+and tells the running ones (through an event) to end at their next check. An error, a closed
+iteration or a KeyboardInterrupt (a second Ctrl-C, even while waiting for that check) ends the
+worker processes at once. Each worker process
 gets an equal share of the cores for its compiled loops. Worker processes start fresh
 (``spawn``: no compiled-loop threads are forked), so a script that uses them needs the usual
 ``if __name__ == "__main__":`` guard.
@@ -62,6 +64,7 @@ class LocalExecutor(Executor):
         reports = context.Queue()
         stopping = context.Event()
         threads = max(1, _cores() // self.workers)
+        others = set(multiprocessing.active_children())
         pool = ProcessPoolExecutor(
             max_workers=min(self.workers, len(items)),
             mp_context=context,
@@ -71,6 +74,8 @@ class LocalExecutor(Executor):
         futures: dict[Future, int] = {
             pool.submit(_run_in_worker, fn, index, item): index for index, item in enumerate(items)
         }
+        workers = set(multiprocessing.active_children()) - others
+        ended = False  # the loop ended by itself (all done, or a stop request)
         try:
             while futures:
                 done, _ = wait(futures, timeout=POLL_S, return_when=FIRST_COMPLETED)
@@ -82,10 +87,32 @@ class LocalExecutor(Executor):
                         yield index, result
                 if stop():
                     break
+            ended = True
         finally:
             stopping.set()
-            pool.shutdown(wait=True, cancel_futures=True)
+            _release(pool, workers, graceful=ended)
             _drain(reports, tally)
+
+
+def _release(pool: ProcessPoolExecutor, workers: set, graceful: bool) -> None:
+    """Shut the pool down: gracefully (the running tasks end at their next check), or at once
+    (the workers ended) after an error, a closed iteration or a KeyboardInterrupt, which is
+    also what a KeyboardInterrupt during a graceful wait (a second Ctrl-C) comes to."""
+    try:
+        if graceful:
+            pool.shutdown(wait=True, cancel_futures=True)
+            return
+    except BaseException:
+        _end(pool, workers)
+        raise
+    _end(pool, workers)
+
+
+def _end(pool: ProcessPoolExecutor, workers: set) -> None:
+    """End the worker processes at once (they compute only: what they held was not finished)."""
+    for worker in workers:
+        worker.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _in_process(

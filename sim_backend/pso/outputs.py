@@ -44,6 +44,14 @@ def write_study(config: StudyConfig, runs: pd.DataFrame, out_dir: Path) -> Study
     return StudyOutputs(runs=runs_path, summary_csv=csv_path, summary_md=md_path, figures=figures)
 
 
+def remove_study(out_dir: Path) -> None:
+    """Delete the results a run wrote under ``out_dir`` (runs, summaries, charts), for a study
+    stopped at once: none then describes fewer runs than its parts hold (config.json stays)."""
+    for name in ("runs.parquet", "summary.csv", "summary.md"):
+        (out_dir / name).unlink(missing_ok=True)
+    remove_stale_figures(out_dir / "figures", [])
+
+
 def remove_stale_figures(folder: Path, written: list[Path]) -> None:
     """Delete the function charts an earlier study left in ``folder`` and this one did not
     draw (a function it did not run, or whose runs did not finish), so all are current."""

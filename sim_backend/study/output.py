@@ -50,6 +50,17 @@ def write_outputs(result: StudyResult, config: StudyConfig, out: Path) -> list[P
     return written
 
 
+RESULT_FILES = ("runs.parquet", "samples.parquet", "summary.csv", "summary.md")
+
+
+def remove_outputs(out: Path) -> None:
+    """Delete the results a run wrote under ``out`` (tables, summaries, figures), for a study
+    stopped at once: none then describes fewer runs than its parts hold (study.json stays)."""
+    for name in RESULT_FILES:
+        (out / name).unlink(missing_ok=True)
+    remove_stale_figures(out / "figures", [])
+
+
 def remove_stale_figures(folder: Path, written: list[Path]) -> None:
     """Delete the study's figures that an earlier study left in ``folder`` and this one did
     not draw (another field's convergence, the Rastrigin minima), so all figures are current."""

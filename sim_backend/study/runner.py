@@ -292,6 +292,11 @@ def finished_robot_ticks(study: StudyConfig, store: PartStore) -> int:
     return sum(work.work for work in chunk_work(study, store) if store.has(work.key))
 
 
+def finished_runs(study: StudyConfig, store: PartStore) -> int:
+    """The runs of the chunks in ``store`` (each algorithm x condition x run index once)."""
+    return sum(chunk.runs for chunk in study_chunks(study) if store.has(chunk.key))
+
+
 def total_robot_ticks(study: StudyConfig) -> int:
     """The study's size in robot-ticks (for progress bars)."""
     return (

@@ -11,6 +11,7 @@ from station.errors import StationError
 from station.executors import (
     add_executor_options,
     make_executor,
+    stopped_at_once,
     study_parts,
     writing_outputs,
 )
@@ -154,7 +155,7 @@ def run_study_to(config, out_dir: Path, executor=None) -> int:
     from tqdm import tqdm
 
     from sim_backend.executors.local import LocalExecutor
-    from sim_backend.pso.outputs import write_study
+    from sim_backend.pso.outputs import remove_study
     from sim_backend.pso.runs import RESULT_TABLES, finished_runs, run_study
     from sim_backend.pso.study import scenarios
     from station.outputs import prepare_output_dir
@@ -163,20 +164,31 @@ def run_study_to(config, out_dir: Path, executor=None) -> int:
     total = len(scenarios(config)) * config.runs
     store = study_parts(out_dir, config, RESULT_TABLES)
     started = time.perf_counter()
-    with (
-        executor or LocalExecutor() as runner,
-        StopRequest("writing the runs finished so far") as stop,
-        tqdm(
-            total=total,
-            initial=finished_runs(config, store),
-            unit="run",
-            desc="pso-study",
-            file=sys.stderr,
-            dynamic_ncols=True,
-        ) as bar,
-    ):
-        runs = run_study(config, runner, bar.update, stop, store)
-    elapsed = time.perf_counter() - started
+    try:
+        with (
+            executor or LocalExecutor() as runner,
+            StopRequest("writing the runs finished so far") as stop,
+            tqdm(
+                total=total,
+                initial=finished_runs(config, store),
+                unit="run",
+                desc="pso-study",
+                file=sys.stderr,
+                dynamic_ncols=True,
+            ) as bar,
+        ):
+            runs = run_study(config, runner, bar.update, stop, store)
+        return report_study(config, runs, total, out_dir, time.perf_counter() - started)
+    except KeyboardInterrupt:  # a second Ctrl-C: the finished chunks are kept, no summary
+        kept = finished_runs(config, store)
+        return stopped_at_once("pso-study", out_dir, kept, total, remove_study)
+
+
+def report_study(config, runs, total: int, out_dir: Path, elapsed: float) -> int:
+    """Write the outputs of the finished runs (None: none finished) and say where they are;
+    exit status 0, or 130 when runs are missing."""
+    from sim_backend.pso.outputs import write_study
+
     if runs is None:
         print("pso-study: interrupted before any run finished; nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED

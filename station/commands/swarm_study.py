@@ -255,18 +255,11 @@ def build_config(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     """Run the study and write its outputs; a first Ctrl-C ends it at the next sample and
-    writes the finished runs (exit 130), a second stops at once."""
-    from tqdm import tqdm
-
-    from sim_backend.study.output import write_outputs
-    from sim_backend.study.runner import (
-        RESULT_TABLES,
-        finished_robot_ticks,
-        run_study,
-        total_robot_ticks,
-    )
-    from station.executors import make_executor, study_parts, writing_outputs
-    from station.interrupts import EXIT_INTERRUPTED, StopRequest
+    writes the finished runs (exit 130), a second stops at once, keeping the finished chunks
+    and writing no summary (an earlier one is removed: it would describe fewer runs)."""
+    from sim_backend.study.output import remove_outputs
+    from sim_backend.study.runner import RESULT_TABLES, finished_runs
+    from station.executors import make_executor, stopped_at_once, study_parts
     from station.outputs import prepare_output_dir
 
     config = build_config(args)
@@ -275,6 +268,24 @@ def run(args: argparse.Namespace) -> int:
     if args.sensitivity:
         return run_sensitivity_table(config, out, executor)
     store = study_parts(out, config, RESULT_TABLES)
+    try:
+        return run_and_write(config, out, executor, store)
+    except KeyboardInterrupt:
+        total = len(config.entries) * len(config.conditions) * config.runs
+        kept = finished_runs(config, store)
+        return stopped_at_once("swarm-study", out, kept, total, remove_outputs)
+
+
+def run_and_write(config, out: Path, executor, store) -> int:
+    """The chunks missing from ``store`` on ``executor`` under a StopRequest, then the outputs
+    of every finished chunk under ``out``; exit status 0, or 130 when interrupted."""
+    from tqdm import tqdm
+
+    from sim_backend.study.output import write_outputs
+    from sim_backend.study.runner import finished_robot_ticks, run_study, total_robot_ticks
+    from station.executors import writing_outputs
+    from station.interrupts import EXIT_INTERRUPTED, StopRequest
+
     with (
         executor,
         StopRequest("writing the runs finished so far") as stop,
