@@ -208,6 +208,8 @@ FOLDERS = {
     (("trial", "match"), "--profiles"),
     (("trial", "run"), "--profiles"),
 }
+# The panel's HTTPS certificate and key (tests/station/apps/panel/test_panel_safety.py).
+CERTIFICATES = {(("panel",), "--certfile"), (("panel",), "--keyfile")}
 NOT_NUMERIC = (None, hex_bytes)  # names, ports, tag families, camera specs; message bytes
 
 
@@ -249,7 +251,7 @@ def test_every_file_argument_has_a_row():
             written = action.dest == "out" or (command, name_of(action)) in OTHER_OUTPUTS
             if action.type is Path and not written:
                 files.add((command, name_of(action)))
-    assert files == set(FILES) | FOLDERS
+    assert files == set(FILES) | FOLDERS | CERTIFICATES
 
 
 # -- numbers ----------------------------------------------------------------------------
