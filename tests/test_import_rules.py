@@ -117,3 +117,72 @@ def test_the_rules_see_imports_inside_functions(tmp_path):
     module = tmp_path / "late.py"
     module.write_text("def f():\n    from station.apps.cli import main\n")
     assert "station.apps.cli" in imported_modules(module)
+
+
+# The one opener: every backend is opened through station.backend.opening, whose rules say
+# which option goes with which backend; the names of the backends are registered once.
+OPENED_ONLY_BY_THE_OPENER = {"backend_class", "SimBackend", "RealBackend", "VirtualBackend"}
+OPENER_PARTS = {"lab_connection", "_start_lab"}  # how the opener builds the real backend's link
+THE_NAMES = {"sim", "virtual", "real"}
+
+
+def opened_outside_the_opener(path: Path) -> list[str]:
+    """Where ``path`` constructs a backend, looks one up by name or builds its link itself."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Call):
+            func = node.func
+            name = func.id if isinstance(func, ast.Name) else getattr(func, "attr", None)
+            if name in OPENED_ONLY_BY_THE_OPENER | OPENER_PARTS:
+                found.append(f"line {node.lineno}: {name}(...)")
+    return found
+
+
+def backend_names_spelled_out(path: Path) -> list[str]:
+    """Where ``path`` lists the backends' names itself instead of reading the registry."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Tuple | ast.List | ast.Set):
+            words = {e.value for e in node.elts if isinstance(e, ast.Constant)}
+            if words >= THE_NAMES:
+                found.append(f"line {node.lineno}: a list of the backends' names")
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            if set(node.value.split("|")) == THE_NAMES:
+                found.append(f"line {node.lineno}: {node.value!r}")
+        elif isinstance(node, ast.Assign | ast.AnnAssign):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            if any(getattr(t, "id", None) == "BACKEND_NAMES" for t in targets):
+                found.append(f"line {node.lineno}: BACKEND_NAMES defined again")
+    return found
+
+
+def test_every_caller_opens_its_backend_through_the_one_opener():
+    backend = ROOT / "station" / "backend"
+    wrong = {
+        str(path.relative_to(ROOT)): found
+        for path in sorted((ROOT / "station").rglob("*.py"))
+        if backend not in path.parents and (found := opened_outside_the_opener(path))
+    }
+    assert not wrong, f"backends opened outside station.backend.opening: {wrong}"
+
+
+def test_the_backends_names_are_registered_once():
+    names = ROOT / "station" / "backend" / "names.py"
+    wrong = {
+        str(path.relative_to(ROOT)): found
+        for path in sorted((ROOT / "station").rglob("*.py"))
+        if path != names and (found := backend_names_spelled_out(path))
+    }
+    assert not wrong, f"the backends' names spelled out beside station.backend.names: {wrong}"
+
+
+def test_the_opener_rules_see_a_backend_built_by_hand(tmp_path):
+    module = tmp_path / "by_hand.py"
+    module.write_text(
+        "def f(lab):\n"
+        "    from station.backend.real import VirtualBackend\n"
+        "    NAMES = ('sim', 'virtual', 'real')\n"
+        "    return VirtualBackend(lab), 'sim|virtual|real'\n"
+    )
+    assert opened_outside_the_opener(module) == ["line 4: VirtualBackend(...)"]
+    assert len(backend_names_spelled_out(module)) == 2

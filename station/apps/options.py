@@ -25,7 +25,11 @@ Two parts, used by every command (and by any new one):
 
 3. Choices. An option several commands share is added by one function here, so it reads
    and checks the same everywhere: ``add_detector_option(parser)`` gives ``--detector``
-   (aruco, apriltag3 or auto), the tag detector of every command that finds tags.
+   (aruco, apriltag3 or auto), the tag detector of every command that finds tags;
+   ``add_backend_option`` gives ``--backend`` and ``add_swarm_options`` how a swarm is
+   reached (``--lab``, ``--port``, ``--camera``, ``--calibration``, ``--roster``,
+   ``--time-scale``), which ``swarm_options(args)`` hands to ``station.backend.read_swarm``,
+   the one opener's reader (it refuses an option that does not fit the backend).
 
 A new command also: reads each user file through ``ohc_protocol.files`` (``type=Path`` for
 the argument), checks its output with ``station.outputs`` after its options and files and
@@ -167,9 +171,27 @@ def add_programs_option(parser: argparse.ArgumentParser, help: str | None = None
     )
 
 
-def add_swarm_options(parser: argparse.ArgumentParser, time_scale_help: str) -> None:
-    """Add how a trial reaches its swarm: ``--lab``, ``--port``, ``--camera``,
-    ``--calibration``, ``--roster``, ``--time-scale``."""
+def add_backend_option(
+    parser: argparse.ArgumentParser, help: str, *, required: bool = True
+) -> None:
+    """Add ``--backend sim|virtual|real`` (the opener's names; a wrong one is refused by it,
+    saying which was meant)."""
+    from station.backend.names import BACKEND_NAMES  # the names only: nothing loaded
+
+    parser.add_argument(
+        "--backend", required=required, default=None, metavar="|".join(BACKEND_NAMES), help=help
+    )
+
+
+ROSTER_HELP = "roster TOML: tag id -> robot uid (real; virtual: instead of the lab's)"
+
+
+def add_swarm_options(
+    parser: argparse.ArgumentParser, time_scale_help: str, *, roster_help: str | None = ROSTER_HELP
+) -> None:
+    """Add how a command reaches its swarm: ``--lab``, ``--port``, ``--camera``,
+    ``--calibration``, ``--roster`` (not when ``roster_help`` is None: the command makes its
+    own roster), ``--time-scale``; ``swarm_options`` reads them back."""
     parser.add_argument(
         "--lab", type=Path, default=None, help="lab file (from virtual-lab --describe)"
     )
@@ -178,10 +200,18 @@ def add_swarm_options(parser: argparse.ArgumentParser, time_scale_help: str) -> 
     parser.add_argument(
         "--calibration", type=Path, default=None, help="arena calibration file (real, virtual)"
     )
-    parser.add_argument(
-        "--roster", type=Path, default=None, help="roster TOML: tag id -> robot uid (real)"
-    )
+    if roster_help is not None:
+        parser.add_argument("--roster", type=Path, default=None, help=roster_help)
     parser.add_argument("--time-scale", type=time_scale, default=None, help=time_scale_help)
+
+
+SWARM_OPTIONS = ("lab", "port", "camera", "calibration", "roster", "time_scale", "detector")
+
+
+def swarm_options(args: argparse.Namespace) -> dict[str, Any]:
+    """What the options of ``add_swarm_options`` (and ``--detector``) named, as
+    ``station.backend.read_swarm`` takes it (the options a command lacks are left out)."""
+    return {name: getattr(args, name) for name in SWARM_OPTIONS if hasattr(args, name)}
 
 
 def add_detector_option(parser: argparse.ArgumentParser) -> None:

@@ -6,9 +6,10 @@ the base class owns what every backend shares: validation of what is sent, lab-s
 on one clock, the safe stop, an idempotent ``close()``, the context manager and a warning
 when a backend is never closed. A backend implements only the few ``_``-methods at the end.
 
-Backends are chosen by name and imported lazily, so a missing driver matters only when its
-backend is chosen: ``sim`` (the Kilobot world), ``real`` (an OHC on a serial port and an
-overhead camera), ``virtual`` (the real backend driving a virtual lab: its pty and camera).
+Three backends implement it: ``sim`` (the Kilobot world), ``virtual`` (the real backend
+driving a virtual lab: its pty and camera), ``real`` (an OHC on a serial port and an overhead
+camera); ``station.backend.names`` registers them by name and ``station.backend.opening`` is
+the one way to open them.
 
 What a backend offers, every time in lab seconds of ``backend.clock``:
 - ``upload(program)``: program the swarm; an ``UploadResult``;
@@ -35,14 +36,12 @@ told of every command as it goes out, whoever sends it (a trial, the safe stop, 
 from __future__ import annotations
 
 import difflib
-import importlib
-import inspect
 import sys
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
@@ -55,7 +54,6 @@ from vision_tracker.arena import ArenaCalibration
 from vision_tracker.tracker import STATE_NAMES, PoseBatch
 
 __all__ = [
-    "BACKENDS",
     "COMMANDS",
     "Backend",
     "BackendError",
@@ -64,16 +62,8 @@ __all__ = [
     "PoseBatch",
     "STATE_NAMES",
     "UploadResult",
-    "backend_class",
-    "open_backend",
+    "did_you_mean",
 ]
-
-# Name -> "module:Class", imported only when chosen.
-BACKENDS: dict[str, str] = {
-    "sim": "station.backend.sim:SimBackend",
-    "real": "station.backend.real:RealBackend",
-    "virtual": "station.backend.real:VirtualBackend",
-}
 
 # Robot commands a user can broadcast, by the names the CLI and the panel use.
 COMMANDS: dict[str, MessageType] = {
@@ -463,24 +453,6 @@ def did_you_mean(name: str, choices) -> str:
     if close:
         return f"; did you mean {close[0]!r}?"
     return f"; choose from {', '.join(sorted(choices))}"
-
-
-def backend_class(name: str) -> type[Backend]:
-    """The backend class registered as ``name`` (imported on first use)."""
-    if name not in BACKENDS:
-        raise BackendError(f"unknown backend {name!r}{did_you_mean(name, BACKENDS)}")
-    module_name, class_name = BACKENDS[name].split(":")
-    return getattr(importlib.import_module(module_name), class_name)
-
-
-def open_backend(name: str, **options: Any) -> Backend:
-    """Open the backend ``name`` with its options (each backend refuses unknown ones)."""
-    cls = backend_class(name)
-    try:
-        inspect.signature(cls).bind(**options)
-    except TypeError as error:
-        raise BackendError(f"{name} backend: {error}") from None
-    return cls(**options)
 
 
 def _check_seconds(what: str, value: float | None, *, allow_none: bool = False) -> None:

@@ -1,6 +1,7 @@
 """``kilostation calibrate roster | motors | distance | show``: calibrating the swarm itself.
 
-Each procedure runs on a backend (``--backend sim | virtual | real``) and keeps what it
+Each procedure runs on a backend (``--backend sim | virtual | real``, opened by the station's
+one opener with the same swarm options as ``trial run``) and keeps what it
 measured in a lab folder (the LAB argument), so an interrupted procedure resumes when run
 again with the same folder; a first Ctrl-C stops it at the next step, pauses the robots and
 stops the broadcast (exit 130). ``sim`` rehearses on the virtual lab's physical robots in
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -21,29 +23,18 @@ from ohc_protocol.calib import UID_BITS
 from station.apps import options
 from station.errors import StationError
 
-BACKEND_NAMES = ("sim", "virtual", "real")
 
-
-def add_backend_options(parser: argparse.ArgumentParser) -> None:
-    """The options every swarm procedure takes: the lab folder and where the swarm is."""
+def add_lab_options(parser: argparse.ArgumentParser, *, roster_help: str | None = None) -> None:
+    """The options every swarm procedure takes: the lab folder, where the swarm is (the
+    station's --backend and swarm options) and the rehearsal swarm the station makes."""
     parser.add_argument(
         "lab_folder", metavar="LAB", help="the lab's calibration folder (made if missing)"
     )
-    parser.add_argument(
-        "--backend", required=True, metavar="|".join(BACKEND_NAMES), help="where the swarm is"
-    )
-    parser.add_argument("--lab", type=Path, default=None, help="lab file (virtual-lab --describe)")
-    parser.add_argument("--port", default=None, help="the OHC's serial port (real)")
-    parser.add_argument("--camera", default=None, help="camera: device index or URL (real)")
-    parser.add_argument(
-        "--calibration", type=Path, default=None, help="arena calibration file (real, virtual)"
-    )
-    parser.add_argument(
-        "--time-scale",
-        type=options.time_scale,
-        default=None,
-        help="lab seconds per wall second (virtual)",
-    )
+    options.add_backend_option(parser, "where the swarm is")
+    options.add_swarm_options(
+        parser, "lab seconds per wall second (sim: paced; a virtual lab started here)",
+        roster_help=roster_help,
+    )  # fmt: skip
     parser.add_argument(
         "--robots",
         type=options.integer(1, options.MAX_LAB_ROBOTS),
@@ -61,6 +52,9 @@ def add_backend_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+ROSTER_HELP = "roster TOML (default: LAB/roster.toml)"
+
+
 def register_roster(group: argparse._SubParsersAction) -> None:
     """Add ``calibrate roster``."""
     parser = group.add_parser(
@@ -74,7 +68,7 @@ def register_roster(group: argparse._SubParsersAction) -> None:
             "robots that never moved and unreadable bits."
         ),
     )
-    add_backend_options(parser)
+    add_lab_options(parser)
     parser.add_argument(
         "--tags",
         default=None,
@@ -104,9 +98,12 @@ def run_roster(args: argparse.Namespace) -> int:
     settings = RosterOptions(
         bits=args.bits, bit_s=args.bit_s, straight_value=args.straight_value, force=args.force
     )
-    connection = _read_inputs(args)
-    tags = _tags(args, connection)
-    backend = open_swarm(args, connection, Roster.from_tags(tags))
+    tags = None if args.tags is None else parse_tags(args.tags)
+    swarm = _read_inputs(args, roster=None if tags is None else Roster.from_tags(tags))
+    if tags is None:
+        tags = _tags(args, swarm)
+        swarm = replace(swarm, roster=Roster.from_tags(tags))
+    backend = _open(args, swarm)
     with progress_session(args, settings.plan_s(), "roster") as session, backend:
         result = guarded(lambda: read_roster(backend, tags, session, settings), backend)
     if result is None:
@@ -138,10 +135,7 @@ def register_motors(group: argparse._SubParsersAction) -> None:
             "LAB/profiles/<uid>.json and prints every robot's error against the targets."
         ),
     )
-    add_backend_options(parser)
-    parser.add_argument(
-        "--roster", type=Path, default=None, help="roster TOML (default: LAB/roster.toml)"
-    )
+    add_lab_options(parser, roster_help=ROSTER_HELP)
     parser.add_argument(
         "--turn-deg-s", type=options.positive_float, default=45.0, help="pivot rate target (45)"
     )
@@ -172,9 +166,9 @@ def run_motors(args: argparse.Namespace) -> int:
 
     registry = load_registry(args.programs)
     program = registry.get("calibration").program
-    connection = _read_inputs(args, roster=True)
-    roster = connection.roster
-    arena = _arena_mm(args, connection)
+    swarm = _read_inputs(args, roster=_roster_path(args))
+    roster = swarm.roster
+    arena = _arena_mm(swarm)
     settings = MotorOptions(
         turn_deg_s=args.turn_deg_s,
         speed_mm_s=args.speed_mm_s,
@@ -182,7 +176,7 @@ def run_motors(args: argparse.Namespace) -> int:
         force=args.force,
         arena_mm=arena,
     )
-    backend = open_swarm(args, connection, roster)
+    backend = _open(args, swarm)
     provenance = Provenance(
         measured_at=now_iso(),
         camera=str(getattr(backend, "camera", "the simulator's virtual camera")),
@@ -236,10 +230,7 @@ def register_distance(group: argparse._SubParsersAction) -> None:
             "lab folder."
         ),
     )
-    add_backend_options(parser)
-    parser.add_argument(
-        "--roster", type=Path, default=None, help="roster TOML (default: LAB/roster.toml)"
-    )
+    add_lab_options(parser, roster_help=ROSTER_HELP)
     parser.add_argument(
         "--listener",
         type=options.integer(0, 0xFFFE),
@@ -274,9 +265,9 @@ def run_distance(args: argparse.Namespace) -> int:
         "survey_program": registry.get("survey").program,
         "calibration_program": registry.get("calibration").program,
     }
-    connection = _read_inputs(args, roster=True)
+    swarm = _read_inputs(args, roster=_roster_path(args))
     settings = DistanceOptions(survey_s=args.survey_s, write=not args.no_write)
-    backend = open_swarm(args, connection, connection.roster)
+    backend = _open(args, swarm)
     with progress_session(args, settings.plan_s(), "distance") as session, backend:
         port = args.debug_port or _wire(backend, args.listener)
         provenance = Provenance(
@@ -374,12 +365,12 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 # ----- shared by the procedures ------------------------------------------------------------
-def _arena_mm(args: argparse.Namespace, connection) -> tuple[float, float] | None:
-    """The arena's size, where the station knows it (a lab file; the sim's world)."""
-    if connection.lab is not None:
-        arena = connection.lab.arena
+def _arena_mm(swarm) -> tuple[float, float] | None:
+    """The arena's size, where the station knows it (a lab file; a swarm it makes)."""
+    if swarm.lab is not None:
+        arena = swarm.lab.arena
         return (arena.width_mm, arena.height_mm)
-    if args.backend in ("sim", "virtual"):
+    if swarm.makes_swarm:
         from sim_backend.world.config import ArenaConfig
 
         arena = ArenaConfig()
@@ -403,92 +394,53 @@ def parse_tags(text: str) -> list[int]:
     return tags
 
 
-def _tags(args: argparse.Namespace, connection) -> list[int]:
-    if args.tags is not None:
-        return parse_tags(args.tags)
-    if connection.lab is not None:
-        return [line.tag for line in connection.lab.roster]
-    if args.backend == "real":
-        raise StationError("--tags is needed: which tags are on the robots?")
+def _tags(args: argparse.Namespace, swarm) -> list[int]:
+    """The robots' tags when --tags names none: the lab file's, or those of the swarm the
+    station makes (1..robots; the opener asked for --tags where neither is known)."""
+    if swarm.lab is not None:
+        return [line.tag for line in swarm.lab.roster]
     return list(range(1, args.robots + 1))
 
 
-def _read_inputs(args: argparse.Namespace, *, roster: bool = False):
-    """The files the user named (lab file, arena calibration and, with ``roster``, the roster:
-    ``--roster`` or LAB/roster.toml) read and checked, then the lab folder made: each fault
-    one error naming its file, before any work."""
+def _roster_path(args: argparse.Namespace) -> Path:
+    """``--roster``, or the lab folder's roster (which must exist)."""
+    path = args.roster or Path(args.lab_folder) / "roster.toml"
+    if args.roster is None and not path.is_file():
+        raise StationError(f"{path}: no roster (run calibrate roster first, or give --roster)")
+    return path
+
+
+def _read_inputs(args: argparse.Namespace, *, roster):
+    """What the user named to reach the swarm (with ``roster``), checked and read, then the
+    lab folder made: each fault one error naming its option or file, before any work."""
+    from station.backend import read_swarm
     from station.outputs import prepare_output_dir
-    from station.procedures.trials.backends import read_connection
 
-    roster_path = None
-    if roster:
-        roster_path = args.roster or Path(args.lab_folder) / "roster.toml"
-        if args.roster is None and not roster_path.is_file():
-            raise StationError(
-                f"{roster_path}: no roster (run calibrate roster first, or give --roster)"
-            )
-    connection = read_connection(args.lab, args.calibration, roster_path)
+    named = {**options.swarm_options(args), "roster": roster}
+    swarm = read_swarm(args.backend, **named, roster_option="--tags")
     prepare_output_dir(args.lab_folder, "LAB")
-    return connection
+    return swarm
 
 
-def open_swarm(args: argparse.Namespace, connection, roster) -> Any:
-    """The backend the user named, tracking the robots by ``roster``."""
-    from station.backend import backend_class
-
-    name = args.backend
-    if name not in BACKEND_NAMES:
-        backend_class(name)  # says which name was meant
-    if name == "sim":
-        return _sim_swarm(args, roster)
-    if name == "virtual":
-        from station.backend.real import VirtualBackend
-
-        if args.lab is not None:
-            return VirtualBackend(args.lab, roster=roster, calibration=connection.calibration)
-        lab = {"robots": args.robots, "seed": args.seed, "time_scale": args.time_scale or 1.0}
-        lab["world"] = {"formation": {"kind": "grid", "spacing_mm": args.spacing_mm}}
-        return VirtualBackend(lab_options=lab, roster=roster)
-    from station.backend.real import RealBackend, lab_connection
-
-    if connection.lab is not None:
-        link = lab_connection(connection.lab) | {"roster": roster}
-        if args.time_scale is not None:
-            link["time_scale"] = args.time_scale
-        return RealBackend(**link, calibration=connection.calibration)
-    if args.camera is None:
-        raise StationError("the real backend needs --camera (or --lab)")
-    return RealBackend(
-        args.port,
-        args.camera,
-        roster=roster,
-        calibration=connection.calibration,
-        time_scale=args.time_scale or 1.0,
-    )
-
-
-def _sim_swarm(args: argparse.Namespace, roster) -> Any:
-    """The virtual lab's physical robots in process, uids 1..robots carrying tags = uids."""
+def _open(args: argparse.Namespace, swarm) -> Any:
+    """The backend ``swarm`` names; a swarm the station makes is ``--robots`` robots (uids
+    1..robots carrying tags = uids) on a grid ``--spacing-mm`` apart, seeded ``--seed``:
+    the virtual lab's physical robots in process (sim) or a virtual lab (virtual)."""
     from sim_backend.world.config import WorldConfig
-    from station.backend.sim import SimBackend
+    from station.backend import SimWorld, open_swarm
 
-    world = WorldConfig(
-        robots=args.robots,
-        seed=args.seed,
-        formation={"kind": "grid", "spacing_mm": args.spacing_mm},
-    )
+    grid = {"kind": "grid", "spacing_mm": args.spacing_mm}
     uids = list(range(1, args.robots + 1))
-    return SimBackend(
-        world,
+    world = SimWorld(
+        world=WorldConfig(robots=args.robots, seed=args.seed, formation=grid),
         uids=uids,
         physical=True,
         tracked=True,
         tags=uids,
-        roster=roster,
         camera_fps=4.0,
-        paced=args.time_scale is not None,
-        time_scale=args.time_scale or 1.0,
     )
+    lab = {"robots": args.robots, "seed": args.seed, "world": {"formation": grid}}
+    return open_swarm(swarm, world=world, lab_options=lab)
 
 
 @contextlib.contextmanager

@@ -159,7 +159,8 @@ def matched_lab_trial(config, spec, out: Path, runs: int, what: str = "demo") ->
     from sim_backend.virtual_lab.lab import VirtualLab
     from station.apps.commands.trial_match import finish_match, real_run
     from station.apps.interrupts import EXIT_INTERRUPTED
-    from station.backend.real import VirtualBackend, default_upload_config
+    from station.backend import open_swarm, read_swarm
+    from station.backend.real import default_upload_config
     from station.backend.sim import cleared_arena_calibration
     from station.procedures.trials.warmup import warm_kernels
 
@@ -178,9 +179,8 @@ def matched_lab_trial(config, spec, out: Path, runs: int, what: str = "demo") ->
     )
     with VirtualLab(config, registry) as lab:
         print(f"{what}: the lab's OHC is on {lab.port}, its camera at {lab.camera_url}", flush=True)
-        backend = VirtualBackend(
-            lab.lab_file(),
-            calibration=calibration,
+        backend = open_swarm(
+            read_swarm("virtual", lab=lab.lab_file(), calibration=calibration),
             registry=registry,
             upload_config=upload,
             notify=lambda text: print(f"{what}: {text}", file=sys.stderr),

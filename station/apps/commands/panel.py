@@ -11,16 +11,18 @@ import argparse
 import signal
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from station.apps.options import (
     MAX_TIME_SCALE,
+    add_backend_option,
     add_detector_option,
     add_programs_option,
+    add_swarm_options,
     integer,
     positive_seconds,
     seed,
-    time_scale,
 )
 
 DEFAULT_HTTP_PORT = 8765
@@ -40,26 +42,12 @@ def register(subparsers) -> None:
             "user messages, the calibration dialog, the camera with the tracked robots, "
             "trials and a log of every command sent. Backends: --lab LAB (a virtual lab's "
             "file), --backend virtual (a virtual lab started for the panel), --backend real "
-            "(--port, --camera, --calibration, --roster) or --backend sim."
+            "(--port, --camera, --calibration, --roster, or --lab) or --backend sim."
         ),
     )
-    parser.add_argument("--lab", type=Path, default=None, help="lab file (virtual-lab --describe)")
-    parser.add_argument(
-        "--backend", default=None, metavar="sim|virtual|real", help="the backend (with no --lab)"
-    )
-    parser.add_argument(
-        "--port", default=None, help="the OHC's serial port (real; default: the one attached)"
-    )
-    parser.add_argument("--camera", default=None, help="camera: device index or URL (real)")
-    parser.add_argument(
-        "--calibration", type=Path, default=None, help="arena calibration file (real, virtual)"
-    )
-    parser.add_argument("--roster", type=Path, default=None, help="roster TOML (real)")
-    parser.add_argument(
-        "--time-scale",
-        type=time_scale,
-        default=None,
-        help=f"lab seconds per wall second (sim, virtual; at most {MAX_TIME_SCALE:g})",
+    add_backend_option(parser, "the backend (default with --lab: virtual)", required=False)
+    add_swarm_options(
+        parser, f"lab seconds per wall second (sim, virtual; at most {MAX_TIME_SCALE:g})"
     )
     parser.add_argument(
         "--robots", type=panel_robots, default=10, help="robots (sim, virtual; default 10)"
@@ -107,26 +95,25 @@ def run(args: argparse.Namespace) -> int:
     """Open the backend, serve the panel until Ctrl-C, make the safe stop."""
     from sim_backend.programs import load_registry
     from station.apps.interrupts import StopRequest
+    from station.apps.options import swarm_options
     from station.apps.panel.server import LOOPBACK, PanelServer, new_token
     from station.apps.panel.session import PanelSession
     from station.apps.panel.view import ViewPump
+    from station.backend import read_swarm
     from station.outputs import prepare_output_dir
-    from station.procedures.trials.backends import read_connection
     from station.procedures.trials.spec import load_trial_spec
 
-    kind = _backend_kind(args)
+    swarm = read_swarm(_backend_name(args), **swarm_options(args))
     registry = load_registry(args.programs)
     for spec in args.specs:
         load_trial_spec(spec)  # a bad spec is refused now, not when chosen in the page
-    connection = read_connection(args.lab, args.calibration, args.roster)
     out = prepare_output_dir(args.out, "--out")
-    connector = _connector(kind, args, connection, registry)
-    connector.options["detector"] = args.detector
+    connector = _connector(swarm, args, registry)
     session = PanelSession(connector, trials_out=out, specs=tuple(args.specs), echo=_to_stderr)
     server = None
     view = ViewPump(session)
     try:
-        session.connect(required=not (kind == "real" and args.port is None))
+        session.connect(required=not (swarm.has_port and connector.port is None))
         token = None if args.host is None else new_token()
         server = PanelServer(
             session,
@@ -161,61 +148,34 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _backend_kind(args: argparse.Namespace) -> str:
-    """The backend named: --lab is the virtual backend on that lab."""
+def _backend_name(args: argparse.Namespace) -> str:
+    """The backend named: --lab alone is the virtual backend on that lab."""
     from station.apps.options import OptionError
-    from station.backend import backend_class
 
+    if args.backend is not None:
+        return args.backend
     if args.lab is not None:
-        if args.backend not in (None, "virtual"):
-            raise OptionError(
-                f"--lab is a virtual lab: it cannot be used with --backend {args.backend}"
-            )
         return "virtual"
-    if args.backend is None:
-        raise OptionError(
-            "choose a backend: --lab LAB, --backend sim, --backend virtual or --backend real"
-        )
-    backend_class(args.backend)  # an unknown name: "did you mean"
-    if args.backend == "real" and args.camera is None:
-        raise OptionError("--backend real needs --camera (and --roster)")
-    return args.backend
+    raise OptionError(
+        "choose a backend: --lab LAB, --backend sim, --backend virtual or --backend real"
+    )
 
 
-def _connector(kind: str, args: argparse.Namespace, connection, registry):
-    """How the panel opens its backend, from the options (those that do not apply refused)."""
-    from station.apps.panel.connect import lab_connector, real_connector, sim_connector
-    from station.procedures.trials.backends import refuse_options
+def _connector(swarm, args: argparse.Namespace, registry):
+    """How the panel opens its backend: ``swarm`` (a virtual backend without a lab file on a
+    lab the panel starts and keeps across reconnections) and the world of --robots, --seed."""
+    from station.apps.panel.connect import Connector, panel_world
 
-    scale = args.time_scale or 1.0
-    if kind == "sim":
-        refuse_options(
-            "--backend sim",
-            port=args.port,
-            camera=args.camera,
-            calibration=args.calibration,
-            roster=args.roster,
-        )
-        return sim_connector(args.robots, args.seed, scale, registry)
-    if kind == "real":
-        return real_connector(
-            args.port, args.camera, connection.calibration, connection.roster, scale, registry
-        )
-    refuse_options("the virtual backend", camera=args.camera, roster=args.roster)
-    if connection.lab is not None:
-        refuse_options("--lab (the lab file sets its clock)", time_scale=args.time_scale)
-        connector = lab_connector(connection.lab, connection.calibration, registry)
-    else:
-        connector = _own_lab(args, scale, connection.calibration, registry)
-    if args.port is not None:
-        connector.port = args.port
-    return connector
+    lab = None
+    if swarm.starts_lab:
+        lab = _own_lab(args, swarm.time_scale or 1.0, registry)
+        swarm = replace(swarm, lab=lab.lab_file(), time_scale=None)
+    return Connector(swarm, registry, world=panel_world(args.robots, args.seed), lab=lab)
 
 
-def _own_lab(args: argparse.Namespace, scale: float, calibration, registry):
+def _own_lab(args: argparse.Namespace, scale: float, registry):
     """A virtual lab started for the panel (closed with it)."""
     from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
-    from station.apps.panel.connect import lab_connector
 
     config = LiveLabConfig(
         robots=args.robots,
@@ -223,8 +183,7 @@ def _own_lab(args: argparse.Namespace, scale: float, calibration, registry):
         time_scale=scale,
         programs=tuple(str(path) for path in args.programs),
     )
-    lab = VirtualLab(config, registry=registry)
-    return lab_connector(lab.lab_file(), calibration, registry, lab=lab)
+    return VirtualLab(config, registry=registry)
 
 
 def _to_stderr(text: str) -> None:

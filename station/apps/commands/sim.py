@@ -237,6 +237,7 @@ def run(args: argparse.Namespace) -> int:
     """Run one trial on the sim backend (``trial run --backend sim`` with these options)."""
     from sim_backend.programs import load_registry
     from station.apps.commands.trial import report, run_with_progress
+    from station.backend import read_swarm
     from station.outputs import prepare_output_dir
     from station.procedures.trials.backends import open_trial_backend
     from station.procedures.trials.runner import check_trial_inputs
@@ -246,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
     spec = trial_spec(args, config, duration, bundle)
     check_trial_inputs(spec, registry)
     out = prepare_output_dir(args.out, "--out")
-    backend = open_trial_backend("sim", spec, registry=registry, base_world=config)
+    backend = open_trial_backend(read_swarm("sim"), spec, registry=registry, base_world=config)
     with backend:
         result = run_with_progress(backend, spec, out, registry, 0, "sim run")
     return report(result, "sim run")

@@ -9,13 +9,12 @@ from pathlib import Path
 
 from station.apps.commands.trial_match import register_match
 from station.apps.options import (
+    add_backend_option,
     add_detector_option,
     add_programs_option,
     add_swarm_options,
     non_negative_int,
 )
-
-BACKEND_NAMES = ("sim", "virtual", "real")
 
 
 def register(subparsers) -> None:
@@ -42,9 +41,7 @@ def register(subparsers) -> None:
         ),
     )
     run_parser.add_argument("spec", type=Path, help="trial spec (TOML)")
-    run_parser.add_argument(
-        "--backend", required=True, metavar="|".join(BACKEND_NAMES), help="where the trial runs"
-    )
+    add_backend_option(run_parser, "where the trial runs")
     run_parser.add_argument("--out", required=True, type=Path, help="output folder")
     add_swarm_options(
         run_parser,
@@ -74,46 +71,28 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """Open the backend, run the trial, report; 130 if interrupted."""
     from sim_backend.programs import load_registry
-    from station.backend import backend_class
+    from station.apps.options import swarm_options
     from station.outputs import prepare_output_dir
-    from station.procedures.trials.backends import open_trial_backend, read_connection
+    from station.procedures.trials.backends import open_trial_backend, read_trial_swarm
+    from station.procedures.trials.profiles import load_lab_profiles
     from station.procedures.trials.runner import check_trial_inputs
     from station.procedures.trials.spec import load_trial_spec
 
-    backend_class(args.backend)  # an unknown name is refused first
     spec = load_trial_spec(args.spec)
+    swarm = read_trial_swarm(
+        spec, args.backend, **swarm_options(args), tracked=args.tracked, profiles=args.profiles
+    )
     registry = load_registry(args.programs)
     check_trial_inputs(spec, registry)  # a bad program, light map or roster: before any work
     if args.profiles is not None:
-        check_profiles(args.backend, args.profiles)
-    connection = read_connection(args.lab, args.calibration, args.roster)
+        load_lab_profiles(args.profiles)
     out = prepare_output_dir(args.out, "--out")
     backend = open_trial_backend(
-        args.backend,
-        spec,
-        registry=registry,
-        program_paths=tuple(str(path) for path in args.programs),
-        connection=connection,
-        port=args.port,
-        camera=args.camera,
-        time_scale=args.time_scale,
-        tracked=args.tracked,
-        profiles=args.profiles,
-        detector=args.detector,
+        swarm, spec, registry=registry, program_paths=tuple(str(p) for p in args.programs)
     )
     with backend:
         result = run_with_progress(backend, spec, out, registry, args.run, "trial run")
     return report(result, "trial run")
-
-
-def check_profiles(backend: str, lab: Path) -> None:
-    """``--profiles``: for the sim backend only, and a lab folder whose profiles all read."""
-    from station.apps.options import OptionError
-    from station.procedures.trials.profiles import load_lab_profiles
-
-    if backend != "sim":
-        raise OptionError(f"--profiles is for the sim backend, not the {backend} backend")
-    load_lab_profiles(lab)
 
 
 def run_with_progress(

@@ -135,27 +135,19 @@ def match_kept_run(args: argparse.Namespace, spec, registry) -> int:
 
 def match_live_run(args: argparse.Namespace, spec, registry) -> int:
     """``--real virtual|real``: the real run on the backend, then the match."""
-    from station.apps.options import OptionError
+    from station.apps.options import OptionError, swarm_options
     from station.outputs import prepare_output_dir
-    from station.procedures.trials.backends import open_trial_backend, read_connection
+    from station.procedures.trials.backends import open_trial_backend, read_trial_swarm
     from station.procedures.trials.match import clear_match_files
     from station.procedures.trials.warmup import warm_kernels
 
     if args.real is None:
         raise OptionError("give --real virtual|real, or --real-from DIR for a kept real run")
-    connection = read_connection(args.lab, args.calibration, args.roster)
+    swarm = read_trial_swarm(spec, args.real, **swarm_options(args))
     out = prepare_output_dir(args.out, "--out")
     warm_kernels(spec, registry)  # before a lab in this process films the trial
     backend = open_trial_backend(
-        args.real,
-        spec,
-        registry=registry,
-        program_paths=tuple(str(path) for path in args.programs),
-        connection=connection,
-        port=args.port,
-        camera=args.camera,
-        time_scale=args.time_scale,
-        detector=args.detector,
+        swarm, spec, registry=registry, program_paths=tuple(str(p) for p in args.programs)
     )
     clear_match_files(out)
     return matched_trial(backend, spec, out, registry, args.runs, args.offset_s, args.profiles)

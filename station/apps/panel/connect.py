@@ -1,19 +1,20 @@
 """Which backend the panel drives, how to (re)open it on a chosen port, and the ports to choose.
 
-A ``Connector`` holds everything but the serial port: the panel opens its backend with the
-port the command line named (or the one FTDI OHC attached, as kilogui finds it), and opens
-it again when the user chooses another port in the page. The simulator has no port.
+A ``Connector`` holds what the user named (a ``SwarmRequest``, read and checked by the one
+opener) and opens it through that opener with the port the command line or the lab file
+named (or the one FTDI OHC attached, as kilogui finds it), and again when the user chooses
+another port in the page. The simulator has no port.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ohc_protocol.ports import describe_port, is_ohc, serial_ports
 from sim_backend.programs import ProgramRegistry
-from station.backend import Backend, BackendError, backend_class
+from station.backend import Backend, SimWorld, SwarmRequest, open_swarm
 
 
 @dataclass(frozen=True)
@@ -36,32 +37,46 @@ def port_choices(current: str | None = None) -> list[PortChoice]:
 
 @dataclass
 class Connector:
-    """Opens the ``kind`` backend ("sim", "virtual", "real") with ``options`` and a port.
+    """Opens the backend ``swarm`` names, through the one opener, on the port last chosen.
 
-    ``port``: the port to open first (None: the one OHC attached; ignored by "sim").
-    ``lab``: a virtual lab the panel started itself, closed with the panel.
+    ``world``: the simulated world (the sim backend); ``lab``: a virtual lab the panel
+    started itself (``swarm`` names its lab file), closed with the panel.
     """
 
-    kind: str
-    options: dict[str, Any]
+    swarm: SwarmRequest
     registry: ProgramRegistry
-    port: str | None = None
+    world: SimWorld | None = None
     lab: Any = None
-    description: str = ""
+    port: str | None = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.port = self.swarm.port_named  # None: the one OHC attached (or no OHC)
+
+    @property
+    def kind(self) -> str:
+        """The backend's name."""
+        return self.swarm.backend
 
     @property
     def has_port(self) -> bool:
         """Whether this backend talks to an OHC on a serial port."""
-        return self.kind != "sim"
+        return self.swarm.has_port
+
+    @property
+    def description(self) -> str:
+        """Which swarm the panel drives, in one line."""
+        if self.lab is not None:
+            return "virtual lab started by the panel"
+        return self.swarm.describe(self.world)
 
     def open(self, notify: Callable[[str], None], port: str | None = None) -> Backend:
         """The backend on ``port`` (None: the last one chosen)."""
         if port is not None:
             self.port = port
-        options = {**self.options, "registry": self.registry, "notify": notify}
-        if self.has_port and self.port is not None:
-            options["port"] = self.port
-        backend = backend_class(self.kind)(**options)
+        chosen = {"port": self.port} if self.has_port and self.port is not None else {}
+        backend = open_swarm(
+            self.swarm, world=self.world, registry=self.registry, notify=notify, **chosen
+        )
         if self.has_port:
             self.port = backend.port
         return backend
@@ -72,39 +87,9 @@ class Connector:
             self.lab.close()
 
 
-def sim_connector(
-    robots: int, seed: int, time_scale: float, registry: ProgramRegistry
-) -> Connector:
-    """The simulated swarm, paced at ``time_scale`` and filmed by the virtual camera."""
+def panel_world(robots: int, seed: int) -> SimWorld:
+    """The panel's simulated swarm: ``robots`` robots, filmed by the virtual camera and paced
+    to the clock (a person watches it)."""
     from sim_backend.world.config import WorldConfig
 
-    options = {
-        "world": WorldConfig(robots=robots, seed=seed),
-        "paced": True,
-        "time_scale": time_scale,
-        "tracked": True,
-    }
-    return Connector("sim", options, registry, description=f"sim: {robots} simulated robots")
-
-
-def lab_connector(lab_file, calibration, registry: ProgramRegistry, *, lab=None) -> Connector:
-    """The virtual backend on the lab described by ``lab_file`` (a LabFile); ``lab``: the
-    virtual lab itself when the panel started it."""
-    where = "started by the panel" if lab is not None else f"on {lab_file.port}"
-    options = {"lab": lab_file, "calibration": calibration}
-    return Connector("virtual", options, registry, lab_file.port, lab, f"virtual lab {where}")
-
-
-def real_connector(
-    port: str | None, camera: str, calibration, roster, time_scale: float, registry
-) -> Connector:
-    """The real backend: an OHC on ``port`` (None: the one attached) and ``camera``."""
-    if roster is None:
-        raise BackendError("the real backend needs --roster (which tag is on which robot)")
-    options = {
-        "camera": camera,
-        "calibration": calibration,
-        "roster": roster,
-        "time_scale": time_scale,
-    }
-    return Connector("real", options, registry, port, description=f"real: camera {camera}")
+    return SimWorld(world=WorldConfig(robots=robots, seed=seed), tracked=True, paced=True)

@@ -9,10 +9,11 @@ import pytest
 
 from sim_backend.programs import load_registry
 from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
-from station.apps.panel.connect import lab_connector
+from station.apps.panel.connect import Connector
 from station.apps.panel.server import PanelServer
 from station.apps.panel.session import PanelSession
 from station.apps.panel.view import ViewPump
+from station.backend import read_swarm
 
 ROBOTS = 4
 SCALE = 10.0  # 130 ms of upload pacing is 13 wall ms: a busy machine keeps it
@@ -45,7 +46,7 @@ def open_panel(tmp_path, *, token: str | None = None, scale: float = SCALE) -> P
     lab = VirtualLab(LiveLabConfig(robots=ROBOTS, time_scale=scale, seed=7))
     notes: list[str] = []
     try:
-        connector = lab_connector(lab.lab_file(), None, load_registry())
+        connector = Connector(read_swarm("virtual", lab=lab.lab_file()), load_registry())
         session = PanelSession(connector, trials_out=tmp_path / "trials", echo=notes.append)
         session.connect()
         server = PanelServer(session, port=0, grace_s=GRACE_S, token=token, notify=notes.append)

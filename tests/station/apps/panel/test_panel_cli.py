@@ -128,9 +128,11 @@ async def log_entry(ws, start: str, timeout_s: float = 120.0) -> None:
     [
         ([], "choose a backend: --lab LAB, --backend sim, --backend virtual or --backend real"),
         (["--backend", "simm"], "unknown backend 'simm'; did you mean 'sim'?"),
-        (["--lab", "lab.json", "--backend", "sim"], "--lab is a virtual lab"),
-        (["--backend", "sim", "--camera", "0"], "--camera cannot be used with --backend sim"),
-        (["--backend", "real", "--roster", "r.toml"], "--backend real needs --camera"),
+        (["--lab", "lab.json", "--backend", "sim"], "--lab cannot be used with the sim backend"),
+        (["--backend", "sim", "--camera", "0"], "--camera cannot be used with the sim backend"),
+        (["--backend", "real", "--roster", "r.toml"], "the real backend needs --camera (or --lab)"),
+        (["--backend", "real", "--camera", "0"], "the real backend needs --roster (or --lab)"),
+        (["--backend", "virtual", "--port", "p"], "--port cannot be used with the virtual backend"),
     ],
 )
 def test_a_backend_named_wrongly_is_one_line(argv, expected, capsys, tmp_path):

@@ -16,9 +16,10 @@ import pytest
 
 from sim_backend.programs import load_registry
 from sim_backend.virtual_lab.states import STATE_NAMES
-from station.apps.panel.connect import sim_connector
+from station.apps.panel.connect import Connector, panel_world
 from station.apps.panel.session import PanelSession
 from station.apps.panel.view import ViewPump
+from station.backend import read_swarm
 
 WAIT_S = 60.0
 
@@ -57,9 +58,10 @@ def wait_for(condition, what: str):
 @pytest.fixture
 def sim(tmp_path, warm_kernels):
     """A session on 3 simulated robots, its driver running, and a tab listening."""
-    session = PanelSession(
-        sim_connector(3, 1, 20.0, load_registry()), trials_out=tmp_path / "trials"
+    connector = Connector(
+        read_swarm("sim", time_scale=20.0), load_registry(), world=panel_world(3, seed=1)
     )
+    session = PanelSession(connector, trials_out=tmp_path / "trials")
     session.connect()
     session.start()
     tab = Tab()
@@ -157,12 +159,10 @@ def test_leaving_makes_the_safe_stop(sim):
 
 def test_a_port_that_cannot_be_opened_is_shown_and_the_panel_waits_for_another(tmp_path):
     from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
-    from station.apps.panel.connect import lab_connector
 
     with VirtualLab(LiveLabConfig(robots=2, time_scale=10.0, seed=2)) as lab:
-        session = PanelSession(
-            lab_connector(lab.lab_file(), None, load_registry()), trials_out=tmp_path
-        )
+        connector = Connector(read_swarm("virtual", lab=lab.lab_file()), load_registry())
+        session = PanelSession(connector, trials_out=tmp_path)
         try:
             session.connect()
             session.start()
