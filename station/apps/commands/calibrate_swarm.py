@@ -24,7 +24,9 @@ from station.apps import options
 from station.errors import StationError
 
 
-def add_lab_options(parser: argparse.ArgumentParser, *, roster_help: str | None = None) -> None:
+def add_procedure_options(
+    parser: argparse.ArgumentParser, *, roster_help: str | None = None
+) -> None:
     """The options every swarm procedure takes: the lab folder, where the swarm is (the
     station's --backend and swarm options) and the rehearsal swarm the station makes."""
     parser.add_argument(
@@ -32,9 +34,10 @@ def add_lab_options(parser: argparse.ArgumentParser, *, roster_help: str | None 
     )
     options.add_backend_option(parser, "where the swarm is")
     options.add_swarm_options(
-        parser, "lab seconds per wall second (sim: paced; a virtual lab started here)",
+        parser,
+        "lab seconds per wall second (sim: paced; a virtual lab started here)",
         roster_help=roster_help,
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--robots",
         type=options.integer(1, options.MAX_LAB_ROBOTS),
@@ -68,7 +71,7 @@ def register_roster(group: argparse._SubParsersAction) -> None:
             "robots that never moved and unreadable bits."
         ),
     )
-    add_lab_options(parser)
+    add_procedure_options(parser)
     parser.add_argument(
         "--tags",
         default=None,
@@ -135,7 +138,7 @@ def register_motors(group: argparse._SubParsersAction) -> None:
             "LAB/profiles/<uid>.json and prints every robot's error against the targets."
         ),
     )
-    add_lab_options(parser, roster_help=ROSTER_HELP)
+    add_procedure_options(parser, roster_help=ROSTER_HELP)
     parser.add_argument(
         "--turn-deg-s", type=options.positive_float, default=45.0, help="pivot rate target (45)"
     )
@@ -230,7 +233,7 @@ def register_distance(group: argparse._SubParsersAction) -> None:
             "lab folder."
         ),
     )
-    add_lab_options(parser, roster_help=ROSTER_HELP)
+    add_procedure_options(parser, roster_help=ROSTER_HELP)
     parser.add_argument(
         "--listener",
         type=options.integer(0, 0xFFFE),

@@ -582,8 +582,12 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
 
 def argv_for_calibrate(command, name: str, path: Path, root: Path, lab: str) -> list[str]:
     """A swarm calibration reading ``path`` as ``name``; its lab folder is a file in the way."""
-    argv = [*command, lab, "--backend", "real", "--camera", str(root / "no-cam"), name, str(path)]
-    if command[1] != "roster" and name != "--roster":
+    argv = [*command, lab, "--backend", "real", name, str(path)]
+    if name != "--lab":  # a lab file names the camera
+        argv += ["--camera", str(root / "no-cam")]
+    if command[1] == "roster":
+        argv += ["--tags", "1-3"]
+    elif name != "--roster":
         argv += ["--roster", str(root / "roster.toml")]
     if command[1] == "distance":
         argv += ["--listener", "1"]
