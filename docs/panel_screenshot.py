@@ -20,10 +20,11 @@ from selenium.webdriver.chrome.service import Service
 
 from sim_backend.programs import load_registry
 from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
-from station.apps.panel.connect import lab_connector
+from station.apps.panel.connect import Connector
 from station.apps.panel.server import PanelServer
 from station.apps.panel.session import PanelSession
 from station.apps.panel.view import ViewPump
+from station.backend import read_swarm
 
 WIDTH, HEIGHT = 1500, 960
 SHOWN_WIDTH = 1200  # px of the PNG in the README
@@ -33,7 +34,7 @@ def main(out: Path) -> None:
     with VirtualLab(LiveLabConfig(robots=8, time_scale=4.0, seed=11)) as lab:
         folder = Path(tempfile.mkdtemp())
         session = PanelSession(
-            lab_connector(lab.lab_file(), None, load_registry()), trials_out=folder
+            Connector(read_swarm("virtual", lab=lab.lab_file()), load_registry()), trials_out=folder
         )
         session.connect()
         server = PanelServer(session, port=0)

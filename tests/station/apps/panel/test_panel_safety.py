@@ -17,10 +17,11 @@ import pytest
 import websockets
 
 from sim_backend.programs import load_registry
-from station.apps.panel.connect import sim_connector
+from station.apps.panel.connect import Connector, panel_world
 from station.apps.panel.origin import OwnAddress
 from station.apps.panel.server import TOKEN_COOKIE, Certificate, PanelServer
 from station.apps.panel.session import PanelSession
+from station.backend import read_swarm
 from tests.station.cli_walk import run_cli
 
 SECRET = "root:x:0:0 a file outside the trials folder"
@@ -29,7 +30,10 @@ SECRET = "root:x:0:0 a file outside the trials folder"
 def open_server(tmp_path: Path, **options) -> tuple[PanelSession, PanelServer]:
     """A panel on 2 simulated robots, served on 127.0.0.1 (its driver running)."""
     session = PanelSession(
-        sim_connector(2, 1, 20.0, load_registry()), trials_out=tmp_path / "trials"
+        Connector(
+            read_swarm("sim", time_scale=20.0), load_registry(), world=panel_world(2, seed=1)
+        ),
+        trials_out=tmp_path / "trials",
     )
     session.trials_out.mkdir()
     session.connect()

@@ -16,9 +16,10 @@ import pytest
 
 from sim_backend.programs import load_registry
 from sim_backend.virtual_lab.states import STATE_NAMES
-from station.apps.panel.connect import sim_connector
+from station.apps.panel.connect import Connector, panel_world
 from station.apps.panel.session import PanelSession
 from station.apps.panel.view import ViewPump
+from station.backend import read_swarm
 
 WAIT_S = 60.0
 
@@ -57,9 +58,10 @@ def wait_for(condition, what: str):
 @pytest.fixture
 def sim(tmp_path, warm_kernels):
     """A session on 3 simulated robots, its driver running, and a tab listening."""
-    session = PanelSession(
-        sim_connector(3, 1, 20.0, load_registry()), trials_out=tmp_path / "trials"
+    connector = Connector(
+        read_swarm("sim", time_scale=20.0), load_registry(), world=panel_world(3, seed=1)
     )
+    session = PanelSession(connector, trials_out=tmp_path / "trials")
     session.trials_out.mkdir()  # where the page's trial specs are
     session.connect()
     session.start()
@@ -158,12 +160,10 @@ def test_leaving_makes_the_safe_stop(sim):
 
 def test_a_port_that_cannot_be_opened_is_shown_and_the_panel_waits_for_another(tmp_path):
     from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
-    from station.apps.panel.connect import lab_connector
 
     with VirtualLab(LiveLabConfig(robots=2, time_scale=10.0, seed=2)) as lab:
-        session = PanelSession(
-            lab_connector(lab.lab_file(), None, load_registry()), trials_out=tmp_path
-        )
+        connector = Connector(read_swarm("virtual", lab=lab.lab_file()), load_registry())
+        session = PanelSession(connector, trials_out=tmp_path)
         try:
             session.connect()
             session.start()
@@ -187,13 +187,13 @@ def test_a_port_that_cannot_be_opened_is_shown_and_the_panel_waits_for_another(t
 
 def test_connect_refuses_a_url_that_writes_files_and_stays_connected(tmp_path):
     from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
-    from station.apps.panel.connect import lab_connector
 
     kept = tmp_path / "kept.txt"
     kept.write_text("not to be truncated\n")
     with VirtualLab(LiveLabConfig(robots=2, time_scale=10.0, seed=2)) as lab:
         session = PanelSession(
-            lab_connector(lab.lab_file(), None, load_registry()), trials_out=tmp_path
+            Connector(read_swarm("virtual", lab=lab.lab_file()), load_registry()),
+            trials_out=tmp_path,
         )
         try:
             session.connect()
@@ -239,9 +239,10 @@ def test_a_spec_outside_the_trials_folder_is_refused_saying_nothing_about_it(sim
 def test_a_spec_given_with_spec_is_found_by_its_path(tmp_path, warm_kernels):
     spec = tmp_path / "given.toml"
     spec.write_text('program = "cpvm"\nduration_s = 2\n[robots]\ncount = 2\n')
-    session = PanelSession(
-        sim_connector(2, 1, 20.0, load_registry()), trials_out=tmp_path / "trials", specs=(spec,)
+    connector = Connector(
+        read_swarm("sim", time_scale=20.0), load_registry(), world=panel_world(2, seed=1)
     )
+    session = PanelSession(connector, trials_out=tmp_path / "trials", specs=(spec,))
     session.connect()
     session.start()
     try:
