@@ -16,16 +16,40 @@ import json
 from collections.abc import Iterable
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from calibration.errors import CalibrationError
 
 PROFILES = "profiles"
 
+# Physical bounds of what a Kilobot's calibration can measure, generous: a value outside
+# them is a broken measurement or a broken file, never a robot. Kilobots pivot at about 45
+# deg/s and drive at about 10 mm/s; a fitted rate rises by a few deg/s per motor unit.
+MAX_PIVOT_DEG_S = 360.0
+MAX_SPEED_MM_S = 100.0
+MAX_DRIFT_DEG_10CM = 720.0  # a robot pivoting in place "drives" about 350 deg per 10 cm
+MIN_PIVOT_SLOPE = 0.01  # deg/s per motor unit: a flatter line says the motor does nothing
+MAX_PIVOT_SLOPE = 50.0
+MAX_INTERCEPT_DEG_S = 20_000.0  # rate at value 0 of a line through the measured values
+MAX_PLANE_SLOPE = 100.0  # mm/s or deg/s per motor unit of the straight planes
+MAX_PLANE_INTERCEPT = 20_000.0
+MAX_DISTANCE_MM = 1000.0
+
+Motor = Annotated[float, Field(ge=0, le=255)]
+Rate = Annotated[float, Field(ge=-MAX_PIVOT_DEG_S, le=MAX_PIVOT_DEG_S)]
+Speed = Annotated[float, Field(ge=0, le=MAX_SPEED_MM_S)]
+Drift = Annotated[float, Field(ge=-MAX_DRIFT_DEG_10CM, le=MAX_DRIFT_DEG_10CM)]
+PlaneIntercept = Annotated[float, Field(ge=-MAX_PLANE_INTERCEPT, le=MAX_PLANE_INTERCEPT)]
+PlaneSlope = Annotated[float, Field(ge=-MAX_PLANE_SLOPE, le=MAX_PLANE_SLOPE)]
+Millimetres = Annotated[float, Field(ge=-MAX_DISTANCE_MM, le=MAX_DISTANCE_MM)]
+Share = Annotated[float, Field(ge=0, le=1)]
+Reading = Annotated[int, Field(ge=0, le=1023)]  # a 10-bit IR reading
+
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Provenance(_Strict):
@@ -40,19 +64,19 @@ class Provenance(_Strict):
 class PivotFit(_Strict):
     """rate (deg/s) = intercept + slope * value over the values low..high measured."""
 
-    slope: float | None
-    intercept: float | None
-    low: float | None
-    high: float | None
+    slope: Annotated[float, Field(ge=MIN_PIVOT_SLOPE, le=MAX_PIVOT_SLOPE)] | None
+    intercept: Annotated[float, Field(ge=-MAX_INTERCEPT_DEG_S, le=MAX_INTERCEPT_DEG_S)] | None
+    low: Motor | None
+    high: Motor | None
 
 
 class StraightFit(_Strict):
     """speed (mm/s) and heading rate (deg/s) = c0 + c1 * left + c2 * right."""
 
-    speed: tuple[float | None, float | None, float | None]
-    drift: tuple[float | None, float | None, float | None]
-    low: tuple[float | None, float | None]
-    high: tuple[float | None, float | None]
+    speed: tuple[PlaneIntercept | None, PlaneSlope | None, PlaneSlope | None]
+    drift: tuple[PlaneIntercept | None, PlaneSlope | None, PlaneSlope | None]
+    low: tuple[Motor | None, Motor | None]
+    high: tuple[Motor | None, Motor | None]
 
 
 class MotorProfile(_Strict):
@@ -62,12 +86,12 @@ class MotorProfile(_Strict):
     turn_right: int | None = Field(ge=0, le=255)
     straight_left: int | None = Field(ge=0, le=255)
     straight_right: int | None = Field(ge=0, le=255)
-    target_turn_deg_s: float
-    target_speed_mm_s: float
-    left_deg_s: float | None = Field(description="measured pivot rate, left")
-    right_deg_s: float | None = Field(description="measured pivot rate, right")
-    speed_mm_s: float | None = Field(description="measured straight speed")
-    drift_deg_10cm: float | None = Field(description="measured drift, deg per 10 cm")
+    target_turn_deg_s: float = Field(ge=1, le=MAX_PIVOT_DEG_S)
+    target_speed_mm_s: float = Field(ge=0.5, le=MAX_SPEED_MM_S)
+    left_deg_s: Rate | None = Field(description="measured pivot rate, left")
+    right_deg_s: Rate | None = Field(description="measured pivot rate, right")
+    speed_mm_s: Speed | None = Field(description="measured straight speed")
+    drift_deg_10cm: Drift | None = Field(description="measured drift, deg per 10 cm")
     reachable: bool = Field(description="whether every target is within the robot's reach")
     left: PivotFit
     right: PivotFit
@@ -79,21 +103,31 @@ class MessageModel(_Strict):
     """Reception probability and the distance estimate's bias and spread (mm) at true
     centre distances ``distance_mm`` (bin centres)."""
 
-    distance_mm: tuple[float, ...]
-    reception: tuple[float | None, ...]
-    bias_mm: tuple[float | None, ...]
-    spread_mm: tuple[float | None, ...]
-    samples: tuple[int, ...]
+    distance_mm: tuple[Annotated[float, Field(ge=0, le=MAX_DISTANCE_MM)], ...]
+    reception: tuple[Share | None, ...]
+    bias_mm: tuple[Millimetres | None, ...]
+    spread_mm: tuple[Annotated[float, Field(ge=0, le=MAX_DISTANCE_MM)] | None, ...]
+    samples: tuple[Annotated[int, Field(ge=0)], ...]
+
+    @model_validator(mode="after")
+    def _one_length(self) -> MessageModel:
+        lengths = {len(self.distance_mm), len(self.reception), len(self.bias_mm)}
+        lengths |= {len(self.spread_mm), len(self.samples)}
+        if len(lengths) > 1:
+            raise ValueError("distance_mm, reception, bias_mm, spread_mm, samples differ in length")
+        return self
 
 
 class DistanceProfile(_Strict):
     """The IR tables fitted (kilolib's format: 14 readings each), whether they were written
     to the robot, and the message model."""
 
-    ir_low: tuple[int, ...] | None = Field(None, min_length=14, max_length=14)
-    ir_high: tuple[int, ...] | None = Field(None, min_length=14, max_length=14)
+    ir_low: tuple[Reading, ...] | None = Field(None, min_length=14, max_length=14)
+    ir_high: tuple[Reading, ...] | None = Field(None, min_length=14, max_length=14)
     written: bool = Field(False, description="whether the tables were written to EEPROM")
-    rms_error_mm: float | None = Field(None, description="estimate_distance error, 33..100 mm")
+    rms_error_mm: float | None = Field(
+        None, ge=0, le=MAX_DISTANCE_MM, description="estimate_distance error, 33..100 mm"
+    )
     message_model: MessageModel | None = None
     provenance: Provenance
 
@@ -128,14 +162,23 @@ def load_profile(path: str | Path) -> RobotProfile:
     try:
         profile = RobotProfile.model_validate(data)
     except ValidationError as error:
-        problems = "; ".join(
-            f"{'.'.join(str(p) for p in item['loc']) or 'file'}: {item['msg']}"
-            for item in error.errors()
-        )
-        raise CalibrationError(f"profile {path}: {problems}") from None
+        raise CalibrationError(f"profile {path}: {profile_problems(error)}") from None
     if path.stem != str(profile.uid):
         raise CalibrationError(f"profile {path}: holds uid {profile.uid}, not {path.stem}")
     return profile
+
+
+def profile_problems(error: ValidationError) -> str:
+    """A validation error as the keys at fault and what is wrong with each, on one line."""
+    return "; ".join(
+        f"{'.'.join(str(p) for p in item['loc']) or 'file'}: {item['msg']}"
+        + (
+            ""
+            if "input" not in item or isinstance(item["input"], dict)
+            else f" ({item['input']!r})"
+        )
+        for item in error.errors()
+    )
 
 
 def load_profiles(folder: str | Path) -> dict[int, RobotProfile]:
@@ -155,7 +198,10 @@ def save_section(folder: str | Path, uid: int, **sections: BaseModel) -> Path:
     path = profile_path(folder, uid)
     old = load_profile(path) if path.exists() else RobotProfile(uid=uid)
     profile = old.model_copy(update=sections)
-    RobotProfile.model_validate(profile.model_dump())  # the merged profile is still valid
+    try:  # the merged profile is still valid, every value finite and within bounds
+        RobotProfile.model_validate(profile.model_dump())
+    except ValidationError as error:
+        raise CalibrationError(f"profile {path}: {profile_problems(error)}") from None
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(path.name + ".part")
     temporary.write_text(profile.model_dump_json(indent=1) + "\n")
