@@ -40,8 +40,7 @@ def robot_backend(uids, seed: int = 3, spacing_mm: float = 200.0, **options) -> 
         tracked=True,
         tags=uids,
         roster=Roster.from_tags(uids),
-        camera_fps=4.0,
-        **options,
+        **({"camera_fps": 4.0} | options),
     )
 
 

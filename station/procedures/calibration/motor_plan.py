@@ -60,6 +60,8 @@ class MotorOptions(BaseModel):
     turn_tolerance: float = Field(0.025, gt=0, description="pivot rate error to stop at")
     speed_tolerance: float = Field(0.025, gt=0, description="speed error to stop at")
     drift_tolerance_deg_10cm: float = Field(0.5, gt=0, description="drift to stop at")
+    spacing_mm: float = Field(100.0, gt=0, description="robots' centres at least this far apart")
+    upload_attempts: int = Field(3, ge=1, le=10, description="uploads until every robot runs")
     arena_mm: tuple[float, float] | None = Field(
         None,
         description="arena width and height (mm, centred): motions against a wall are left out",
@@ -80,6 +82,17 @@ class MotorOptions(BaseModel):
                 f"a sweep value of {max(values)} is above kilolib's safe limit "
                 f"{MOTOR_SAFE_MAX}; give force to use it"
             )
+        return self
+
+    @property
+    def shortest_window_s(self) -> float:
+        """Lab seconds the shortest measuring window measures (after its settling)."""
+        return min(self.sweep_s, self.turn_s, self.straight_s) - self.settle_s
+
+    @model_validator(mode="after")
+    def _windows_measure(self) -> MotorOptions:
+        if self.shortest_window_s <= 0:
+            raise ValueError("every window must be longer than settle_s")
         return self
 
     def plan_s(self, robots: int) -> float:
@@ -108,6 +121,13 @@ class MotorResult:
     lab_s: float
     spread_before_pct: float
     problems: tuple[str, ...] = field(default=())
+    outcomes: dict[int, str | None] = field(default_factory=dict)  # uid -> None or why not
+    before: tuple[int, ...] = field(default=())  # robots calibrated by an earlier run, kept
+
+    @property
+    def failed(self) -> dict[int, str]:
+        """The robots left uncalibrated and why."""
+        return {uid: why for uid, why in self.outcomes.items() if why is not None}
 
     def within(self, share: float, drift_deg_10cm: float) -> np.ndarray:
         """(robots,) whether every error is within ``share`` and the drift within its bound."""

@@ -21,27 +21,56 @@ from station.procedures.calibration.session import Session
 
 class MotorRecord:
     """The record of one calibration of ``uids`` with ``options``, resumed from the lab
-    folder when it was made for the same robots and options."""
+    folder when it was made for the same robots and options. A finished calibration's record
+    says which robots succeeded: run again, it calibrates the others only (``uids`` then
+    holds those)."""
 
     def __init__(self, session: Session, uids: np.ndarray, options: MotorOptions) -> None:
-        self.session, self.uids, self.options = session, uids, options
+        self.session, self.options = session, options
+        self.roster = np.asarray(uids, dtype=np.int64)
         self.data = self._resumed()
+        self.uids = np.array(self.data["uids"], dtype=np.int64)
 
-    def _resumed(self) -> dict:
-        fresh = {
-            "uids": self.uids.tolist(),
+    def _fresh(self, uids: list[int], outcomes: dict[str, str | None]) -> dict:
+        return {
+            "roster": self.roster.tolist(),
+            "uids": uids,
             "options": self.options.model_dump(mode="json"),
             "steps": {},
             "sequence": 0,
+            "outcomes": outcomes,
         }
+
+    def _resumed(self) -> dict:
+        fresh = self._fresh(self.roster.tolist(), {})
         record = self.session.folder.load(RECORD)
         if record is None:
             return fresh
-        if record.get("uids") != fresh["uids"] or record.get("options") != fresh["options"]:
+        roster = record.get("roster", record.get("uids"))
+        if roster != fresh["roster"] or record.get("options") != fresh["options"]:
             self.session.note(f"{RECORD}: made for other robots or options; starting anew")
             return fresh
+        if record.get("finished"):
+            kept = {u: why for u, why in record.get("outcomes", {}).items() if why is None}
+            again = [u for u in fresh["roster"] if str(u) not in kept]
+            self.session.note(
+                f"{len(kept)} robots calibrated before are kept; calibrating the other "
+                f"{len(again)} again"
+            )
+            return self._fresh(again, kept)
         self.session.note(f"resuming: {len(record['steps'])} steps already measured")
-        return record
+        return {"roster": fresh["roster"], "outcomes": {}} | record
+
+    @property
+    def calibrated_before(self) -> tuple[int, ...]:
+        """Robots an earlier run calibrated (kept, not measured again)."""
+        return tuple(sorted(int(u) for u, why in self.data["outcomes"].items() if why is None))
+
+    def finish(self, outcomes: dict[int, str | None]) -> None:
+        """Keep every robot's outcome (None: calibrated) and mark the calibration finished."""
+        self.data["outcomes"].update({str(u): why for u, why in outcomes.items()})
+        self.data["finished"] = True
+        self.save()
 
     @property
     def steps(self) -> dict:

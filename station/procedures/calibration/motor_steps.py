@@ -46,6 +46,12 @@ from station.procedures.calibration.motor_plan import (
     WALL_MM,
 )
 from station.procedures.calibration.motor_record import MotorRecord, from_json, to_json
+from station.procedures.calibration.preflight import (
+    check_frame_rate,
+    check_placement,
+    check_window,
+    robots_running,
+)
 
 
 class MotorSteps:
@@ -66,6 +72,7 @@ class MotorSteps:
             self.session.check_cancel()
             start()
             tracks = tr.record(self.backend, duration, o.every_s, self.uids, o.settle_s)
+            check_window(self.backend, tracks, duration - o.settle_s, name)
             figures = step_figures(tracks, motion, o.arena_mm)
             step = {"motion": motion, "left": values[:, 0], "right": values[:, 1], **figures}
             step["measured_s"] = float(tracks.t_s[-1] - tracks.t_s[0]) if tracks.t_s.size else 0.0
@@ -84,7 +91,9 @@ class MotorSteps:
         o, n = self.options, self.uids.size
         if "home" not in self.record.data:
             self.backend.pause(o.command_s)
+            check_frame_rate(self.backend, self.uids, o.shortest_window_s)
             x, y, _ = poses_now(self.backend, self.uids)
+            check_placement(self.backend, self.uids, x, y, o.spacing_mm, o.arena_mm)
             self.record.data["home"] = to_json(np.column_stack([x, y]))
             self.record.save()
         payloads = {
@@ -105,21 +114,50 @@ class MotorSteps:
             )
         self.backend.pause(o.command_s)
 
-    def _upload_once(self) -> None:
-        """Upload the calibration program unless the record says it was."""
-        if not self.record.data.get("uploaded"):
+    @property
+    def running(self) -> set[int]:
+        """The robots seen to run the calibration program (after ``ensure_running``)."""
+        return set(self.record.data.get("running", []))
+
+    def ensure_running(self) -> None:
+        """Upload the calibration program and RUN it until every robot answers an addressed
+        drive (``preflight.robots_running``), uploading again to the end of the attempts;
+        the robots that answered are kept in the record."""
+        o = self.options
+        if "running" in self.record.data:
+            self.backend.run(o.command_s)
+            return
+        running: set[int] = set()
+        value = o.sweep_straight[(len(o.sweep_straight) - 1) // 2][0]
+        for attempt in range(1, o.upload_attempts + 1):
             self.session.check_cancel()
             self.backend.upload(self.program)
-            self.record.data["uploaded"] = True
-            self.record.save()
+            self.backend.run(o.command_s)
+            pending = set(self.uids.tolist()) - running
+            running |= robots_running(
+                self.backend,
+                pending,
+                value=value,
+                command_s=o.command_s,
+                next_sequence=self.record.next_sequence,
+            )
+            missing = sorted(set(self.uids.tolist()) - running)
+            if not missing:
+                break
+            again = "uploading again" if attempt < o.upload_attempts else "giving up on them"
+            self.session.note(
+                f"robots {', '.join(map(str, missing))} do not run the calibration program "
+                f"after upload {attempt} of {o.upload_attempts}: {again}"
+            )
+        self.record.data["running"] = sorted(running)
+        self.record.save()
 
     def refine(self) -> dict[str, object]:
         """Write, check and refit with the calibration program until every robot is within
         the tolerances (or the rounds are used up), then write the values the last fit
         chooses; returns the curves fitted near them."""
         o = self.options
-        self._upload_once()
-        self.backend.run(o.command_s)
+        self.ensure_running()
         self.session.advance(o.command_s, "calibration program running")
         first = fit_curves(self.record, None)
         self._home("after-sweep", first, self._choose(first, None, ""))
@@ -141,7 +179,6 @@ class MotorSteps:
     def refine_stock(self, place: Callable[[int | None], None]) -> dict[str, object]:
         """Refine and SAVE every robot alone under the OHC with the stock CALIB modes, then
         upload the calibration program (for homing and the verification)."""
-        o = self.options
         chosen = self._choose(fit_curves(self.record, None), None, "")
         final = np.full_like(chosen, np.nan)
         for row, uid in enumerate(self.uids.tolist()):
@@ -154,8 +191,7 @@ class MotorSteps:
                 self.record.put(key, {"motion": "save", "values": final[row]})
             final[row] = self.record.step(key)["values"]
         place(None)
-        self._upload_once()
-        self.backend.run(o.command_s)
+        self.ensure_running()
         self.final_values = final
         curves = fit_curves(self.record, final)
         self._home("before-verify", curves, final)

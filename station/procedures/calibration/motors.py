@@ -27,8 +27,10 @@ judging the result); this module runs them in order and writes the profiles.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
+from pydantic import ValidationError
 
 from calibration import motor_models as mm
 from calibration.errors import MeasurementError
@@ -38,6 +40,7 @@ from calibration.profiles import (
     Provenance,
     StraightFit,
     now_iso,
+    profile_problems,
     save_section,
 )
 from ohc_protocol.calibration_program import EVERY_ROBOT
@@ -77,6 +80,9 @@ def calibrate_motors(
         raise MeasurementError(f"uid {EVERY_ROBOT} addresses every robot; no robot may have it")
     started = backend.clock.now()
     record = MotorRecord(session, uids, options)
+    if record.uids.size == 0:
+        session.note("every robot was calibrated before; nothing to do")
+        return nothing_to_do(record)
     steps = MotorSteps(backend, record, program)
     steps.sweep()
     curves = steps.refine() if place is None else steps.refine_stock(place)
@@ -84,40 +90,117 @@ def calibrate_motors(
     steps.finish()
     result = judge(record, curves, steps.final_values, measured, backend.clock.now() - started)
     provenance = provenance or Provenance(measured_at=now_iso(), backend=backend.name)
-    for uid, section in motor_sections(result, options, provenance).items():
+    home = np.array(record.data["home"], dtype=float)
+    seen = set(record.uids[np.isfinite(home[:, 0])].tolist())
+    outcomes = motor_outcomes(result, steps.running, seen, options)
+    for row, uid in enumerate(result.uids.tolist()):
+        if uid not in steps.running or uid not in seen or not _verified(result, uid):
+            continue  # a robot not measured gets no profile
+        try:
+            section = motor_section(result, options, provenance, row)
+        except ValidationError as error:
+            outcomes[uid] = f"no profile written: {profile_problems(error)}"
+            continue
         save_section(session.folder.path, uid, motors=section)
-    return result
+    before = record.calibrated_before
+    record.finish(outcomes)
+    return replace(result, outcomes=outcomes, before=before)
+
+
+NOT_RUNNING = (
+    "did not run the calibration program after {attempts} uploads (out of the OHC's reach?)"
+)
+
+
+def motor_outcomes(
+    result: MotorResult, running: set[int], seen: set[int], options: MotorOptions
+) -> dict[int, str | None]:
+    """Every robot's outcome: None when it was seen, ran the program, was verified and is
+    within 5% of the targets and 1 deg/10 cm of drift; else why not (its problems, or how
+    far off)."""
+    within = result.within(0.05, 1.0)
+    outcomes: dict[int, str | None] = {}
+    for row, uid in enumerate(result.uids.tolist()):
+        own = [p.split(": ", 1)[1] for p in result.problems if p.startswith(f"robot {uid}: ")]
+        if uid not in seen:
+            outcomes[uid] = "never seen by the camera (is its tag in view, is the roster right?)"
+        elif uid not in running:
+            outcomes[uid] = NOT_RUNNING.format(attempts=options.upload_attempts)
+        elif not _verified(result, uid):
+            outcomes[uid] = "not measured in the verification (not seen, crowded or at a wall)"
+        elif within[row]:
+            outcomes[uid] = None
+        else:
+            e = result.errors
+            off = (
+                f"off the targets: left {e['left_pct'][row]:+.1f}%, right "
+                f"{e['right_pct'][row]:+.1f}%, speed {e['speed_pct'][row]:+.1f}%, drift "
+                f"{e['drift_deg_10cm'][row]:+.1f} deg/10 cm"
+            )
+            outcomes[uid] = "; ".join([off, *own])
+    return outcomes
+
+
+def _verified(result: MotorResult, uid: int) -> bool:
+    """Whether the verification measured every figure of robot ``uid``."""
+    row = int(np.flatnonzero(result.uids == uid)[0])
+    return all(np.isfinite(v[row]) for v in result.measured.values()) and bool(
+        np.isfinite(result.values[row]).all()
+    )
+
+
+def nothing_to_do(record: MotorRecord) -> MotorResult:
+    """The result of a run that found every robot calibrated before."""
+    empty = np.zeros(0)
+    return MotorResult(
+        uids=np.zeros(0, np.int64),
+        values=np.zeros((0, 4)),
+        measured={k: empty for k in ("left_deg_s", "right_deg_s", "speed_mm_s", "drift_deg_10cm")},
+        errors={k: empty for k in ("left_pct", "right_pct", "speed_pct", "drift_deg_10cm")},
+        reachable=np.zeros(0, bool),
+        curves={},
+        lab_s=0.0,
+        spread_before_pct=float("nan"),
+        before=record.calibrated_before,
+    )
 
 
 def motor_sections(
     result: MotorResult, options: MotorOptions, provenance: Provenance
 ) -> dict[int, MotorProfile]:
     """Every robot's profile section from a calibration's result."""
+    return {
+        uid: motor_section(result, options, provenance, row)
+        for row, uid in enumerate(result.uids.tolist())
+    }
+
+
+def motor_section(
+    result: MotorResult, options: MotorOptions, provenance: Provenance, row: int
+) -> MotorProfile:
+    """Robot ``row``'s profile section (a ValidationError when a figure is out of bounds)."""
     left, right, straight = (result.curves[m] for m in MOTIONS)
-    sections = {}
-    for row, uid in enumerate(result.uids.tolist()):
-        values = [None if np.isnan(v) else int(v) for v in result.values[row]]
-        measured = {k: _opt(v[row]) for k, v in result.measured.items()}
-        sections[uid] = MotorProfile(
-            turn_left=values[0],
-            turn_right=values[1],
-            straight_left=values[2],
-            straight_right=values[3],
-            target_turn_deg_s=options.turn_deg_s,
-            target_speed_mm_s=options.speed_mm_s,
-            reachable=bool(result.reachable[row]),
-            left=_pivot_fit(left, row),
-            right=_pivot_fit(right, row),
-            straight=StraightFit(
-                speed=tuple(_opt(c) for c in straight.speed[row]),
-                drift=tuple(_opt(c) for c in straight.drift[row]),
-                low=tuple(_opt(c) for c in straight.low[row]),
-                high=tuple(_opt(c) for c in straight.high[row]),
-            ),
-            provenance=provenance,
-            **measured,
-        )
-    return sections
+    values = [None if np.isnan(v) else int(v) for v in result.values[row]]
+    measured = {k: _opt(v[row]) for k, v in result.measured.items()}
+    return MotorProfile(
+        turn_left=values[0],
+        turn_right=values[1],
+        straight_left=values[2],
+        straight_right=values[3],
+        target_turn_deg_s=options.turn_deg_s,
+        target_speed_mm_s=options.speed_mm_s,
+        reachable=bool(result.reachable[row]),
+        left=_pivot_fit(left, row),
+        right=_pivot_fit(right, row),
+        straight=StraightFit(
+            speed=tuple(_opt(c) for c in straight.speed[row]),
+            drift=tuple(_opt(c) for c in straight.drift[row]),
+            low=tuple(_opt(c) for c in straight.low[row]),
+            high=tuple(_opt(c) for c in straight.high[row]),
+        ),
+        provenance=provenance,
+        **measured,
+    )
 
 
 def _pivot_fit(curve: mm.PivotCurve, row: int) -> PivotFit:

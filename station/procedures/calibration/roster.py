@@ -32,6 +32,11 @@ from calibration.errors import MeasurementError
 from ohc_protocol.calib import MOTOR_SAFE_MAX, UID_BITS, calib_straight
 from station.backend import Backend
 from station.procedures.calibration import tracks as tr
+from station.procedures.calibration.preflight import (
+    check_frame_rate,
+    check_placement,
+    check_window,
+)
 from station.procedures.calibration.session import Session
 from vision_tracker.roster import Roster, RosterEntry
 from vision_tracker.tracker import wrap_angle
@@ -57,6 +62,10 @@ class RosterOptions(BaseModel):
     turned_deg: float = Field(12.0, gt=0, description="heading change that reads a 1")
     still_deg: float = Field(4.0, gt=0, description="heading change below which a bit is 0")
     moved_mm: float = Field(8.0, gt=0, description="drive displacement that shows a robot moves")
+    spacing_mm: float = Field(50.0, gt=0, description="robots' centres at least this far apart")
+    arena_mm: tuple[float, float] | None = Field(
+        None, description="arena width and height (mm, centred): where the corner tags are"
+    )
     force: bool = Field(False, description="allow a drive value above kilolib's safe limit")
 
     def plan_s(self) -> float:
@@ -152,7 +161,10 @@ def _measure(
     if "look" not in record:
         session.check_cancel()
         backend.pause(options.command_s)
+        check_frame_rate(backend, ids, min(options.bit_s, options.straight_s) - options.settle_s)
         look = tr.record(backend, options.look_s, options.every_s, ids)
+        x, y = tr.column_median(look.x_mm), tr.column_median(look.y_mm)
+        check_placement(backend, ids, x, y, options.spacing_mm, options.arena_mm)
         record["look"] = dict(zip(map(str, ids), look.seen_share.tolist(), strict=True))
         folder.save(RECORD, record)
     session.advance(options.look_s, "looking")
@@ -161,6 +173,7 @@ def _measure(
         value = options.straight_value
         backend.calibrate(calib_straight(value, value), options.command_s)
         drive = tr.record(backend, options.straight_s, options.every_s, ids, options.settle_s)
+        check_window(backend, drive, options.straight_s - options.settle_s, "straight drive")
         offset = wrap_angle(tr.travel_direction(drive) - tr.mean_heading(drive))
         record["straight"] = {
             str(tag): {"moved_mm": _num(moved), "offset_deg": _num(math.degrees(o))}
@@ -178,8 +191,11 @@ def _measure(
             session.check_cancel()
             backend.read_uid(bit, options.command_s)
             window = tr.record(backend, options.bit_s, options.every_s, ids, options.settle_s)
+            check_window(backend, window, options.bit_s - options.settle_s, f"uid bit {bit}")
             turned = np.degrees(tr.unwrapped_heading(window))
-            change = np.nanmax(turned, axis=0) - np.nanmin(turned, axis=0)
+            # fmax/fmin skip NaN without warning; a robot never seen is left out below
+            change = np.fmax.reduce(turned, axis=0, initial=-np.inf)
+            change -= np.fmin.reduce(turned, axis=0, initial=np.inf)
             change = np.where(window.measurable, change, np.nan)
             record["bits"][str(bit)] = dict(zip(map(str, ids), map(_num, change), strict=True))
             folder.save(RECORD, record)

@@ -101,6 +101,8 @@ def unwrapped_heading(tracks: Tracks) -> np.ndarray:
     """(samples, robots) heading with the 2 pi jumps removed between sightings; NaN unseen."""
     theta = tracks.theta_rad
     seen = tracks.seen
+    if theta.shape[0] == 0:  # an empty window: nothing to unwrap
+        return theta.copy()
     index = np.where(seen, np.arange(theta.shape[0])[:, None], 0)
     np.maximum.accumulate(index, axis=0, out=index)
     previous = np.take_along_axis(theta, np.vstack([index[:1], index[:-1]]), axis=0)
@@ -216,6 +218,8 @@ def speed(tracks: Tracks) -> np.ndarray:
 def displacement(tracks: Tracks) -> np.ndarray:
     """(robots,) distance from the first to the last sighting, mm (NaN if never seen)."""
     seen = tracks.seen
+    if seen.shape[0] == 0:
+        return np.full(seen.shape[1], np.nan)
     first, last = _first_seen(seen), _last_seen(seen)
     pick = lambda a, i: np.take_along_axis(a, i[None, :], axis=0)[0]  # noqa: E731
     dx = pick(tracks.x_mm, last) - pick(tracks.x_mm, first)
