@@ -22,6 +22,7 @@ from station.apps import options
 from station.errors import StationError
 
 BACKEND_NAMES = ("sim", "virtual", "real")
+EXIT_UNCALIBRATED = 3  # the procedure ran, but some robot is left uncalibrated
 
 
 def add_backend_options(parser: argparse.ArgumentParser) -> None:
@@ -101,28 +102,35 @@ def run_roster(args: argparse.Namespace) -> int:
     from station.procedures.calibration.roster import RosterOptions, read_roster
     from vision_tracker.roster import Roster
 
-    settings = RosterOptions(
-        bits=args.bits, bit_s=args.bit_s, straight_value=args.straight_value, force=args.force
-    )
     connection = _read_inputs(args)
+    settings = RosterOptions(
+        bits=args.bits,
+        bit_s=args.bit_s,
+        straight_value=args.straight_value,
+        force=args.force,
+        arena_mm=_arena_mm(args, connection),
+    )
     tags = _tags(args, connection)
     backend = open_swarm(args, connection, Roster.from_tags(tags))
     with progress_session(args, settings.plan_s(), "roster") as session, backend:
         result = guarded(lambda: read_roster(backend, tags, session, settings), backend)
     if result is None:
         return _interrupted()
-    print(f"{'tag':>5} {'uid':>6} {'offset_deg':>10}  bits (0 first)")
+    print(f"{'tag':>5} {'uid':>6} {'offset_deg':>10}  {'bits (0 first)':<16}  result")
+    written = set(result.roster.tags.tolist())
     for reading in result.readings:
         bits = "".join("?" if b < 0 else str(b) for b in reading.bits)
         uid = "-" if reading.uid is None else str(reading.uid)
         offset = "-" if reading.heading_offset_deg is None else f"{reading.heading_offset_deg:.1f}"
-        print(f"{reading.tag:>5} {uid:>6} {offset:>10}  {bits}")
+        why = reading.problem or ("" if reading.tag in written else "a duplicate uid")
+        outcome = f"FAILED: {why}" if reading.tag not in written else "read"
+        print(f"{reading.tag:>5} {uid:>6} {offset:>10}  {bits:<16}  {outcome}")
     print(
         f"roster: {len(result.roster)} of {len(result.readings)} robots written to "
         f"{result.roster_path} in {result.lab_s:.0f} lab s; {len(result.problems)} problems",
         file=sys.stderr,
     )
-    return 0
+    return EXIT_UNCALIBRATED if len(result.roster) < len(result.readings) else 0
 
 
 def register_motors(group: argparse._SubParsersAction) -> None:
@@ -200,7 +208,7 @@ def run_motors(args: argparse.Namespace) -> int:
         return _interrupted()
     print(
         f"{'uid':>6} {'tl':>4} {'tr':>4} {'sl':>4} {'sr':>4} {'left%':>7} {'right%':>7} "
-        f"{'speed%':>7} {'°/10cm':>7}  reach"
+        f"{'speed%':>7} {'°/10cm':>7}  result"
     )
     e = result.errors
     for row, uid in enumerate(result.uids):
@@ -209,15 +217,19 @@ def run_motors(args: argparse.Namespace) -> int:
             "      -" if np.isnan(e[k][row]) else f"{e[k][row]:>+7.1f}"
             for k in ("left_pct", "right_pct", "speed_pct", "drift_deg_10cm")
         )
-        print(f"{uid:>6} {values} {errors}  {'yes' if result.reachable[row] else 'NO'}")
-    within = result.within(0.05, 1.0)
+        why = result.outcomes.get(int(uid))
+        print(f"{uid:>6} {values} {errors}  {'calibrated' if why is None else 'FAILED: ' + why}")
+    for uid in result.before:
+        print(f"{uid:>6} {'calibrated before (kept)':>62}")
+    failed = result.failed
     print(
-        f"motors: {int(within.sum())} of {len(result.uids)} robots within 5% and 1 deg/10 cm "
-        f"in {result.lab_s:.0f} lab s (spread before {result.spread_before_pct:.0f}%); "
-        f"profiles in {Path(args.lab_folder) / 'profiles'}",
+        f"motors: {len(result.uids) - len(failed) + len(result.before)} of "
+        f"{len(result.uids) + len(result.before)} robots calibrated (within 5% and 1 deg/10 cm) "
+        f"in {result.lab_s:.0f} lab s; profiles in {Path(args.lab_folder) / 'profiles'}"
+        + (f"; run again with this LAB to redo the {len(failed)} that failed" if failed else ""),
         file=sys.stderr,
     )
-    return 0
+    return EXIT_UNCALIBRATED if failed else 0
 
 
 def register_distance(group: argparse._SubParsersAction) -> None:

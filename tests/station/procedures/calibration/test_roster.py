@@ -86,7 +86,7 @@ def test_the_command_reads_a_rehearsal_swarm_and_writes_the_roster(tmp_path, cap
                   + ["--bits", "3"])  # fmt: skip
     assert status == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0].split() == ["tag", "uid", "offset_deg", "bits", "(0", "first)"]
+    assert out[0].split() == ["tag", "uid", "offset_deg", "bits", "(0", "first)", "result"]
     assert [line.split()[:2] for line in out[1:]] == [[str(u), str(u)] for u in range(1, 5)]
     assert Roster.load(lab / ROSTER_FILE).uids.tolist() == [1, 2, 3, 4]
 
