@@ -21,8 +21,8 @@ BAD = [
     (("motors", "speed_mm_s"), float("nan"), "motors.speed_mm_s"),
     (("motors", "turn_left"), 300, "motors.turn_left"),
     (("motors", "drift_deg_10cm"), 3158.0, "motors.drift_deg_10cm"),
-    (("distance", "message_model", "reception", 1), 1.5, "distance.message_model.reception.1"),
-    (("distance", "ir_low", 0), 5000, "distance.ir_low.0"),
+    (("distance", "message_model", "reception", 1), 1.5, "distance.message_model.reception[1]"),
+    (("distance", "ir_low", 0), 5000, "distance.ir_low[0]"),
 ]
 
 
