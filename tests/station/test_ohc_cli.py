@@ -82,7 +82,7 @@ def test_ctrl_c_during_a_broadcast_sends_stop(wire, capsys):
         timer.cancel()
     assert status == 130
     assert wire.packets() == [ForwardMsg(Message.command(MessageType.SLEEP)), Stop()]
-    assert "interrupted: sent STOP after SLEEP" in capsys.readouterr().err
+    assert "kilostation ohc: interrupted; sent STOP after SLEEP" in capsys.readouterr().err
 
 
 def test_led_toggles(wire):
@@ -156,7 +156,7 @@ def test_upload_ctrl_c_cancels_with_stop(wire, tmp_path, capsys):
     assert status == 130
     packets = wire.packets()
     assert packets[-1] == Stop() and 3 <= len(packets) <= 12
-    assert "interrupted: sent STOP" in capsys.readouterr().err
+    assert "kilostation ohc upload: interrupted; sent STOP" in capsys.readouterr().err
 
 
 def test_upload_time_counts_pages_after_boot(wire, tmp_path, capsys):

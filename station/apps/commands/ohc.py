@@ -237,12 +237,12 @@ def _broadcast(args, message, label: str) -> int:
     Ctrl-C ends the broadcast early with STOP (exit 130); a second one stops at once, and the
     link still sends STOP on the way out.
     """
-    from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
+    from station.apps.interrupts import StopRequest
+    from station.apps.progress import interrupted
 
     with StopRequest(f"ending {label} with STOP") as stop, _open(args) as link:
         if not link.broadcast(message, args.duration, keep=args.keep, cancel=stop):
-            print(f"kilostation ohc: interrupted: sent STOP after {label}", file=sys.stderr)
-            return EXIT_INTERRUPTED
+            return interrupted("ohc", f"sent STOP after {label}")
         _warn_if_replied(link)
         if args.keep:
             print(f"{label} left repeating on {link.port}; end it with `kilostation ohc stop`")
@@ -329,13 +329,11 @@ def run_ports(args) -> int:
 
 
 def run_upload(args) -> int:
-    from tqdm import tqdm
-
     from ohc_protocol.packets import PAGE_SIZE
     from ohc_protocol.program import load_hex
     from ohc_protocol.upload import UploadConfig, check_time_fits, upload, upload_steps
-    from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
     from station.apps.options import build_model
+    from station.apps.progress import interrupted, long_work
 
     program = load_hex(args.file)
     values = dict(
@@ -357,14 +355,16 @@ def run_upload(args) -> int:
     # First Ctrl-C: cancel between packets (the upload ends with STOP and its report);
     # a second one stops at once, and the link still sends STOP on the way out.
     with (
-        StopRequest("ending the upload with STOP") as stop,
         _open(args) as link,
-        tqdm(
+        long_work(
+            f"BOOT {config.bootload_s:g} s" if boot_steps else "upload",
             total=upload_steps(program, config),
             unit="step",
-            desc=f"BOOT {config.bootload_s:g} s" if boot_steps else "upload",
-        ) as bar,
+            stopping="ending the upload with STOP",
+            shown=True,
+        ) as work,
     ):
+        bar = work.bar
 
         def advance(count: int) -> None:
             bar.update(count)
@@ -378,15 +378,14 @@ def run_upload(args) -> int:
             page_bytes_s = rate * PAGE_SIZE * program.page_count / per_pass
             bar.set_postfix_str(f"pass {current}{of}, {page_bytes_s:.0f} B/s", refresh=False)
 
-        report = upload(link, program, config, progress=advance, cancel=stop)
+        report = upload(link, program, config, progress=advance, cancel=work.stop)
     print(
         f"{program.name}: {program.page_count} pages (sha256 {program.sha256[:12]}), "
         f"{report.passes_completed} complete passes, {report.packets_sent} packets in "
         f"{report.elapsed_s:.1f} s; STOP sent"
     )
     if report.ended_by == "cancel":
-        print("kilostation ohc upload: interrupted: sent STOP", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return interrupted("ohc upload", "sent STOP")
     print(
         "robots still blinking blue missed a page: run "
         f"`kilostation ohc upload --no-bootload {args.file}` for more passes"

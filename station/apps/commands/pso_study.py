@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 from station.apps.executors import add_executor_options, make_executor, study_parts
-from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
 from station.apps.options import NumberList, integer, non_negative_float, positive_int, seed
+from station.apps.progress import interrupted, long_work
 from station.errors import StationError
 
 FUNCTIONS = ("sphere", "rastrigin", "rosenbrock")
@@ -146,8 +145,6 @@ def run(args: argparse.Namespace) -> int:
 def run_study_to(config, out_dir: Path, executor=None) -> int:
     """Run a study into ``out_dir`` (checked first) on ``executor`` (default: this process),
     resuming from the parts there, and report progress, timing and where the files are."""
-    from tqdm import tqdm
-
     from sim_backend.executors.local import LocalExecutor
     from sim_backend.pso.outputs import write_study
     from sim_backend.pso.runs import RESULT_TABLES, finished_runs, run_study
@@ -160,28 +157,28 @@ def run_study_to(config, out_dir: Path, executor=None) -> int:
     started = time.perf_counter()
     with (
         executor or LocalExecutor() as runner,
-        StopRequest("writing the runs finished so far") as stop,
-        tqdm(
+        long_work(
+            "pso-study",
             total=total,
             initial=finished_runs(config, store),
             unit="run",
-            desc="pso-study",
-            file=sys.stderr,
-            dynamic_ncols=True,
-        ) as bar,
+            stopping="writing the runs finished so far",
+            shown=True,
+        ) as work,
     ):
-        runs = run_study(config, runner, bar.update, stop, store)
+        runs = run_study(config, runner, work.update, work.stop, store)
     elapsed = time.perf_counter() - started
     if runs is None:
-        print("pso-study: interrupted before any run finished; nothing written", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return interrupted("pso-study", "no run had finished; nothing written")
     outputs = write_study(config, runs, out_dir)
     done = len(runs)
-    interrupted = done < total
-    state = "interrupted: kept" if interrupted else "finished"
+    stopped = done < total
+    state = "interrupted: kept" if stopped else "finished"
     print(f"pso-study {state} {done} of {total} runs in {elapsed:.1f} s")
     print(f"  runs:    {outputs.runs}")
     print(f"  summary: {outputs.summary_csv}, {outputs.summary_md}")
     for figure in outputs.figures:
         print(f"  figure:  {figure}")
-    return EXIT_INTERRUPTED if interrupted else 0
+    if stopped:
+        return interrupted("pso-study", f"kept {done} of {total} runs in {out_dir}")
+    return 0

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from station.apps.executors import add_executor_options
@@ -31,13 +30,11 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the sweep with one progress bar; a first Ctrl-C cancels what is running and writes
     the table of what finished (exit 130)."""
-    from tqdm import tqdm
-
     from sim_backend.sweep.outputs import write_sweep
     from sim_backend.sweep.runner import finished_sweep_ticks, run_sweep, sweep_robot_ticks
     from sim_backend.sweep.spec import load_sweep
     from station.apps.executors import make_executor
-    from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
+    from station.apps.progress import interrupted, long_work
     from station.outputs import prepare_output_dir
 
     sweep = load_sweep(args.spec)
@@ -46,26 +43,20 @@ def run(args: argparse.Namespace) -> int:
     head_start = finished_sweep_ticks(sweep, out)
     with (
         executor,
-        StopRequest("writing the points finished so far") as stop,
-        tqdm(
+        long_work(
+            "sweep",
             total=sweep_robot_ticks(sweep),
             initial=head_start,
             unit="robot-ticks",
             unit_scale=True,
-            desc="sweep",
-            file=sys.stderr,
-            disable=None,
-        ) as bar,
+            stopping="writing the points finished so far",
+        ) as work,
     ):
-        result = run_sweep(sweep, out, executor, bar.update, stop)
+        result = run_sweep(sweep, out, executor, work.update, work.stop)
     written = write_sweep(result, sweep, out, args.spec.name)
     print(f"sweep: {result.points_complete} of {result.points_total} points finished; wrote")
     for path in written:
         print(f"  {path}")
     if not result.complete:
-        print(
-            "kilostation sweep: interrupted; the same command computes only what is missing",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
+        return interrupted("sweep", "the same command computes only what is missing")
     return 0

@@ -6,7 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
 from station.apps.options import (
     DETECTOR_OPTIONS,
     add_detector_option,
@@ -15,6 +14,7 @@ from station.apps.options import (
     positive_int,
     positive_seconds,
 )
+from station.apps.progress import interrupted, long_work
 
 # Tracker fields -> the option that sets them (for errors that name what the user typed).
 TRACKER_OPTIONS = {"max_speed_mm_s": "--max-speed-mm-s", "lost_after_s": "--lost-after-s"}
@@ -119,38 +119,40 @@ def run(args: argparse.Namespace) -> int:
     with open_source(args.camera, fps=args.fps) as source:
         prepare_output_dir(args.out, "--out")
         try:
-            interrupted = _track(args, source, pipeline, table, trails, rrd_path, len(roster))
+            stopped = _track(args, source, pipeline, table, trails, rrd_path, len(roster))
         finally:  # an error or a second Ctrl-C mid-run still leaves every tracked frame on disk
             table.write_parquet(parquet_path)
             _report(pipeline, len(table), parquet_path, rrd_path)
-    if interrupted:
-        print("kilostation track: interrupted; kept the frames tracked so far", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    if stopped:
+        return interrupted("track", "kept the frames tracked so far")
     return 0
 
 
 def _track(args, source, pipeline, table, trails, rrd_path, robots: int) -> bool:
     """Track every frame of the source into the table and the recording, with a progress bar;
     True if a first Ctrl-C ended it (after the frame in hand)."""
-    from tqdm import tqdm
-
     from station.procedures.recording import log_tracked_frame, open_recording, tracking_blueprint
 
     blueprint = tracking_blueprint()
     with (
-        StopRequest("keeping the frames tracked so far") as stop,
+        long_work(
+            "tracking",
+            total=args.max_frames,
+            unit="frame",
+            stopping="keeping the frames tracked so far",
+            shown=True,
+        ) as work,
         open_recording(rrd_path, recording_id=f"track-{args.run}", blueprint=blueprint) as stream,
-        tqdm(total=args.max_frames, unit="frame", desc="tracking", file=sys.stderr) as bar,
     ):
         for index, tracked in enumerate(pipeline.run(source, max_frames=args.max_frames)):
             table.add(tracked.poses)
             log_image = args.image_every > 0 and index % args.image_every == 0
             log_tracked_frame(stream, tracked, trails, log_image=log_image)
             for event in tracked.events:
-                bar.write(f"kilostation track: warning: {event.message}", file=sys.stderr)
-            bar.set_postfix(seen=int((tracked.poses.state == 1).sum()), of=robots)
-            bar.update(1)
-            if stop.requested:
+                work.write(f"kilostation track: warning: {event.message}")
+            work.bar.set_postfix(seen=int((tracked.poses.state == 1).sum()), of=robots)
+            work.update(1)
+            if work.stop.requested:
                 return True
     return False
 
