@@ -1,7 +1,8 @@
 """The ``kilostation`` command line: subcommands, one-line user errors, exit status 2.
 
 Each subcommand lives in its own module under ``station/apps/commands`` and exposes
-``register(subparsers)``; the module keeps heavy imports inside its handler so that
+``register(subparsers)``; a module of ``FAMILY_MODULES`` registers more actions of another
+module's subcommand (``trial match``), so no command imports another. The module keeps heavy imports inside its handler so that
 ``kilostation --help`` stays quick. Numeric options take their ``type=`` from
 ``station.apps.options``, output paths are checked by ``station.outputs`` before any work, and user
 files are read through ``ohc_protocol.files``: every mistake is one line and exit status 2.
@@ -25,13 +26,20 @@ COMMAND_MODULES: tuple[str, ...] = (
     "station.apps.commands.sweep",
     "station.apps.commands.sim",
     "station.apps.commands.trial",
+    "station.apps.commands.trial_match",
     "station.apps.commands.programs",
     "station.apps.commands.ohc",
     "station.apps.commands.virtual_lab",
     "station.apps.commands.panel",
     "station.apps.commands.track",
     "station.apps.commands.calibrate",
+    "station.apps.commands.calibrate_swarm",
 )
+# Modules that add actions to a subcommand registered before them: module -> that subcommand.
+FAMILY_MODULES: dict[str, str] = {
+    "station.apps.commands.trial_match": "trial",
+    "station.apps.commands.calibrate_swarm": "calibrate",
+}
 
 # Root errors a user can cause, one per package; the CLI prints them as a single line.
 USER_ERROR_ROOTS = (
@@ -64,9 +72,19 @@ def build_parser() -> argparse.ArgumentParser:
         dest="command", metavar="COMMAND", required=True, parser_class=OneLineErrorParser
     )
     for module_name in COMMAND_MODULES:
-        importlib.import_module(module_name).register(subparsers)
+        family = FAMILY_MODULES.get(module_name)
+        target = subparsers if family is None else _actions(subparsers.choices[family])
+        importlib.import_module(module_name).register(target)
     _name_commands(parser)
     return parser
+
+
+def _actions(parser: argparse.ArgumentParser) -> argparse._SubParsersAction:
+    """The actions (subparsers) of a subcommand's parser."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action
+    raise ValueError(f"{parser.prog} has no actions to add to")
 
 
 def _name_commands(parser: argparse.ArgumentParser) -> None:

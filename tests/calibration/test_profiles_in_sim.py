@@ -164,9 +164,10 @@ def test_trial_match_simulates_the_robots_as_the_labs_profiles_measured_them(
 def test_a_matched_trial_with_the_labs_profiles_diverges_less(tmp_path, square_registry):
     """Calibrate a lab's robots, run a trial on them, and match it twice: the ensemble of
     robots as the calibration measured them stays closer to the real run than the preset's."""
-    from station.apps.commands.trial_match import real_run
-    from station.procedures.trials.match import match_real_run
+    from station.procedures.trials.match import read_real_run
+    from station.procedures.trials.matched import MatchedSettings, match_recorded
     from station.procedures.trials.profiles import load_lab_profiles
+    from station.procedures.trials.runner import run_trial
     from station.procedures.trials.spec import trial_spec_from_dict
 
     lab, registry = tmp_path / "lab", square_registry
@@ -184,13 +185,12 @@ def test_a_matched_trial_with_the_labs_profiles_diverges_less(tmp_path, square_r
         options = MotorOptions(arena_mm=(1113.0, 889.0))
         program = registry.get("calibration").program
         calibrate_motors(backend, program, Session(lab, notify=lambda text: None), options)
-        real = real_run(backend, spec, tmp_path / "with", registry)
-    assert real is not None
+        run_trial(backend, spec, tmp_path / "real", registry=registry, poses_at_run=True)
+    real = read_real_run(tmp_path / "real")
     divergence = {}
     for name, profiles in (("with", load_lab_profiles(lab)), ("without", None)):
-        outcome = match_real_run(
-            spec, real, tmp_path / name, runs=8, registry=registry, profiles=profiles
-        )
+        settings = MatchedSettings(runs=8, profiles=profiles)
+        outcome = match_recorded(spec, real, tmp_path / name, registry, settings).outcome
         envelope = outcome.result.envelope
         divergence[name] = (envelope.swarm_share_inside, envelope.robots.median_distance_mm)
     (inside_with, distance_with), (inside_without, distance_without) = divergence.values()

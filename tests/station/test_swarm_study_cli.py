@@ -445,7 +445,7 @@ def test_swarm_study_sensitivity_writes_its_table(tmp_path):
 
 
 def test_sim_run_takes_kilombos_rules_for_a_kilombo_file_unless_a_preset_says(tmp_path):
-    from station.apps.commands.sim import base_world
+    from station.apps.worlds import base_world
 
     path = tmp_path / "kilombo.json"
     path.write_text('{"nBots": 6, "timeStep": 0.04}')

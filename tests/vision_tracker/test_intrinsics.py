@@ -147,3 +147,42 @@ def test_tracking_through_a_fitted_lens_meets_the_degraded_bound():
     error_mm, error_rad = pose_errors(result.poses, state)
     assert len(error_mm) >= 27
     assert rms(error_mm) <= 2.0 and np.degrees(rms(error_rad)) <= 4.0
+
+
+def test_ctrl_c_fits_the_views_taken_so_far(lens, tmp_path):
+    """A first SIGINT ends the views after the one in hand: the lens is fitted from those
+    taken and written, and the command says so and exits 130."""
+    import os
+    import re
+    import signal
+    import subprocess
+    import sys
+
+    _, views = lens
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for k, view in enumerate(views):
+        cv2.imwrite(str(frames / f"{k:02d}.png"), view)
+    long_run = tmp_path / "long"
+    long_run.mkdir()
+    for k in range(400):
+        os.symlink(frames / f"{k % len(views):02d}.png", long_run / f"{k:04d}.png")
+    out = tmp_path / "lens.json"
+    command = [sys.executable, "-m", "station.apps.cli", "calibrate", "intrinsics"]
+    process = subprocess.Popen(
+        [*command, "--camera", str(long_run), "--out", str(out)],
+        stderr=subprocess.PIPE,
+    )
+    seen = b""
+    while not [n for n in re.findall(rb": (\d+)view \[", seen) if int(n) >= 4]:  # 4 views in
+        chunk = process.stderr.read1(256)
+        assert chunk, seen.decode()
+        seen += chunk
+    process.send_signal(signal.SIGINT)
+    _, rest = process.communicate(timeout=60)
+    err = (seen + rest).decode()
+    assert process.returncode == 130, err
+    assert "interrupt: fitting the board views taken so far" in err, err
+    taken = int(err.split("interrupted; fitted from the ")[1].split(" views taken")[0])
+    assert 4 <= taken < 400, err
+    assert isinstance(load_intrinsics(out), Intrinsics), err

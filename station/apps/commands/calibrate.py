@@ -3,8 +3,9 @@
 ``arena`` makes the pixel -> millimetre calibration from a frame showing the corner tags;
 ``intrinsics`` fits the camera matrix and lens distortion from views of a ChArUco board.
 the swarm's own procedures (``roster``, ``motors``, ``distance``, ``show``) live in
-``calibrate_swarm``. Further procedures register here as more subcommands: append a
-``register_*`` function to ``SUBCOMMANDS``.
+``calibrate_swarm``, whose ``register`` adds them to this group (``station.apps.cli`` calls
+it). Further procedures register here as more subcommands: append a ``register_*`` function
+to ``SUBCOMMANDS``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from station.apps.commands import calibrate_swarm
 from station.apps.options import (
     DETECTOR_OPTIONS,
     add_detector_option,
@@ -163,10 +163,6 @@ def squares(text: str) -> tuple[int, int]:
 SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
     register_arena,
     register_intrinsics,
-    calibrate_swarm.register_roster,
-    calibrate_swarm.register_motors,
-    calibrate_swarm.register_distance,
-    calibrate_swarm.register_show,
 ]
 
 
@@ -209,12 +205,12 @@ def run_arena(args: argparse.Namespace) -> int:
 
 
 def run_intrinsics(args: argparse.Namespace) -> int:
-    """Fit intrinsics from the board views of a source and write them as JSON."""
+    """Fit intrinsics from the board views of a source and write them as JSON; a first
+    Ctrl-C ends the views, fits those taken and exits 130."""
     import itertools
 
-    from tqdm import tqdm
-
     from station.apps.options import build_model
+    from station.apps.progress import interrupted, long_work
     from station.outputs import prepare_output_file
     from vision_tracker.intrinsics import CharucoBoardSpec, calibrate_intrinsics
     from vision_tracker.sources import open_source
@@ -230,10 +226,25 @@ def run_intrinsics(args: argparse.Namespace) -> int:
     prepare_output_file(args.out, "--out")
     with (
         open_source(args.camera) as source,
-        tqdm(total=args.max_frames, unit="view", desc="board views", file=sys.stderr) as bar,
+        long_work(
+            "board views",
+            total=args.max_frames,
+            unit="view",
+            stopping="fitting the board views taken so far",
+            shown=True,
+        ) as work,
     ):
-        views = (frame.image for frame in itertools.islice(source, args.max_frames))
-        intrinsics = calibrate_intrinsics(views, spec, progress=bar.update)
+        taken = 0
+
+        def views():  # the first Ctrl-C ends them after the view in hand: the fit takes those
+            nonlocal taken
+            for frame in itertools.islice(source, args.max_frames):
+                yield frame.image
+                taken += 1
+                if work.stop.requested:
+                    return
+
+        intrinsics = calibrate_intrinsics(views(), spec, progress=work.update)
     args.out.write_text(intrinsics.model_dump_json(indent=2) + "\n")
     k = intrinsics.camera_matrix
     print(
@@ -241,4 +252,6 @@ def run_intrinsics(args: argparse.Namespace) -> int:
         f" k1 {intrinsics.dist_coeffs[0]:+.4f}, rms {intrinsics.rms_px:.3f} px; wrote {args.out}",
         file=sys.stderr,
     )
+    if work.stop.requested:
+        return interrupted("calibrate intrinsics", f"fitted from the {taken} views taken")
     return 0

@@ -61,6 +61,13 @@ def add_backend_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def register(group: argparse._SubParsersAction) -> None:
+    """Add ``roster``, ``motors``, ``distance`` and ``show`` to the ``calibrate`` procedures
+    (``station.apps.cli`` gives this module that group)."""
+    for add in (register_roster, register_motors, register_distance, register_show):
+        add(group)
+
+
 def register_roster(group: argparse._SubParsersAction) -> None:
     """Add ``calibrate roster``."""
     parser = group.add_parser(
@@ -495,30 +502,24 @@ def _sim_swarm(args: argparse.Namespace, roster) -> Any:
 def progress_session(args: argparse.Namespace, plan_s: float, what: str):
     """A calibration Session on the lab folder with a progress bar (lab seconds, rate, ETA)
     and the one Ctrl-C mechanism (the session's cancel)."""
-    from tqdm import tqdm
-
-    from station.apps.interrupts import StopRequest
+    from station.apps.progress import long_work
     from station.procedures.calibration.session import Session
 
-    with (
-        StopRequest("stopping after this step; what was measured is kept") as stop,
-        tqdm(
-            total=round(plan_s, 1),
-            unit="lab s",
-            desc=f"calibrate {what}",
-            file=sys.stderr,
-            disable=None,
-        ) as bar,
-    ):
+    with long_work(
+        f"calibrate {what}",
+        total=round(plan_s, 1),
+        unit="lab s",
+        stopping="stopping after this step; what was measured is kept",
+    ) as work:
 
         def progress(lab_s: float, doing: str) -> None:
-            bar.set_postfix_str(doing, refresh=False)
-            bar.update(round(lab_s, 2))
+            work.bar.set_postfix_str(doing, refresh=False)
+            work.update(round(lab_s, 2))
 
         def notify(text: str) -> None:
-            bar.write(f"calibrate {what}: {text}", file=sys.stderr)
+            work.write(f"calibrate {what}: {text}")
 
-        yield Session(Path(args.lab_folder), progress=progress, cancel=stop, notify=notify)
+        yield Session(Path(args.lab_folder), progress=progress, cancel=work.stop, notify=notify)
 
 
 def guarded(work, backend):
@@ -534,10 +535,6 @@ def guarded(work, backend):
 
 
 def _interrupted() -> int:
-    from station.apps.interrupts import EXIT_INTERRUPTED
+    from station.apps.progress import interrupted
 
-    print(
-        "kilostation calibrate: interrupted; run it again with the same LAB to resume",
-        file=sys.stderr,
-    )
-    return EXIT_INTERRUPTED
+    return interrupted("calibrate", "run it again with the same LAB to resume")

@@ -80,10 +80,8 @@ def run(args: argparse.Namespace) -> int:
     import time
 
     from station.outputs import prepare_output_dir
-    from station.procedures.trials.match import clear_match_files
 
     out = prepare_output_dir(args.out, "--out")
-    clear_match_files(out)
     started = time.monotonic()
     print(
         f"demo: a virtual lab of {args.robots} robots at {args.time_scale:g}x real time; "
@@ -157,10 +155,10 @@ def matched_lab_trial(config, spec, out: Path, runs: int, what: str = "demo") ->
     from sim_backend.programs import load_registry
     from sim_backend.virtual_lab.camera import ArenaScene, VirtualCamera
     from sim_backend.virtual_lab.lab import VirtualLab
-    from station.apps.commands.trial_match import finish_match, real_run
-    from station.apps.interrupts import EXIT_INTERRUPTED
+    from station.apps.trials import matched_trial
     from station.backend.real import VirtualBackend, default_upload_config
     from station.backend.sim import cleared_arena_calibration
+    from station.procedures.trials.matched import MatchedSettings
     from station.procedures.trials.warmup import warm_kernels
 
     registry = load_registry()
@@ -185,7 +183,12 @@ def matched_lab_trial(config, spec, out: Path, runs: int, what: str = "demo") ->
             upload_config=upload,
             notify=lambda text: print(f"{what}: {text}", file=sys.stderr),
         )
-        real = real_run(backend, spec, out, registry, what)
-    if real is None:
-        return EXIT_INTERRUPTED
-    return finish_match(spec, real, out, runs, registry, 0.0, what=what)
+
+        def release() -> None:  # the simulated runs have the machine to themselves
+            backend.close()
+            lab.close()
+
+        with backend:
+            return matched_trial(
+                backend, spec, out, registry, MatchedSettings(runs=runs), what, release=release
+            )

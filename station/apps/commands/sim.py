@@ -18,7 +18,6 @@ from station.apps.options import (
     probability,
     seed,
 )
-from station.errors import StationError
 
 DEFAULT_DURATION_S = 60.0
 # World fields -> the option that overrides them (options win over --world and --kilombo).
@@ -115,36 +114,12 @@ def register(subparsers) -> None:
     run_parser.set_defaults(handler=run)
 
 
-def base_world(world: str | None, kilombo: str | None, preset: str | None):
-    """The world of a --world TOML or --kilombo file (or the default), under --preset if
-    given; returns it, the file's duration (None if it has none) and the file it came from.
-    A kilombo.json runs under Kilombo's rules unless --preset names one of ours."""
-    from sim_backend.world.config import WorldConfig, load_world_config
-    from sim_backend.world.kilombo import load_kilombo
-    from sim_backend.world.rules import PRESETS, apply_preset
-
-    if world and kilombo:
-        raise StationError("--world and --kilombo both given: choose one")
-    duration, source = None, None
-    if world:
-        config, source = load_world_config(world), f"world file {world}"
-    elif kilombo:
-        rules = PRESETS[preset][0] if preset is not None else "kilombo"
-        imported = load_kilombo(kilombo, rules=rules)
-        config, duration = imported.world, imported.duration_s
-        source = f"kilombo file {kilombo}"
-    else:
-        config = WorldConfig()
-    if preset is not None:
-        config = apply_preset(config, preset)
-    return config, duration, source
-
-
 def build_world_config(args: argparse.Namespace):
     """The world and the trial's duration (s): a TOML or kilombo.json file under --preset,
     then the options."""
     from sim_backend.world.config import WorldConfig
     from station.apps.options import build_model
+    from station.apps.worlds import base_world
 
     config, file_duration, source = base_world(args.world, args.kilombo, args.preset)
     duration = file_duration if file_duration is not None else DEFAULT_DURATION_S
@@ -236,7 +211,7 @@ def chosen_program(args: argparse.Namespace, registry):
 def run(args: argparse.Namespace) -> int:
     """Run one trial on the sim backend (``trial run --backend sim`` with these options)."""
     from sim_backend.programs import load_registry
-    from station.apps.commands.trial import report, run_with_progress
+    from station.apps.trials import report, run_with_progress
     from station.outputs import prepare_output_dir
     from station.procedures.trials.backends import open_trial_backend
     from station.procedures.trials.runner import check_trial_inputs

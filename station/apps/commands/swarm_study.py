@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import difflib
-import sys
 from pathlib import Path
 
 from station.apps.executors import add_executor_options
@@ -195,8 +194,8 @@ HEADLINE = "0:1.0,10:1.0,0:0.8,10:0.8"
 def build_config(args: argparse.Namespace):
     """The StudyConfig the options ask for: a world file's settings, then the options given."""
     from sim_backend.study.config import Condition, StudyConfig
-    from station.apps.commands.sim import base_world
     from station.apps.options import build_model
+    from station.apps.worlds import base_world
 
     programs = parse_programs(args.program)
     if args.algorithms is not None:
@@ -256,8 +255,6 @@ def build_config(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     """Run the study and write its outputs; a first Ctrl-C ends it at the next sample and
     writes the finished runs (exit 130), a second stops at once."""
-    from tqdm import tqdm
-
     from sim_backend.study.output import write_outputs
     from sim_backend.study.runner import (
         RESULT_TABLES,
@@ -266,7 +263,7 @@ def run(args: argparse.Namespace) -> int:
         total_robot_ticks,
     )
     from station.apps.executors import make_executor, study_parts
-    from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
+    from station.apps.progress import interrupted, long_work
     from station.outputs import prepare_output_dir
 
     config = build_config(args)
@@ -277,83 +274,64 @@ def run(args: argparse.Namespace) -> int:
     store = study_parts(out, config, RESULT_TABLES)
     with (
         executor,
-        StopRequest("writing the runs finished so far") as stop,
-        tqdm(
+        long_work(
+            "swarm-study",
             total=total_robot_ticks(config),
             initial=finished_robot_ticks(config, store),
             unit="robot-ticks",
             unit_scale=True,
-            desc="swarm-study",
-            file=sys.stderr,
-            disable=None,
-        ) as bar,
+            stopping="writing the runs finished so far",
+        ) as work,
     ):
-        result = run_study(config, bar.update, stop, executor=executor, store=store)
+        result = run_study(config, work.update, work.stop, executor=executor, store=store)
     if result is None:
-        print(
-            "kilostation swarm-study: interrupted before any run finished; nothing written",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
+        return interrupted("swarm-study", "no run had finished; nothing written")
     written = write_outputs(result, config, out)
     print(f"swarm-study: wrote {len(written)} files under {out}")
     if not result.complete:
-        print(
-            f"kilostation swarm-study: interrupted; kept {result.runs_finished} of "
-            f"{result.runs_total} runs in {out} (summary and figures cover those)",
-            file=sys.stderr,
+        return interrupted(
+            "swarm-study",
+            f"kept {result.runs_finished} of {result.runs_total} runs in {out} (summary and "
+            "figures cover those)",
         )
-        return EXIT_INTERRUPTED
     return 0
 
 
 def run_sensitivity_table(config, out, executor) -> int:
     """The sensitivity table of ``config`` under ``out`` on ``executor``, rewritten as each
     variant finishes; an interruption keeps the finished variants (and their chunks)."""
-    from tqdm import tqdm
-
     from sim_backend.study.sensitivity import (
         finished_sensitivity_ticks,
         run_sensitivity,
         total_sensitivity_ticks,
         write_sensitivity,
     )
-    from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
+    from station.apps.progress import interrupted, long_work
 
     head_start = finished_sensitivity_ticks(config, out)  # refuses other settings up front
     with (
         executor,
-        StopRequest("writing the variants finished so far") as stop,
-        tqdm(
+        long_work(
+            "swarm-study --sensitivity",
             total=total_sensitivity_ticks(config),
             initial=head_start,
             unit="robot-ticks",
             unit_scale=True,
-            desc="swarm-study --sensitivity",
-            file=sys.stderr,
-            disable=None,
-        ) as bar,
+            stopping="writing the variants finished so far",
+        ) as work,
     ):
         result = run_sensitivity(
             config,
-            progress=bar.update,
+            progress=work.update,
             finished=lambda partial: write_sensitivity(partial, config, out),
-            stop=stop,
+            stop=work.stop,
             executor=executor,
             out=out,
         )
     if result is None:
-        print(
-            "kilostation swarm-study: interrupted before any variant finished; nothing written",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
+        return interrupted("swarm-study", "no variant had finished; nothing written")
     written = write_sensitivity(result, config, out)
     print(f"swarm-study: wrote {len(written)} files under {out} (sensitivity.md, sensitivity.csv)")
     if not result.complete:
-        print(
-            f"kilostation swarm-study: interrupted; kept {len(result.results)} finished variants in {out}",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
+        return interrupted("swarm-study", f"kept {len(result.results)} finished variants in {out}")
     return 0

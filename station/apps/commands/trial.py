@@ -1,13 +1,11 @@
 """``kilostation trial run``: one trial from a spec on the sim, virtual or real backend
-(``trial match`` is in ``trial_match.py``)."""
+(``trial match``, in ``trial_match.py``, joins the ``trial`` actions through ``station.apps.cli``)."""
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-from station.apps.commands.trial_match import register_match
 from station.apps.options import (
     add_detector_option,
     add_programs_option,
@@ -19,7 +17,7 @@ BACKEND_NAMES = ("sim", "virtual", "real")
 
 
 def register(subparsers) -> None:
-    """Add the ``trial`` subcommand and its ``run`` action."""
+    """Add the ``trial`` subcommand and its ``run`` action (``match`` is added to its actions)."""
     parser = subparsers.add_parser(
         "trial",
         help="trials from a spec on any backend, and matched real and simulated trials",
@@ -68,12 +66,12 @@ def register(subparsers) -> None:
     )
     add_detector_option(run_parser)
     run_parser.set_defaults(handler=run)
-    register_match(actions)
 
 
 def run(args: argparse.Namespace) -> int:
     """Open the backend, run the trial, report; 130 if interrupted."""
     from sim_backend.programs import load_registry
+    from station.apps.trials import report, run_with_progress
     from station.backend import backend_class
     from station.outputs import prepare_output_dir
     from station.procedures.trials.backends import open_trial_backend, read_connection
@@ -114,60 +112,3 @@ def check_profiles(backend: str, lab: Path) -> None:
     if backend != "sim":
         raise OptionError(f"--profiles is for the sim backend, not the {backend} backend")
     load_lab_profiles(lab)
-
-
-def run_with_progress(
-    backend, spec, out: Path, registry, run: int, what: str, poses_at_run: bool = False
-):
-    """``run_trial`` with a progress bar in lab seconds; the first Ctrl-C stops it cleanly."""
-    import signal
-
-    from tqdm import tqdm
-
-    from station.apps.interrupts import StopRequest
-    from station.procedures.trials.runner import run_trial
-
-    with (
-        StopRequest(
-            "pausing the robots and keeping what was recorded",
-            signals=(signal.SIGINT, signal.SIGTERM),  # `kill` ends a trial as Ctrl-C does
-        ) as request,
-        tqdm(
-            total=round(spec.duration_s, 1), unit="lab s", desc=what, file=sys.stderr, disable=None
-        ) as bar,
-    ):
-
-        def progress(t_s: float) -> None:
-            bar.update(round(min(max(t_s, 0.0), spec.duration_s) - bar.n, 1))
-
-        return run_trial(
-            backend,
-            spec,
-            out,
-            registry=registry,
-            run=run,
-            stop=request,
-            progress=progress,
-            poses_at_run=poses_at_run,
-        )
-
-
-def report(result, what: str) -> int:
-    """Say what the trial wrote and how it ended; EXIT_INTERRUPTED (130) when interrupted."""
-    from station.apps.interrupts import EXIT_INTERRUPTED
-
-    summary = result.summary
-    declared = summary.get("declared_successes")
-    claimed = "" if declared is None else f" ({declared} declared by the program)"
-    print(
-        f"{what}: {summary['program']}, {summary['robots']} robots on {summary['backend']}, "
-        f"{summary['observed_s']:.1f} lab s, {summary['successes']} successes{claimed}; wrote "
-        f"{result.out_dir / 'trajectory.parquet'}, trial.rrd and summary.json"
-    )
-    if result.interrupted:
-        print(
-            f"kilostation {what}: interrupted; kept {result.samples} samples",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
-    return 0

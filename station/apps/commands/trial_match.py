@@ -4,7 +4,6 @@ same start, and the two compared."""
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from station.apps.options import (
@@ -24,8 +23,8 @@ ensemble_runs = integer(2, what="a number of simulated runs")  # the baseline ne
 SWARM_OPTIONS = ("real", "lab", "port", "camera", "calibration", "roster", "time_scale")
 
 
-def register_match(actions) -> None:
-    """Add ``trial match`` to the ``trial`` actions."""
+def register(actions) -> None:
+    """Add ``match`` to the ``trial`` actions (``station.apps.cli`` gives this module them)."""
     parser = actions.add_parser(
         "match",
         help="a real trial against N simulated runs of it: DIR/match.json, report.md, match.rrd",
@@ -87,33 +86,29 @@ def register_match(actions) -> None:
 def run(args: argparse.Namespace) -> int:
     """Check everything, then the real run (or the kept one), the ensemble and the comparison."""
     from sim_backend.programs import load_registry
-    from station.procedures.trials.ensemble import simulator_bundle
-    from station.procedures.trials.runner import check_trial_inputs
+    from station.procedures.trials.matched import MatchedSettings, check_matched_trial
     from station.procedures.trials.spec import load_trial_spec
 
     spec = load_trial_spec(args.spec)
     registry = load_registry(args.programs)
-    check_trial_inputs(spec, registry)
-    simulator_bundle(spec, registry)  # a program the simulator cannot run: before any work
+    check_matched_trial(spec, registry)  # before any work
+    profiles = None
     if args.profiles is not None:
         from station.procedures.trials.profiles import load_lab_profiles
 
-        args.profiles = load_lab_profiles(args.profiles)
+        profiles = load_lab_profiles(args.profiles)
+    settings = MatchedSettings(runs=args.runs, offset_s=args.offset_s, profiles=profiles)
     if args.real_from is not None:
-        return match_kept_run(args, spec, registry)
-    return match_live_run(args, spec, registry)
+        return match_kept_run(args, spec, registry, settings)
+    return match_live_run(args, spec, registry, settings)
 
 
-def match_kept_run(args: argparse.Namespace, spec, registry) -> int:
+def match_kept_run(args: argparse.Namespace, spec, registry, settings) -> int:
     """``--real-from``: the match of a kept real run, no swarm touched."""
     from station.apps.options import OptionError
+    from station.apps.trials import matched_kept_run
     from station.outputs import prepare_output_dir
-    from station.procedures.trials.match import (
-        find_real_run,
-        keep_real_run,
-        read_real_run,
-        spec_differences,
-    )
+    from station.procedures.trials.matched import read_kept_run
 
     given = [f"--{name.replace('_', '-')}" for name in SWARM_OPTIONS if getattr(args, name)]
     given += ["--detector"] if args.detector != "auto" else []
@@ -121,24 +116,19 @@ def match_kept_run(args: argparse.Namespace, spec, registry) -> int:
         raise OptionError(
             f"{', '.join(given)} cannot be used with --real-from (the real run is read, not run)"
         )
-    real = read_real_run(find_real_run(args.real_from))
+    kept = read_kept_run(args.real_from)  # a folder without a real run: before --out is made
     out = prepare_output_dir(args.out, "--out")
-    real = keep_real_run(real, out)
-    differs = spec_differences(spec, real)
-    if differs:
-        print(
-            f"warning: {args.spec} differs from the spec the kept run ran in: {', '.join(differs)}",
-            file=sys.stderr,
-        )
-    return finish_match(spec, real, out, args.runs, registry, args.offset_s, args.profiles)
+    return matched_kept_run(
+        spec, kept, out, registry, settings, "trial match", spec_name=str(args.spec)
+    )
 
 
-def match_live_run(args: argparse.Namespace, spec, registry) -> int:
+def match_live_run(args: argparse.Namespace, spec, registry, settings) -> int:
     """``--real virtual|real``: the real run on the backend, then the match."""
     from station.apps.options import OptionError
+    from station.apps.trials import matched_trial
     from station.outputs import prepare_output_dir
     from station.procedures.trials.backends import open_trial_backend, read_connection
-    from station.procedures.trials.match import clear_match_files
     from station.procedures.trials.warmup import warm_kernels
 
     if args.real is None:
@@ -157,121 +147,7 @@ def match_live_run(args: argparse.Namespace, spec, registry) -> int:
         time_scale=args.time_scale,
         detector=args.detector,
     )
-    clear_match_files(out)
-    return matched_trial(backend, spec, out, registry, args.runs, args.offset_s, args.profiles)
-
-
-def matched_trial(
-    backend,
-    spec,
-    out: Path,
-    registry,
-    runs: int,
-    offset_s: float,
-    profiles=None,
-    what: str = "trial match",
-) -> int:
-    """The real run on ``backend`` into ``out/real``, then the match (the simulated robots
-    as ``profiles`` measured them, where given); EXIT_INTERRUPTED (130) when interrupted, the
-    real run kept."""
-    from station.apps.interrupts import EXIT_INTERRUPTED
-
-    real = real_run(backend, spec, out, registry, what)
-    if real is None:
-        return EXIT_INTERRUPTED
-    return finish_match(spec, real, out, runs, registry, offset_s, profiles, what)
-
-
-def real_run(backend, spec, out: Path, registry, what: str = "trial match"):
-    """The trial on ``backend`` (closed after it) into ``out/real``, the poses at RUN
-    included; the kept run, or None when it was interrupted (said on stderr)."""
-    from station.apps.commands.trial import report, run_with_progress
-    from station.apps.interrupts import EXIT_INTERRUPTED
-    from station.procedures.trials.match import REAL_DIR, read_real_run
-
     with backend:
-        result = run_with_progress(
-            backend, spec, out / REAL_DIR, registry, 0, f"{what} (real)", poses_at_run=True
+        return matched_trial(
+            backend, spec, out, registry, settings, "trial match", release=backend.close
         )
-    if report(result, f"{what} (real)") == EXIT_INTERRUPTED:
-        print(
-            f"kilostation {what}: the real run is kept in {out / REAL_DIR}; compare what it "
-            f"recorded with --real-from {out}",
-            file=sys.stderr,
-        )
-        return None
-    return read_real_run(out / REAL_DIR)
-
-
-def finish_match(
-    spec,
-    real,
-    out: Path,
-    runs: int,
-    registry,
-    offset_s: float,
-    profiles=None,
-    what: str = "trial match",
-) -> int:
-    """The ensemble and the comparison of a real run; prints the summary and where the files
-    are. Ctrl-C keeps the real run (EXIT_INTERRUPTED)."""
-    import signal
-
-    from tqdm import tqdm
-
-    from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
-    from station.procedures.matching import summary_text
-    from station.procedures.trials.match import match_real_run
-
-    span = max(0.0, float(real.table["t_s"].max()) - offset_s)
-    with (
-        StopRequest(
-            "stopping the simulated runs (the real run is kept)",
-            signals=(signal.SIGINT, signal.SIGTERM),
-        ) as request,
-        tqdm(
-            total=round(span, 1),
-            unit="lab s",
-            desc=f"{what} ({runs} simulated runs)",
-            file=sys.stderr,
-            disable=None,
-        ) as bar,
-    ):
-
-        def progress(t_s: float) -> None:
-            bar.update(round(min(t_s, span) - bar.n, 1))
-
-        try:
-            outcome = match_real_run(
-                spec,
-                real,
-                out,
-                runs=runs,
-                registry=registry,
-                offset_s=offset_s,
-                profiles=profiles,
-                stop=request,
-                progress=progress,
-            )
-        except KeyboardInterrupt:
-            outcome = None
-    if outcome is None:
-        print(
-            f"kilostation {what}: interrupted during the simulated runs; the real run is kept "
-            f"in {real.folder}; compare it with --real-from {out}",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
-    print(summary_text(outcome.result))
-    start = outcome.start
-    if start.missing:
-        print(f"robots never tracked, left out: {', '.join(map(str, start.missing))}")
-    print(
-        f"{what}: {len(start.uid)} robots against {runs} simulated runs started at RUN from "
-        f"their first tracked poses ({start.t_s:+.2f} s); wrote {outcome.files.json}, "
-        f"{outcome.files.report.name} (figures in {out / 'figures'}), match.rrd; the real run "
-        f"is in {out / 'real'}, the ensemble in {outcome.ensemble_path.parent}"
-    )
-    if outcome.files.recording is not None:
-        print(f"open the recording: rerun {outcome.files.recording}")
-    return 0

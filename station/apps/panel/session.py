@@ -447,18 +447,14 @@ class PanelSession:
 
     def _trial(self, backend: Backend, action: act.TrialStart) -> None:
         from station.outputs import prepare_output_dir
-        from station.procedures.trials.match import REAL_DIR
-        from station.procedures.trials.runner import check_trial_inputs, run_trial
+        from station.procedures.trials.matched import check_matched_trial
+        from station.procedures.trials.runner import check_trial_inputs
         from station.procedures.trials.spec import load_trial_spec
 
         spec_path = Path(action.spec).expanduser()
         spec = load_trial_spec(spec_path)
         registry = self.connector.registry
-        check_trial_inputs(spec, registry)
-        if action.matched:
-            from station.procedures.trials.ensemble import simulator_bundle
-
-            simulator_bundle(spec, registry)  # a program the simulator cannot run: now
+        (check_matched_trial if action.matched else check_trial_inputs)(spec, registry)
         stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
         out = prepare_output_dir(self.trials_out / f"{stamp}-{spec_path.stem}", "the trial folder")
         self._quiet(backend)
@@ -469,80 +465,103 @@ class PanelSession:
         self._update(trial=dict(status))
         what = f"matched trial ({action.runs} simulated runs)" if action.matched else "trial"
         self.note(f"{what} {spec_path.name} ({spec.program}, {spec.duration_s:g} s) into {out}")
+        try:
+            if action.matched:
+                self._matched_trial(backend, spec, spec_path, out, action.runs, status)
+            else:
+                self._plain_trial(backend, spec, spec_path, out, status)
+        except USER_ERRORS as error:
+            status.update(running=False, error=str(error))
+            self._update(trial=dict(status))
+            raise
+
+    def _on_sample(self, status: dict[str, Any]) -> Callable[[Any], None]:
+        """The real run's samples into the trial's state (its lab time and successes)."""
 
         def on_sample(sample) -> None:
             status.update(t_s=round(sample.t_s, 2), successes=sample.successes)
             self._update(trial=dict(status), throttle=True)
 
-        try:
-            result = run_trial(
-                backend,
-                spec,
-                out / REAL_DIR if action.matched else out,
-                registry=registry,
-                stop=self._cancel.is_set,
-                on_sample=on_sample,
-                poses_at_run=action.matched,
-            )
-        except USER_ERRORS as error:
-            status.update(running=False, error=str(error))
-            self._update(trial=dict(status))
-            raise
+        return on_sample
+
+    def _real_done(self, result, spec_path: Path, matched: bool, status: dict[str, Any]) -> None:
+        """The trial's real run is over: its state and a note of what it wrote."""
         summary = result.summary
         ended = not result.interrupted and result.error is None
-        status.update(running=action.matched and ended, successes=summary["successes"])
+        status.update(running=matched and ended, successes=summary["successes"])
         status.update(error=result.error, samples=result.samples, interrupted=result.interrupted)
         self._update(trial=dict(status))
         self.note(
-            f"trial {spec_path.name}{' (real)' if action.matched else ''} "
+            f"trial {spec_path.name}{' (real)' if matched else ''} "
             f"{'stopped' if result.interrupted else 'done'}: {summary['successes']} successes "
             f"of {summary['robots']} robots in {summary['observed_s']:.1f} lab s; wrote "
-            f"{out / REAL_DIR if action.matched else out}"
+            f"{result.out_dir}"
         )
-        if action.matched and ended:
-            self._match(spec, out, action.runs, status)
 
-    def _match(self, spec, out: Path, runs: int, status: dict[str, Any]) -> None:
-        """A matched trial's simulated side and comparison, after its real run in
-        ``out/real``: the headline and the report's address in the state."""
+    def _plain_trial(self, backend: Backend, spec, spec_path: Path, out: Path, status) -> None:
+        """A trial of the spec into ``out``."""
+        from station.procedures.trials.runner import run_trial
+
+        result = run_trial(
+            backend,
+            spec,
+            out,
+            registry=self.connector.registry,
+            stop=self._cancel.is_set,
+            on_sample=self._on_sample(status),
+        )
+        self._real_done(result, spec_path, False, status)
+
+    def _matched_trial(
+        self, backend: Backend, spec, spec_path: Path, out: Path, runs: int, status
+    ) -> None:
+        """The matched trial of the spec (``station.procedures.trials.matched``) into ``out``:
+        its phases, progress, headline and the report's address in the state."""
         from station.procedures.matching import summary_text
-        from station.procedures.trials.match import REAL_DIR, match_real_run, read_real_run
+        from station.procedures.trials.matched import (
+            SIMULATING_PHASE,
+            MatchedHooks,
+            MatchedSettings,
+            run_matched_trial,
+        )
 
-        status.update(phase="simulating")
-        self._update(trial=dict(status))
+        def phase(name: str, span_s: float) -> None:
+            if name == SIMULATING_PHASE:
+                status.update(phase="simulating")
+                self._update(trial=dict(status))
 
         def progress(t_s: float) -> None:
-            status.update(sim_t_s=round(t_s, 2))
-            self._update(trial=dict(status), throttle=True)
+            if status["phase"] == "simulating":
+                status.update(sim_t_s=round(t_s, 2))
+                self._update(trial=dict(status), throttle=True)
 
-        try:
-            outcome = match_real_run(
-                spec,
-                read_real_run(out / REAL_DIR),
-                out,
-                runs=runs,
-                registry=self.connector.registry,
-                stop=self._cancel.is_set,
-                progress=progress,
-            )
-        except KeyboardInterrupt:
+        hooks = MatchedHooks(
+            phase=phase,
+            progress=progress,
+            on_sample=self._on_sample(status),
+            real_done=lambda result: self._real_done(result, spec_path, True, status),
+            notify=self.note,
+            stop=self._cancel.is_set,
+        )
+        result = run_matched_trial(
+            backend, spec, out, self.connector.registry, MatchedSettings(runs=runs), hooks
+        )
+        if result.stopped_in == SIMULATING_PHASE:
             status.update(running=False, interrupted=True)
             self._update(trial=dict(status))
             self.note(
                 f"matched trial stopped during the simulated runs; the real run is kept in "
-                f"{out / REAL_DIR} (compare it with: kilostation trial match SPEC --real-from "
+                f"{result.real_dir} (compare it with: kilostation trial match SPEC --real-from "
                 f"{out} --out DIR)"
             )
             return
-        except USER_ERRORS as error:
-            status.update(running=False, error=str(error))
-            self._update(trial=dict(status))
-            raise
+        if result.outcome is None:  # the real run was stopped: said when it ended
+            return
         report = f"{TRIALS_URL}/{out.name}/{REPORT_PAGE}"
-        status.update(running=False, phase="done", headline=outcome.result.headline)
+        status.update(running=False, phase="done", headline=result.outcome.result.headline)
         status.update(report=report)
         self._update(trial=dict(status))
-        self.note(f"{summary_text(outcome.result).splitlines()[0]}; report: {report}")
+        self.note(f"{summary_text(result.outcome.result).splitlines()[0]}; report: {report}")
 
     def _safe_stop(self, backend: Backend | None, reason: str) -> None:
         self._deadline = None

@@ -1,0 +1,148 @@
+"""Trials on the command line (``trial run``, ``sim run``, ``trial match``, ``demo``): the
+procedures' trial and matched trial with a progress bar per phase, Ctrl-C, and the lines that
+say what they wrote and how they ended."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from station.apps.progress import TRIAL_SIGNALS, interrupted, long_work
+
+STOPPING_TRIAL = "pausing the robots and keeping what was recorded"
+STOPPING_SIMULATION = "stopping the simulated runs (the real run is kept)"
+
+
+def run_with_progress(backend, spec, out: Path, registry, run: int, what: str):
+    """``run_trial`` with a progress bar in lab seconds; the first Ctrl-C (or SIGTERM) ends
+    the trial cleanly. The TrialResult."""
+    from station.procedures.trials.runner import run_trial
+
+    with long_work(
+        what,
+        total=round(spec.duration_s, 1),
+        unit="lab s",
+        stopping=STOPPING_TRIAL,
+        signals=TRIAL_SIGNALS,
+    ) as work:
+        return run_trial(
+            backend, spec, out, registry=registry, run=run, stop=work.stop, progress=work.reach
+        )
+
+
+def trial_line(result, what: str) -> str:
+    """What a trial ran and wrote, in a line."""
+    summary = result.summary
+    declared = summary.get("declared_successes")
+    claimed = "" if declared is None else f" ({declared} declared by the program)"
+    return (
+        f"{what}: {summary['program']}, {summary['robots']} robots on {summary['backend']}, "
+        f"{summary['observed_s']:.1f} lab s, {summary['successes']} successes{claimed}; wrote "
+        f"{result.out_dir / 'trajectory.parquet'}, trial.rrd and summary.json"
+    )
+
+
+def report(result, what: str) -> int:
+    """Say what the trial wrote and how it ended; the exit status (130 when interrupted)."""
+    print(trial_line(result, what))
+    if result.interrupted:
+        return interrupted(what, f"kept {result.samples} samples")
+    return 0
+
+
+def matched_trial(
+    backend,
+    spec,
+    out: Path,
+    registry,
+    settings,
+    what: str,
+    release: Callable[[], None] | None = None,
+) -> int:
+    """The matched trial on ``backend`` into ``out`` (``release`` called once the real run is
+    recorded: the swarm let go before the simulated runs); the exit status."""
+    from station.procedures.trials.matched import SIMULATING_PHASE, MatchedHooks, run_matched_trial
+
+    with long_work(
+        f"{what} (real)",
+        total=round(spec.duration_s, 1),
+        unit="lab s",
+        stopping=STOPPING_TRIAL,
+        signals=TRIAL_SIGNALS,
+    ) as work:
+
+        def phase(name: str, span_s: float) -> None:
+            if name == SIMULATING_PHASE:
+                desc = f"{what} ({settings.runs} simulated runs)"
+                work.restart(desc, round(span_s, 1), STOPPING_SIMULATION)
+
+        def real_done(trial) -> None:
+            work.bar.close()
+            print(trial_line(trial, f"{what} (real)"))
+            if release is not None:
+                release()
+
+        hooks = MatchedHooks(
+            phase=phase, progress=work.reach, real_done=real_done, notify=work.write, stop=work.stop
+        )
+        result = run_matched_trial(backend, spec, out, registry, settings, hooks)
+    return report_match(result, what)
+
+
+def matched_kept_run(spec, kept, out: Path, registry, settings, what: str, spec_name: str):
+    """The match of a kept real run into ``out``, with its progress bar; the exit status."""
+    from station.procedures.trials.matched import MatchedHooks, match_kept_run
+
+    with long_work(
+        f"{what} ({settings.runs} simulated runs)",
+        total=None,
+        unit="lab s",
+        stopping=STOPPING_SIMULATION,
+        signals=TRIAL_SIGNALS,
+    ) as work:
+
+        def phase(name: str, span_s: float) -> None:
+            work.bar.reset(total=round(span_s, 1))
+
+        def notify(text: str) -> None:
+            print(text, file=sys.stderr)
+
+        hooks = MatchedHooks(phase=phase, progress=work.reach, notify=notify, stop=work.stop)
+        result = match_kept_run(spec, kept, out, registry, settings, hooks, spec_name=spec_name)
+    return report_match(result, what)
+
+
+def report_match(result, what: str) -> int:
+    """Say how a matched trial ended: the comparison's summary and where its files are, or
+    what was kept and how to go on; the exit status (130 when stopped)."""
+    from station.procedures.matching import summary_text
+    from station.procedures.trials.matched import REAL_PHASE
+
+    out = result.out
+    if result.stopped_in == REAL_PHASE:
+        return interrupted(
+            what,
+            f"kept {result.trial.samples} samples of the real run in {result.real_dir}; "
+            f"compare what it recorded with --real-from {out}",
+        )
+    if result.outcome is None:
+        return interrupted(
+            what,
+            f"kept the real run in {result.real_dir} (the simulated runs were stopped); "
+            f"compare it with --real-from {out}",
+        )
+    outcome = result.outcome
+    print(summary_text(outcome.result))
+    start = outcome.start
+    if start.missing:
+        print(f"robots never tracked, left out: {', '.join(map(str, start.missing))}")
+    print(
+        f"{what}: {len(start.uid)} robots against {outcome.runs} simulated runs started at RUN "
+        f"from their first tracked poses ({start.t_s:+.2f} s); wrote {outcome.files.json}, "
+        f"{outcome.files.report.name} (figures in {out / 'figures'}), match.rrd; the real run "
+        f"is in {result.real_dir}, the ensemble in {outcome.ensemble_path.parent}"
+    )
+    if outcome.files.recording is not None:
+        print(f"open the recording: rerun {outcome.files.recording}")
+    return 0
