@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import difflib
-import sys
 from pathlib import Path
 
 from station.apps.executors import add_executor_options
@@ -195,8 +194,8 @@ HEADLINE = "0:1.0,10:1.0,0:0.8,10:0.8"
 def build_config(args: argparse.Namespace):
     """The StudyConfig the options ask for: a world file's settings, then the options given."""
     from sim_backend.study.config import Condition, StudyConfig
-    from station.apps.commands.sim import base_world
     from station.apps.options import build_model
+    from station.apps.worlds import base_world
 
     programs = parse_programs(args.program)
     if args.algorithms is not None:
@@ -280,43 +279,34 @@ def run(args: argparse.Namespace) -> int:
 def run_and_write(config, out: Path, executor, store) -> int:
     """The chunks missing from ``store`` on ``executor`` under a StopRequest, then the outputs
     of every finished chunk under ``out``; exit status 0, or 130 when interrupted."""
-    from tqdm import tqdm
-
     from sim_backend.study.output import write_outputs
     from sim_backend.study.runner import finished_robot_ticks, run_study, total_robot_ticks
     from station.apps.executors import writing_outputs
-    from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
+    from station.apps.progress import interrupted, long_work
 
     with (
         executor,
-        StopRequest("writing the runs finished so far") as stop,
-        tqdm(
+        long_work(
+            "swarm-study",
             total=total_robot_ticks(config),
             initial=finished_robot_ticks(config, store),
             unit="robot-ticks",
             unit_scale=True,
-            desc="swarm-study",
-            file=sys.stderr,
-            disable=None,
-        ) as bar,
+            stopping="writing the runs finished so far",
+        ) as work,
     ):
-        result = run_study(config, bar.update, stop, executor=executor, store=store)
+        result = run_study(config, work.update, work.stop, executor=executor, store=store)
     if result is None:
-        print(
-            "kilostation swarm-study: interrupted before any run finished; nothing written",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
+        return interrupted("swarm-study", "no run had finished; nothing written")
     with writing_outputs(out):
         written = write_outputs(result, config, out)
     print(f"swarm-study: wrote {len(written)} files under {out}")
     if not result.complete:
-        print(
-            f"kilostation swarm-study: interrupted; kept {result.runs_finished} of "
-            f"{result.runs_total} runs in {out} (summary and figures cover those)",
-            file=sys.stderr,
+        return interrupted(
+            "swarm-study",
+            f"kept {result.runs_finished} of {result.runs_total} runs in {out} (summary and "
+            "figures cover those)",
         )
-        return EXIT_INTERRUPTED
     return 0
 
 
@@ -335,8 +325,6 @@ def check_fits(config, args: argparse.Namespace) -> None:
 def run_sensitivity_table(config, out, executor) -> int:
     """The sensitivity table of ``config`` under ``out`` on ``executor``, rewritten as each
     variant finishes; an interruption keeps the finished variants (and their chunks)."""
-    from tqdm import tqdm
-
     from sim_backend.study.sensitivity import (
         finished_sensitivity_ticks,
         run_sensitivity,
@@ -344,44 +332,34 @@ def run_sensitivity_table(config, out, executor) -> int:
         write_sensitivity,
     )
     from station.apps.executors import writing_outputs
-    from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
+    from station.apps.progress import interrupted, long_work
 
     head_start = finished_sensitivity_ticks(config, out)  # refuses other settings up front
     with (
         executor,
-        StopRequest("writing the variants finished so far") as stop,
-        tqdm(
+        long_work(
+            "swarm-study --sensitivity",
             total=total_sensitivity_ticks(config),
             initial=head_start,
             unit="robot-ticks",
             unit_scale=True,
-            desc="swarm-study --sensitivity",
-            file=sys.stderr,
-            disable=None,
-        ) as bar,
+            stopping="writing the variants finished so far",
+        ) as work,
         writing_outputs(out),
     ):
         result = run_sensitivity(
             config,
-            progress=bar.update,
+            progress=work.update,
             finished=lambda partial: write_sensitivity(partial, config, out),
-            stop=stop,
+            stop=work.stop,
             executor=executor,
             out=out,
         )
     if result is None:
-        print(
-            "kilostation swarm-study: interrupted before any variant finished; nothing written",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
+        return interrupted("swarm-study", "no variant had finished; nothing written")
     with writing_outputs(out):
         written = write_sensitivity(result, config, out)
     print(f"swarm-study: wrote {len(written)} files under {out} (sensitivity.md, sensitivity.csv)")
     if not result.complete:
-        print(
-            f"kilostation swarm-study: interrupted; kept {len(result.results)} finished variants in {out}",
-            file=sys.stderr,
-        )
-        return EXIT_INTERRUPTED
+        return interrupted("swarm-study", f"kept {len(result.results)} finished variants in {out}")
     return 0
