@@ -87,7 +87,7 @@ def matched_trial(
             phase=phase, progress=work.reach, real_done=real_done, notify=work.write, stop=work.stop
         )
         result = run_matched_trial(backend, spec, out, registry, settings, hooks)
-    return report_match(result, what)
+    return report_match(result, what, late_stop=work.stop.requested)
 
 
 def matched_kept_run(spec, kept, out: Path, registry, settings, what: str, spec_name: str):
@@ -110,12 +110,13 @@ def matched_kept_run(spec, kept, out: Path, registry, settings, what: str, spec_
 
         hooks = MatchedHooks(phase=phase, progress=work.reach, notify=notify, stop=work.stop)
         result = match_kept_run(spec, kept, out, registry, settings, hooks, spec_name=spec_name)
-    return report_match(result, what)
+    return report_match(result, what, late_stop=work.stop.requested)
 
 
-def report_match(result, what: str) -> int:
+def report_match(result, what: str, late_stop: bool = False) -> int:
     """Say how a matched trial ended: the comparison's summary and where its files are, or
-    what was kept and how to go on; the exit status (130 when stopped)."""
+    what was kept and how to go on; the exit status (130 when stopped, also by a Ctrl-C that
+    came after the last safe point, ``late_stop``: everything was written then)."""
     from station.procedures.matching import summary_text
     from station.procedures.trials.matched import REAL_PHASE
 
@@ -145,4 +146,6 @@ def report_match(result, what: str) -> int:
     )
     if outcome.files.recording is not None:
         print(f"open the recording: rerun {outcome.files.recording}")
+    if late_stop:
+        return interrupted(what, "once the match was written; all of it is kept")
     return 0
