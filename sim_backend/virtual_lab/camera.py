@@ -1,4 +1,4 @@
-"""The virtual overhead camera: renders a world state as grey-scale frames with AprilTags.
+"""The virtual overhead camera: renders a world state as frames with AprilTags and LEDs.
 
 The scene is the thesis arena (``vision_tracker.layout``: a 1113 x 889 mm whiteboard centred
 at the origin, x right, y up, millimetres) with a corner tag near each corner and every robot
@@ -11,8 +11,12 @@ deterministic for a seed.
 frame redraws and re-exposes only the patches around the robots. ``render_reference`` draws
 and exposes the whole frame; both give the same pixels (up to float rounding).
 
-Each frame is a ``CameraFrame`` with ``image`` (H x W uint8) and ``t_s`` (seconds), the
-plain contract the tracker's iterator frame source accepts.
+With ``Imaging.colour`` frames are colour (BGR): the grey scene through the white balance,
+each robot's LED glowing at ``ArenaScene.led_offset_mm`` on its body (``led_glow``) with its
+levels averaged over the exposure (``RobotPoses.led``), and each channel's own noise.
+
+Each frame is a ``CameraFrame`` with ``image`` (H x W or H x W x 3 uint8) and ``t_s``
+(seconds), the plain contract the tracker's iterator frame source accepts.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from sim_backend.virtual_lab.drawing import (
     polygon_edges,
     tag_square,
 )
+from sim_backend.virtual_lab.led_glow import add_glows
 from sim_backend.world.config import BODY_DIAMETER_MM
 from vision_tracker.layout import (
     ARENA_HEIGHT_MM,
@@ -89,6 +94,11 @@ class ArenaScene(BaseModel):
     floor_level: int = Field(205, ge=0, le=255)
     outside_level: int = Field(60, ge=0, le=255)
     body_level: int = Field(45, ge=0, le=255)
+    # the LED on top of the body, in the robot's frame (mm forward, mm left of its centre):
+    # beside the tag, toward the front edge
+    led_offset_mm: tuple[float, float] = (14.5, 0.0)
+    led_spot_mm: float = Field(0.7, gt=0)  # the glow's standard deviation on the body
+    led_level_energy: float = Field(1.0, ge=0)  # one level's glow: floor-white x mm^2
 
     @field_validator("family")
     @classmethod
@@ -108,7 +118,8 @@ class ArenaScene(BaseModel):
 
 @dataclass(frozen=True)
 class CameraFrame:
-    """One rendered frame: a grey-scale image (H x W uint8) and its time in seconds."""
+    """One rendered frame: a grey (H x W) or colour (H x W x 3, BGR) uint8 image and its time
+    in seconds."""
 
     image: np.ndarray
     t_s: float
@@ -120,6 +131,8 @@ class RobotPoses:
     """Robot poses to draw: arrays of shape (robots,) in mm and radians CCW from +x.
 
     ``tag_size_mm`` (robots,) gives each robot's tag side; None: the scene's ``tag_size_mm``.
+    ``led`` (robots, 3) is each LED's r, g, b level (0..3) averaged over the exposure
+    (``led_patterns.exposed_levels``); None: every LED off. Only colour frames show it.
     """
 
     x_mm: np.ndarray
@@ -127,6 +140,7 @@ class RobotPoses:
     theta_rad: np.ndarray
     tag_ids: np.ndarray
     tag_size_mm: np.ndarray | None = None
+    led: np.ndarray | None = None
 
 
 def board_corners(
@@ -330,11 +344,20 @@ class VirtualCamera:
         return empty, empty.copy(), exposed
 
     def render(self, state: RobotPoses, frame_index: int = 0) -> np.ndarray:
-        """One grey-scale frame (H x W uint8) of the world state; noise seeded by (seed, index).
+        """One frame of the world state: grey (H x W uint8), or with ``imaging.colour`` colour
+        (H x W x 3 BGR) with the LEDs' glow; noise seeded by (seed, index).
 
         Only the patches around the robots are drawn and exposed; the rest is the empty
         arena's frame, made once.
         """
+        image = self._render_grey(state)
+        if self.imaging.colour:
+            return self._colour(image, state, frame_index)
+        self.sensor.add_noise(image, self.seed, frame_index)
+        return image
+
+    def _render_grey(self, state: RobotPoses) -> np.ndarray:
+        """The noiseless grey frame of a world state (the fast path of ``render``)."""
         _check_state(state, len(self._dictionary.bytesList), self.scene.family)
         empty, work, image = self._backdrop
         image = image.copy()
@@ -355,8 +378,47 @@ class VirtualCamera:
             finally:
                 for x0, y0, x1, y1 in drawn:
                     work[y0:y1, x0:x1] = empty[y0:y1, x0:x1]
-        self.sensor.add_noise(image, self.seed, frame_index)
         return image
+
+    def _colour(self, grey: np.ndarray, state: RobotPoses, frame_index: int) -> np.ndarray:
+        """The colour frame (BGR) of a noiseless grey one: white balance, the LEDs' glow, then
+        each channel's own noise."""
+        balance = self.imaging.white_balance[::-1]  # r, g, b -> b, g, r
+        channels = [
+            grey.copy() if gain == 1 else cv2.convertScaleAbs(grey, alpha=gain) for gain in balance
+        ]
+        if state.led is not None and len(state.tag_ids):
+            centres, sigma, energy = self.led_glows(state)
+            add_glows(channels, centres, sigma, energy * np.asarray(balance)[None, :])
+        for c, channel in enumerate(channels):
+            self.sensor.add_noise(channel, self.seed, 3 * frame_index + c)
+        return cv2.merge(channels)
+
+    def led_points_mm(self, state: RobotPoses) -> np.ndarray:
+        """Where each robot's LED sits (robots, 3) in arena mm: on top of the body."""
+        forward, left = self.scene.led_offset_mm
+        theta = np.asarray(state.theta_rad, np.float64)
+        x = np.asarray(state.x_mm, np.float64) + forward * np.cos(theta) - left * np.sin(theta)
+        y = np.asarray(state.y_mm, np.float64) + forward * np.sin(theta) + left * np.cos(theta)
+        return np.column_stack([x, y, np.full(len(x), self.scene.tag_height_mm)])
+
+    def led_glows(self, state: RobotPoses) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each LED's spot on the sensor: centre (robots, 2) px, sigma (robots,) px and energy
+        (robots, 3: b, g, r) grey levels x px^2, before white balance."""
+        sc = self.scene
+        points = self.led_points_mm(state)
+        centres = self.project(points)
+        depth = (points @ self.rotation.T + self.translation)[:, 2]
+        px_per_mm = self.camera_matrix[0, 0] / depth
+        sigma = np.hypot(sc.led_spot_mm * px_per_mm, self.imaging.blur_sigma_px)
+        levels = np.clip(np.asarray(state.led, np.float64).reshape(-1, 3), 0, 3)[:, ::-1]
+        energy = levels * (sc.led_level_energy * sc.floor_level) * (px_per_mm**2)[:, None]
+        gain = self.sensor.gain
+        if gain is not None:
+            col = np.clip(np.rint(centres[:, 0]), 0, self.camera.width_px - 1).astype(int)
+            row = np.clip(np.rint(centres[:, 1]), 0, self.camera.height_px - 1).astype(int)
+            energy = energy * gain[row, col][:, None]
+        return centres, sigma, energy
 
     def render_reference(self, state: RobotPoses, frame_index: int = 0) -> np.ndarray:
         """The same frame as ``render``, drawn and exposed whole: the slow reference."""

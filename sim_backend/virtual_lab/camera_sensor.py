@@ -10,14 +10,16 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 NOISE_SHIFT = 128  # the noise bank is this many px wider and taller than a frame
 NOISE_BANK_KEY = 0x4E4F4953  # keeps the bank's seed apart from the per-frame (seed, index)
 
 
 class Imaging(BaseModel):
-    """How the sensor degrades the picture: blur (px), noise (grey levels), light, exposure."""
+    """How the sensor degrades the picture: blur (px), noise (grey levels), light, exposure
+    (a gain), and for colour frames the white balance (r, g, b gains) and the shutter time
+    (s) the robots' LEDs are integrated over."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -26,6 +28,16 @@ class Imaging(BaseModel):
     vignetting: float = Field(0.0, ge=0, lt=1)
     light_gradient: float = Field(0.0, gt=-1, lt=1)
     exposure: float = Field(1.0, gt=0)
+    colour: bool = False
+    white_balance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    exposure_time_s: float = Field(0.030, gt=0, le=1.0)
+
+    @field_validator("white_balance")
+    @classmethod
+    def _positive_gains(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        if not all(0 < gain <= 4 for gain in value):
+            raise ValueError(f"each white balance gain must be > 0 and <= 4, got {value}")
+        return value
 
 
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 in frame pixels, end exclusive

@@ -30,6 +30,7 @@ from .camera import ArenaScene, CameraFrame, CameraModel, Imaging, RobotPoses, V
 from .config import VirtualLabConfig
 from .debug_pty import DebugPty, wire
 from .labfile import LabFile
+from .led_patterns import exposed_levels
 from .live import LiveWorld
 from .live_camera import LiveCamera
 from .ohc import VirtualOHC
@@ -72,7 +73,7 @@ class LiveLabConfig(VirtualLabConfig):
     camera_fps: float = Field(10.0, gt=0, le=TICKS_PER_SECOND, description="lab frames per s")
     serve_camera: bool = Field(True, description="serve the frames as MJPEG on 127.0.0.1")
     camera_model: CameraModel = Field(default_factory=CameraModel)
-    imaging: Imaging = Field(default_factory=Imaging)
+    imaging: Imaging = Field(default_factory=lambda: Imaging(colour=True))
 
     @model_validator(mode="after")
     def _check_live(self) -> LiveLabConfig:
@@ -160,7 +161,7 @@ class VirtualLab:
             self._camera = LiveCamera(
                 camera,
                 np.array(uids),
-                self._snapshot,
+                self._film_snapshot,
                 self.clock,
                 config.camera_fps,
                 self.publisher,
@@ -243,6 +244,13 @@ class VirtualLab:
             self.live.advance_to(self.clock.now())
             return (self.live.t_s, *self.live.poses())
 
+    def _film_snapshot(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What the camera films now: the snapshot and each LED over the exposure ending now."""
+        with self._ohc.lock:
+            t_s, x, y, theta = self._snapshot()
+            led = exposed_levels(self.live.swarm, t_s, self.config.imaging.exposure_time_s)
+            return t_s, x, y, theta, led
+
     def poses(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         """The lab time now and every robot's true pose (x_mm, y_mm, theta_rad), for tests."""
         return self._snapshot()
@@ -315,6 +323,7 @@ class VirtualLab:
             roster=[{"tag": uid, "uid": uid} for uid in self.config.uid_list()],
             robot_tag_size_mm=scene.tag_size_mm,
             robot_tag_height_mm=scene.tag_height_mm,
+            robot_led_position_mm=scene.led_offset_mm,
         )
 
     def write_description(self, path: str | Path) -> Path:

@@ -4,7 +4,8 @@ Written by ``kilostation virtual-lab --describe lab.json`` (``VirtualLab.write_d
 and read by the station in place of a port, a camera and an arena layout. Any lab, virtual or
 real, can be described so: the serial port, the camera URL, the time scale, the camera's
 height, the arena with its corner tags, the roster of tags stuck on the robots, and the size
-and height of the robots' tags. Hidden truths never appear here.
+and height of the robots' tags, and
+where their LEDs sit. Hidden truths never appear here.
 """
 
 from __future__ import annotations
@@ -67,6 +68,8 @@ class LabFile(_Strict):
     roster: tuple[RosterLine, ...]
     robot_tag_size_mm: float = Field(gt=0)
     robot_tag_height_mm: float = Field(ge=0)
+    # where the LED sits on a robot: mm forward of its centre and mm to its left
+    robot_led_position_mm: tuple[float, float] = (14.5, 0.0)
 
     @model_validator(mode="after")
     def _distinct_roster(self) -> LabFile:

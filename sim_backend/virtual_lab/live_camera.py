@@ -22,11 +22,12 @@ from ohc_protocol.clock import LabClock
 from .camera import CameraFrame, RobotPoses, VirtualCamera
 from .stream import FramePublisher
 
-Snapshot = Callable[[], tuple[float, np.ndarray, np.ndarray, np.ndarray]]
+# t_s, x_mm, y_mm, theta_rad (robots,) and optionally the LEDs (robots, 3) over the exposure
+Snapshot = Callable[[], tuple]
 
 
 class LiveCamera:
-    """Films ``snapshot()`` (t_s, x_mm, y_mm, theta_rad) at ``fps`` lab frames per second."""
+    """Films ``snapshot()`` (t_s, x_mm, y_mm, theta_rad[, led]) at ``fps`` lab frames per second."""
 
     def __init__(
         self,
@@ -56,8 +57,9 @@ class LiveCamera:
         index = 0
         try:
             while clock.wait_until(start + index * period, self._stop.is_set):
-                t_s, x, y, theta = self._snapshot()
-                image = self.camera.render(RobotPoses(x, y, theta, self.tag_ids), index)
+                t_s, x, y, theta, *led = self._snapshot()
+                poses = RobotPoses(x, y, theta, self.tag_ids, led=led[0] if led else None)
+                image = self.camera.render(poses, index)
                 self.publisher.publish(CameraFrame(image, t_s, index))
                 self.rendered += 1
                 due = math.floor((clock.now() - start) / period)  # the latest frame due now

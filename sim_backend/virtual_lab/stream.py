@@ -5,7 +5,8 @@ its clock advances, and readers (in-process ``frames()`` iterators, the server's
 wait for a newer one, skipping any they were too slow to take. ``MjpegServer`` serves it on
 127.0.0.1 at ``/stream.mjpg`` (and ``/``) as ``multipart/x-mixed-replace``; every part
 carries ``Content-Type: image/jpeg``, ``Content-Length``, ``X-Timestamp`` (lab seconds)
-and ``X-Frame-Index``. Each frame is encoded once (grey JPEG), however many clients watch.
+and ``X-Frame-Index``. Each frame is encoded once (grey, or colour at full chroma
+resolution), however many clients watch.
 """
 
 from __future__ import annotations
@@ -28,6 +29,17 @@ STREAM_PATHS = ("/stream.mjpg", "/")
 POLL_S = 0.05  # how often the server and a waiting client check whether it is closing
 SEND_BUFFER_BYTES = 64 * 1024  # a slow client's kernel backlog stays about one frame
 CLOSE_WAIT_S = 5.0  # longest close() waits for the clients' streams and the threads to end
+
+
+def jpeg_options(quality: int) -> list[int]:
+    """cv2.imencode's options: the quality, and colour kept at full resolution (4:4:4): an
+    LED is a few pixels wide, and halved chroma would smear it into its surroundings."""
+    return [
+        cv2.IMWRITE_JPEG_QUALITY,
+        quality,
+        cv2.IMWRITE_JPEG_SAMPLING_FACTOR,
+        cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444,
+    ]
 
 
 class CameraStreamError(VirtualLabError):
@@ -205,15 +217,13 @@ class MjpegServer:
 
     # ---- serving (on the handlers' threads) ---------------------------------------------
     def _encoded(self, number: int, frame: CameraFrame) -> tuple[CameraFrame, bytes]:
-        """Frame ``number`` and its grey JPEG, or a newer frame's if that is encoded already.
+        """Frame ``number`` and its JPEG, or a newer frame's if that is encoded already.
 
         The newest encoding is kept, so each frame is encoded once for all clients.
         """
         with self._jpeg_lock:
             if self._jpeg is None or self._jpeg[0] < number:
-                ok, data = cv2.imencode(
-                    ".jpg", frame.image, [cv2.IMWRITE_JPEG_QUALITY, self.quality]
-                )
+                ok, data = cv2.imencode(".jpg", frame.image, jpeg_options(self.quality))
                 if not ok:
                     raise CameraStreamError(f"cannot encode frame {frame.index} as JPEG")
                 self._jpeg = (number, frame, data.tobytes())

@@ -153,7 +153,7 @@ def test_in_process_frames_have_increasing_lab_timestamps_on_the_tick_grid():
     stamps = np.array([f.t_s for f in frames])
     assert (np.diff(stamps) > 0).all()
     assert np.allclose(stamps * TICKS_PER_SECOND, np.round(stamps * TICKS_PER_SECOND))
-    assert all(f.image.shape == (1080, 1920) for f in frames)
+    assert all(f.image.shape == (1080, 1920, 3) for f in frames)  # colour, with the LEDs
 
 
 def test_the_tracker_finds_the_robots_at_their_true_poses_through_the_http_stream():
@@ -208,6 +208,7 @@ def test_the_lab_file_holds_what_a_user_knows_and_no_truths():
         "port",
         "camera",
         "time_scale",
+        "robot_led_position_mm",
         "camera_height_mm",
         "arena",
         "roster",
