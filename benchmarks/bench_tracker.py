@@ -9,6 +9,10 @@ comparison, and the RMS position (mm) and heading (degrees) errors of the seen r
 against the truth.
 Goals: >= 30 frames/s with 30 robots; RMS <= 1 mm / 2 deg clean, <= 2 mm / 4 deg degraded.
 
+LED reading follows on colour renders of the same frames with every robot showing a random
+kilolib code (all 64 equally likely, new each frame): the share of seen robot-frames whose
+code was read right (goals: 99% clean, 95% degraded) and the reader's cost (ms per frame).
+
 The camera's own costs follow, as a live lab streams frames: frames/s of the fast render
 and of the whole-frame reference render, and the grey JPEG encode and decode times (ms)
 and size (kB) at the stream's default quality. These are CPU seconds with OpenCV on one
@@ -35,6 +39,7 @@ from sim_backend.virtual_lab.camera import (
 )
 from sim_backend.virtual_lab.stream import DEFAULT_QUALITY
 from vision_tracker.arena import ArenaLayout, Intrinsics, calibrate_arena
+from vision_tracker.led_reader import LedConfig, LedReader, code_levels
 from vision_tracker.pipeline import TrackingPipeline
 from vision_tracker.roster import Roster
 from vision_tracker.tag_detector import DetectorConfig, TagDetector
@@ -152,7 +157,40 @@ def run_case(robots: int, degraded: bool, band: bool, frames: int) -> dict:
         "seen_fraction": round(seen / (frames * robots), 3),
         "frames": frames,
         "px_per_mm": round(float(camera.camera_matrix[0, 0] / camera.camera.height_mm), 3),
+        **led_accuracy(camera, calibration, states),
         **camera_costs(camera, states),
+    }
+
+
+def led_accuracy(camera: VirtualCamera, calibration, states) -> dict:
+    """Share of robot-frames whose LED code is read right from colour renders with known
+    random codes (at the true poses), and the reader's cost per frame."""
+    colour = VirtualCamera(
+        camera.camera,
+        scene=camera.scene,
+        imaging=camera.imaging.model_copy(update={"colour": True}),
+        seed=camera.seed,
+    )
+    px_per_mm = camera.camera_matrix[0, 0] / (camera.camera.height_mm - camera.scene.tag_height_mm)
+    reader = LedReader(LedConfig(blur_mm=camera.imaging.blur_sigma_px / px_per_mm))
+    rng = np.random.default_rng(camera.seed)
+    right = total = 0
+    reading_s = 0.0
+    for k, (_, state) in enumerate(states):
+        codes = rng.integers(0, 64, len(state.tag_ids))
+        lit = RobotPoses(
+            state.x_mm, state.y_mm, state.theta_rad, state.tag_ids, led=code_levels(codes)
+        )
+        image = colour.render(lit, k)
+        poses = np.column_stack([state.x_mm, state.y_mm, state.theta_rad])
+        began = time.perf_counter()
+        reading = reader.read(image, calibration.to_pixels, poses)
+        reading_s += time.perf_counter() - began
+        right += int(np.sum(reading.code == codes))
+        total += len(codes)
+    return {
+        "led_right": round(right / total, 4),
+        "led_read_ms": round(1000 * reading_s / len(states), 2),
     }
 
 

@@ -1,5 +1,8 @@
 """The frame contract: an image with its timestamp, and how plain objects become frames.
 
+A colour image is kept beside its grey one (``Frame.colour``): the tracker reads the robots'
+LEDs from it; grey consumers use ``Frame.image``.
+
 Any iterator may feed the tracker if each item is either a ``Frame``, an object with
 attributes ``image`` (an H x W or H x W x 3 uint8 numpy array) and ``t_s`` (seconds, float),
 or a pair ``(image, t_s)``. The virtual camera of the simulator yields such objects.
@@ -18,11 +21,13 @@ from vision_tracker.errors import SourceReadError
 
 @dataclass(frozen=True)
 class Frame:
-    """One camera frame: a grey-scale image (H x W uint8), its time (s) and its sequence number."""
+    """One camera frame: a grey-scale image (H x W uint8), its time (s), its sequence number
+    and, from a colour camera, the colour image it came from (H x W x 3 BGR uint8)."""
 
     image: np.ndarray
     t_s: float
     index: int
+    colour: np.ndarray | None = None
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -60,4 +65,13 @@ def as_frame(item: Any, index: int) -> Frame:
         t = float(t_s)
     except (TypeError, ValueError):
         raise SourceReadError(f"frame {index}: timestamp {t_s!r} is not a number") from None
-    return Frame(to_gray(image), t, int(own_index))
+    return Frame(to_gray(image), t, int(own_index), colour_of(image))
+
+
+def colour_of(image: np.ndarray) -> np.ndarray | None:
+    """The BGR image of a colour image (BGRA loses its alpha), None for a grey one."""
+    if image.ndim == 3 and image.shape[2] == 3:
+        return image
+    if image.ndim == 3 and image.shape[2] == 4:
+        return cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+    return None

@@ -11,7 +11,10 @@ full scan that aruco left a robot unread on (it is slow on noisy frames), the un
 on every full scan, and regions of tracked robots.
 Results come as a stream of ``TrackedFrame`` (iterate, or pass a callback) and as rows of
 the trajectory table: run, t_s, tick, uid, x_mm, y_mm, theta_rad, state, where ``tick`` is
-kilo_ticks (31 per second) since the first frame and ``state`` is seen, predicted or lost.
+kilo_ticks (31 per second) since the first frame and ``state`` is seen, predicted or lost;
+with colour frames also led (kilolib's RGB code) and led_confidence (0..1, NaN: not read).
+On colour frames every tracked robot's LED is read where its pose puts it (``led_reader``)
+and kept over the last frames in ``led_window`` (``led_window``: flashes).
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ from vision_tracker.arena import ArenaCalibration
 from vision_tracker.detections import side_lengths
 from vision_tracker.errors import ArenaCalibrationError, RosterError
 from vision_tracker.frames import Frame, as_frame
+from vision_tracker.led_reader import LedConfig, LedReader, LedReading
+from vision_tracker.led_window import LedWindow
 from vision_tracker.roster import Roster
 from vision_tracker.tag_detector import Detections, DetectorConfig, TagDetector, merge
 from vision_tracker.tracker import (
@@ -46,6 +51,7 @@ if TYPE_CHECKING:
 # (1.25 x 1.41 = 1.77 sides) plus room for the prediction to be off by a fifth of a side.
 REGION_PER_TAG_SIDE = 2.2
 TRAJECTORY_COLUMNS = ("run", "t_s", "tick", "uid", "x_mm", "y_mm", "theta_rad", "state")
+LED_COLUMNS = ("led", "led_confidence")  # added when frames were colour
 MAX_CANDIDATES = 32  # unread quads of a full scan searched again in the frames after it
 WHOLE_FRAME_APRILTAG3_EVERY = 4  # full scans; auto's AprilTag 3 reads the whole frame on these
 CANDIDATE_SIDES = (0.6, 1.6)  # a candidate's side, as a share of the robots' tag side
@@ -53,7 +59,8 @@ CANDIDATE_SIDES = (0.6, 1.6)  # a candidate's side, as a share of the robots' ta
 
 @dataclass(frozen=True)
 class TrackedFrame:
-    """One processed frame: the frame, its detections (px), which were robots, poses, events."""
+    """One processed frame: the frame, its detections (px), which were robots, poses, events,
+    and on a colour frame the LEDs read (one per pose, in the poses' order; else None)."""
 
     frame: Frame
     detections: Detections
@@ -61,6 +68,7 @@ class TrackedFrame:
     poses: PoseBatch
     events: tuple[TrackEvent, ...]
     full_scan: bool
+    leds: LedReading | None = None
 
 
 class TrackingPipeline:
@@ -73,6 +81,7 @@ class TrackingPipeline:
         detector: DetectorConfig | None = None,
         tracker: TrackerConfig | None = None,
         full_scan_every: int = 15,
+        led: LedConfig | None = None,
     ) -> None:
         self.calibration = calibration
         self.roster = roster
@@ -87,6 +96,8 @@ class TrackingPipeline:
         )
         self._full_scans = 0
         self.tracker = Tracker(roster.uids, roster.tags, tracker)
+        self.led_reader = LedReader(led)
+        self.led_window = LedWindow(roster.uids, self.led_reader.config.window_frames)
         self.full_scan_every = max(int(full_scan_every), 1)
         self._corner_ids = np.array(sorted(calibration.layout.corner_tags), dtype=np.int64)
         self._check_roster()
@@ -189,7 +200,17 @@ class TrackingPipeline:
             frame.t_s, rows, np.column_stack([x, y, theta]), tick
         )
         events += self._once(tracker_events)
-        return TrackedFrame(frame, detections, lookup.index, poses, tuple(events), full)
+        leds = self._read_leds(frame, poses)
+        return TrackedFrame(frame, detections, lookup.index, poses, tuple(events), full, leds)
+
+    def _read_leds(self, frame: Frame, poses: PoseBatch) -> LedReading | None:
+        """The LEDs of the robots with a pose, on a colour frame; kept in ``led_window``."""
+        if frame.colour is None:
+            return None
+        at = np.column_stack([poses.x_mm, poses.y_mm, poses.theta_rad])
+        leds = self.led_reader.read(frame.colour, self.calibration.to_pixels, at)
+        self.led_window.add(frame.t_s, poses.uid, leds)
+        return leds
 
     def process_image(self, image: np.ndarray, t_s: float) -> TrackedFrame:
         """Process one image (grey or colour uint8) taken at ``t_s`` seconds."""
@@ -248,11 +269,13 @@ class TrajectoryTable:
     def __init__(self, run: int = 0) -> None:
         self.run = int(run)
         self._parts: list[PoseBatch] = []
+        self._leds: list[LedReading | None] = []
 
-    def add(self, poses: PoseBatch) -> None:
-        """Append one frame's poses."""
+    def add(self, poses: PoseBatch, leds: LedReading | None = None) -> None:
+        """Append one frame's poses (and the LEDs read with them, if any)."""
         if len(poses):
             self._parts.append(poses)
+            self._leds.append(leds)
 
     def __len__(self) -> int:
         return sum(len(p) for p in self._parts)
@@ -278,6 +301,10 @@ class TrajectoryTable:
             },
             columns=list(TRAJECTORY_COLUMNS),
         )
+        if any(leds is not None for leds in self._leds):
+            read = [r or LedReading.unread(len(p)) for p, r in zip(parts, self._leds, strict=True)]
+            table["led"] = _concat([r.code for r in read], np.uint8)
+            table["led_confidence"] = _concat([r.confidence for r in read], np.float64)
         return table
 
     def write_parquet(self, path: Any) -> None:

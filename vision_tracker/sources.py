@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from vision_tracker.errors import NotMjpegError, SourceOpenError, SourceReadError
-from vision_tracker.frames import Frame, as_frame, to_gray
+from vision_tracker.frames import Frame, as_frame, colour_of, to_gray
 
 DEFAULT_FPS = 30.0
 IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".webp"})
@@ -165,7 +165,8 @@ class VideoCaptureSource(FrameSource):
                 now = time.monotonic()
                 start = now if start is None else start
                 t_s = now - start
-            yield Frame(to_gray(np.ascontiguousarray(image)), t_s, index)
+            image = np.ascontiguousarray(image)
+            yield Frame(to_gray(image), t_s, index, colour_of(image))
             index += 1
 
     def _release(self) -> None:  # noqa: B027 (an optional hook, not abstract)
@@ -269,7 +270,8 @@ class MjpegStreamSource(FrameSource):
         """Decode one part into a frame, stamped by its headers or its arrival."""
         arrival = time.monotonic()
         count = self._received
-        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+        # decoded once: grey JPEGs come out grey, colour ones in colour with their grey beside
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
         if image is None:
             raise SourceReadError(f"stream {self.url}: frame {count} is not a JPEG image")
         try:
@@ -286,7 +288,7 @@ class MjpegStreamSource(FrameSource):
                 f"X-Frame-Index ({headers.get('x-timestamp')!r}, {headers.get('x-frame-index')!r})"
             ) from None
         self._received += 1
-        return Frame(image, t_s, index)
+        return Frame(to_gray(image), t_s, index, colour_of(image))
 
     def _next_part(self) -> tuple[dict[str, str], bytes] | None:
         """The next part's headers (lower-case names) and body; None at the stream's end."""

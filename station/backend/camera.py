@@ -16,11 +16,12 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from ohc_protocol.clock import LabClock
+from station.backend.interface import Observation
 from vision_tracker.arena import ArenaCalibration, ArenaLayout, Intrinsics, calibrate_arena
 from vision_tracker.errors import ArenaCalibrationError
 from vision_tracker.frames import Frame
@@ -166,7 +167,7 @@ class CameraFeed:
                 tracked = self.pipeline.process(replace(frame, t_s=t_lab))
                 self.latest = tracked
                 self.frames_seen += 1
-                self._put(tracked.poses)
+                self._put(observed(tracked))
             if not self._stop.is_set():
                 self.failure = FeedFailure(
                     f"{self.description} stopped delivering frames after {self.frames_seen}"
@@ -213,6 +214,19 @@ class CameraFeed:
     def alive(self) -> bool:
         """Whether the thread still reads frames."""
         return self._thread.is_alive()
+
+
+def observed(tracked: TrackedFrame) -> PoseBatch:
+    """A tracked frame's poses; from a colour frame an ``Observation`` with the LEDs read."""
+    poses, leds = tracked.poses, tracked.leds
+    if leds is None:
+        return poses
+    return Observation(
+        **{f.name: getattr(poses, f.name) for f in fields(PoseBatch)},
+        led=leds.code,
+        led_confidence=leds.confidence,
+        tracked=True,
+    )
 
 
 def _put_newest(into: queue.Queue, item) -> int:

@@ -117,6 +117,8 @@ class Observation(PoseBatch):
 
     ``light``: the last get_ambientlight() reading (int16, -1 before the first);
     ``led``: the colour shown, kilolib's RGB code r | g << 2 | b << 4 (each 0..3);
+    ``led_confidence``: how sure the camera's reading of ``led`` is (0..1, NaN: not read;
+    None: known without a camera, as the simulator knows it);
     ``program_state``: the program's own state code, named by ``program_states``;
     ``success_t_s``: when the program declared success (lab s of the clock; NaN: not yet);
     ``tracked``: whether the poses came through the camera and the tracker.
@@ -124,6 +126,7 @@ class Observation(PoseBatch):
 
     light: np.ndarray | None = None
     led: np.ndarray | None = None
+    led_confidence: np.ndarray | None = None
     program_state: np.ndarray | None = None
     program_states: tuple[str, ...] = ()
     success_t_s: np.ndarray | None = None

@@ -17,6 +17,8 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 
+from vision_tracker.led_reader import code_levels
+
 if TYPE_CHECKING:
     from vision_tracker.pipeline import TrackedFrame
 
@@ -99,6 +101,8 @@ def arena_view(x_mm: np.ndarray, y_mm: np.ndarray) -> np.ndarray:
 
 CAMERA_ENTITY = "/camera"
 ARENA_ENTITY = "/arena"
+LEDS_ENTITY = f"{ARENA_ENTITY}/leds"  # the LEDs read, in their colours
+LED_RADIUS_MM = 6.0
 STATE_COLORS = np.array(
     [[128, 128, 128], [40, 180, 60], [240, 170, 20], [220, 40, 40]], dtype=np.uint8
 )  # unseen, seen, predicted, lost
@@ -168,7 +172,8 @@ def log_tracked_frame(
     frame, poses, detections = tracked.frame, tracked.poses, tracked.detections
     set_time(stream, tick=poses.tick, seconds=frame.t_s)
     if log_image:
-        image = rr.Image(frame.image)
+        colour = frame.colour
+        image = rr.Image(frame.image if colour is None else colour[:, :, ::-1])
         stream.log(
             f"{CAMERA_ENTITY}/image", image.compress(jpeg_quality) if jpeg_quality else image
         )
@@ -193,6 +198,8 @@ def log_tracked_frame(
     stream.log(
         f"{ARENA_ENTITY}/headings", rr.Arrows2D(origins=positions, vectors=headings, colors=colors)
     )
+    if tracked.leds is not None:
+        log_leds(stream, poses, tracked.leds)
     if trails is not None:
         trails.push(poses.uid, poses.x_mm, poses.y_mm)
         strips, uids = trails.strips()
@@ -205,6 +212,26 @@ def log_tracked_frame(
     stream.log("/tracking/robots_seen", rr.Scalars(float(np.sum(poses.state == 1))))
     for event in tracked.events:
         stream.log("/tracking/events", rr.TextLog(event.message, level=rr.TextLogLevel.WARN))
+
+
+def log_leds(stream: rr.RecordingStream, poses, leds) -> None:
+    """The LEDs read, as points in their colours (level 3 = 255) labelled with kilolib's
+    code and confidence, at the robots read."""
+    read = np.isfinite(leds.confidence)
+    colours = (code_levels(leds.code[read]) * 85).astype(np.uint8)
+    labels = [
+        f"{u}: RGB {c} ({p:.2f})"
+        for u, c, p in zip(poses.uid[read], leds.code[read], leds.confidence[read], strict=True)
+    ]
+    stream.log(
+        LEDS_ENTITY,
+        rr.Points2D(
+            arena_view(poses.x_mm[read], poses.y_mm[read]),
+            radii=LED_RADIUS_MM,
+            colors=colours,
+            labels=labels,
+        ),
+    )
 
 
 # --- Trial logging: a swarm in the arena (sim runs under /sim, real runs under /real) -------

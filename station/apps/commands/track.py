@@ -143,7 +143,7 @@ def _track(args, source, pipeline, table, trails, rrd_path, robots: int) -> bool
         tqdm(total=args.max_frames, unit="frame", desc="tracking", file=sys.stderr) as bar,
     ):
         for index, tracked in enumerate(pipeline.run(source, max_frames=args.max_frames)):
-            table.add(tracked.poses)
+            table.add(tracked.poses, tracked.leds)
             log_image = args.image_every > 0 and index % args.image_every == 0
             log_tracked_frame(stream, tracked, trails, log_image=log_image)
             for event in tracked.events:

@@ -1,7 +1,8 @@
 """The trial's trajectory table, written to Parquet as it is recorded.
 
 Columns (DESIGN's): run, t_s, tick, uid, x_mm, y_mm, theta_rad, state, then where the backend
-knows them light (int16, -1 before the first reading), led (kilolib's RGB code) and, when a
+knows them light (int16, -1 before the first reading), led (kilolib's RGB code), where a
+camera read the LEDs led_confidence (0..1, NaN: not read, led then 0) and, when a
 simulated swarm is also tracked, track (the tracker's seen / predicted / lost code). ``state``
 is the program's own state where the backend knows it (the simulator), else the tracker's;
 the file's metadata names the codes. Rows go out as a row group at least every
@@ -32,6 +33,8 @@ def row_columns(batch: PoseBatch) -> tuple[str, ...]:
             extra.append("light")
         if batch.led is not None:
             extra.append("led")
+        if batch.led_confidence is not None:
+            extra.append("led_confidence")
         if batch.program_state is not None and batch.tracked:
             extra.append("track")
     return BASE_COLUMNS + tuple(extra)
@@ -62,6 +65,7 @@ _TYPES = {
     "state": pa.int8(),
     "light": pa.int16(),
     "led": pa.uint8(),
+    "led_confidence": pa.float64(),
     "track": pa.int8(),
 }
 
@@ -147,5 +151,6 @@ def _extra(batch: PoseBatch, column: str, n: int) -> np.ndarray:
         return np.asarray(batch.state, np.int8)
     value = getattr(batch, column, None)
     if value is None:
-        return np.full(n, -1 if column == "light" else 0, _TYPES[column].to_pandas_dtype())
+        missing = {"light": -1, "led_confidence": np.nan}.get(column, 0)
+        return np.full(n, missing, _TYPES[column].to_pandas_dtype())
     return np.asarray(value).astype(_TYPES[column].to_pandas_dtype())
