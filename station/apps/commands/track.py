@@ -144,7 +144,7 @@ def _track(args, source, pipeline, table, trails, rrd_path, robots: int) -> bool
         open_recording(rrd_path, recording_id=f"track-{args.run}", blueprint=blueprint) as stream,
     ):
         for index, tracked in enumerate(pipeline.run(source, max_frames=args.max_frames)):
-            table.add(tracked.poses)
+            table.add(tracked.poses, tracked.leds)
             log_image = args.image_every > 0 and index % args.image_every == 0
             log_tracked_frame(stream, tracked, trails, log_image=log_image)
             for event in tracked.events:
