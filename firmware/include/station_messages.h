@@ -1,7 +1,7 @@
 /*
  * station_messages.h: the user messages the station sends to its own programs over the OHC
- * (ohc_protocol/calibration_program.py and ohc_protocol/survey_program.py encode them; a test
- * checks that both sides agree on every number here).
+ * (ohc_protocol/calibration_program.py, survey_program.py and placement_program.py encode
+ * them; a test checks that both sides agree on every number here).
  *
  * Calibration program, type STATION_CALIBRATION_TYPE, data:
  *   [0..1] uid (little-endian; STATION_EVERY_ROBOT addresses all, for motions only)
@@ -17,6 +17,10 @@
  * Survey program, type STATION_SURVEY_CONTROL_TYPE, data: [0..1] uid (or STATION_EVERY_ROBOT),
  *   [2] mode: SURVEY_BROADCAST or SURVEY_LISTEN. Survey robots broadcast type
  *   STATION_SURVEY_TYPE: [0..1] their uid, [2..3] a counter (LE u16).
+ * Placement program, type STATION_PLACEMENT_TYPE, data: [0..1] uid (STATION_EVERY_ROBOT
+ *   addresses all, for PLACE_STOP only)  [2] sequence (a robot acts once per new sequence)
+ *   [3] move: PLACE_STOP, PLACE_FORWARD, PLACE_LEFT, PLACE_RIGHT  [4..5] ticks (LE u16, 1..):
+ *   moves with the robot's calibrated values for that many ticks, then stops.
  */
 #ifndef KILOSTATION_STATION_MESSAGES_H
 #define KILOSTATION_STATION_MESSAGES_H
@@ -40,5 +44,11 @@
 #define STATION_SURVEY_CONTROL_TYPE 0x42
 #define SURVEY_BROADCAST 0
 #define SURVEY_LISTEN 1
+
+#define STATION_PLACEMENT_TYPE 0x43
+#define PLACE_STOP 0
+#define PLACE_FORWARD 1
+#define PLACE_LEFT 2
+#define PLACE_RIGHT 3
 
 #endif /* KILOSTATION_STATION_MESSAGES_H */

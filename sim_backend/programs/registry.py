@@ -14,8 +14,8 @@ or, for a program in C, ``c_source = "random_walk.c"`` (relative to the TOML fil
 ``[options]`` as its compile-time options.
 
 The station's own programs are built in: the four thesis controllers (simulated by the
-vectorised Python controllers, or by their C sources), the calibration and survey programs
-and a minimal example (simulated by their C sources). Their images are the ones
+vectorised Python controllers, or by their C sources), the calibration, survey and placement
+programs and a minimal example (simulated by their C sources). Their images are the ones
 ``kilostation programs build`` built from firmware/ when it has run, stand-ins before.
 
 Files are found in the directories and files named by ``--programs`` options and by the
@@ -263,6 +263,7 @@ THESIS_PROGRAMS = (
 PYTHON_STATION_PROGRAMS = {
     "calibration": "sim_backend.controllers.calibration:calibration_program",
     "survey": "sim_backend.controllers.survey:survey_program",
+    "placement": "sim_backend.controllers.placement:placement_program",
 }
 STATION_PROGRAMS = (
     (
@@ -271,6 +272,7 @@ STATION_PROGRAMS = (
         "writes motor values, uid and IR tables to EEPROM; motion checks",
     ),
     ("survey", "survey.c", "every robot broadcasts its uid; a listener prints what it hears"),
+    ("placement", "placement.c", "addressed timed moves (left, right, straight): `place`"),
     ("hello", "hello.c", "a minimal example: drives and turns by turns, says its uid"),
 )
 
@@ -288,7 +290,8 @@ def _image(name: str, built) -> tuple[Path, str | None]:
 
 
 def builtin_registry() -> ProgramRegistry:
-    """The station's own programs: the four thesis controllers, calibration, survey, hello."""
+    """The station's own programs: the four thesis controllers, calibration, survey, placement,
+    hello."""
     built = read_manifest()
     bundles = []
     for name, file, description in THESIS_PROGRAMS:

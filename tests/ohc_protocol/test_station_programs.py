@@ -9,6 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from ohc_protocol import calibration_program as cal
+from ohc_protocol import placement_program as place
 from ohc_protocol import survey_program as survey
 from ohc_protocol.errors import PacketError
 from ohc_protocol.messages import Message
@@ -122,7 +123,9 @@ def test_the_c_header_and_the_python_side_agree():
         "STATION_SURVEY_CONTROL_TYPE": survey.SURVEY_CONTROL_TYPE,
         "SURVEY_BROADCAST": survey.MODE_BROADCAST,
         "SURVEY_LISTEN": survey.MODE_LISTEN,
+        "STATION_PLACEMENT_TYPE": place.PLACEMENT_TYPE,
     }
+    expected |= {f"PLACE_{m.name}": m.value for m in place.Move}
     expected |= {f"CAL_{c.name}": c.value for c in cal.CalCommand}
     expected |= {f"CAL_{m.name}": m.value for m in cal.CheckMotion}
     assert {name: c[name] for name in expected} == expected
@@ -145,3 +148,50 @@ def test_the_eeprom_map_in_c_is_kilolibs():
         "EEPROM_TXMASK": kilolib.EEPROM_TX_MASK,
         "EEPROM_UID": kilolib.EEPROM_UID,
     }
+
+
+moves = st.one_of(
+    st.builds(
+        place.PlacementMove,
+        uids,
+        sequences,
+        st.sampled_from([place.Move.FORWARD, place.Move.LEFT, place.Move.RIGHT]),
+        st.integers(1, place.TICKS_MAX),
+    ),
+    st.builds(place.PlacementMove, u16, sequences, st.just(place.Move.STOP)),
+)
+
+
+@given(moves)
+def test_a_placement_move_survives_the_wire(move):
+    raw = move.to_message().to_bytes()
+    assert place.decode_placement(Message.from_bytes(raw)) == move
+
+
+def test_placement_moves_are_uid_sequence_move_ticks():
+    message = place.PlacementMove(0x0203, 9, place.Move.LEFT, 0x0140).to_message()
+    assert message.type == place.PLACEMENT_TYPE == 0x43
+    assert message.data == bytes([0x03, 0x02, 9, 2, 0x40, 0x01, 0, 0, 0])
+    assert place.stop_every_robot(4).to_message().data == bytes([0xFF, 0xFF, 4, 0]) + bytes(5)
+
+
+@pytest.mark.parametrize(
+    "make, words",
+    [
+        (lambda: place.PlacementMove(cal.EVERY_ROBOT, 0, place.Move.FORWARD, 10), "by uid"),
+        (lambda: place.PlacementMove(3, 0, place.Move.FORWARD, 0), "ticks must be 1..65535"),
+        (lambda: place.PlacementMove(3, 0, place.Move.RIGHT, 70_000), "ticks must be 1..65535"),
+        (lambda: place.PlacementMove(3, 0, 7, 10), "a placement move is one of"),
+        (lambda: place.PlacementMove(3, 300, place.Move.LEFT, 10), "sequence"),
+        (lambda: place.PlacementMove(3, 0, place.Move.STOP, 5), "a stop takes no ticks"),
+        (lambda: place.PlacementMove(-1, 0, place.Move.STOP), "a robot uid"),
+    ],
+)
+def test_bad_placement_moves_are_refused_by_name(make, words):
+    with pytest.raises(PacketError, match=words):
+        make()
+
+
+def test_other_messages_are_not_placement_moves():
+    with pytest.raises(PacketError, match="not a placement-program message"):
+        place.decode_placement(Message(bytes(9), cal.CALIBRATION_TYPE))
