@@ -31,6 +31,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "station.apps.commands.panel",
     "station.apps.commands.track",
     "station.apps.commands.calibrate",
+    "station.apps.commands.place",
 )
 
 # Root errors a user can cause, one per package; the CLI prints them as a single line.

@@ -15,6 +15,7 @@ from station.apps.options import (
     add_programs_option,
     camera_fps,
     integer,
+    positive_mm,
     positive_seconds,
     probability,
     seconds,
@@ -33,6 +34,7 @@ LAB_OPTIONS = {
     "time_scale": "--time-scale",
     "camera_fps": "--camera-fps",
     "programs": "--programs",
+    "poses": "--placement",
 }
 
 
@@ -92,6 +94,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"camera frames per lab second, up to {MAX_CAMERA_FPS:g} (10)",
     )
     parser.add_argument("--no-camera", action="store_true", help="run without the camera")
+    parser.add_argument(
+        "--placement",
+        choices=("grid", "line", "circle", "clear-corners", "poses"),
+        default=None,
+        metavar="LAYOUT",
+        help="start the robots exactly in a layout of `kilostation place` (grid, line, circle: "
+        "--spacing-mm apart, heading 0; clear-corners: at random, none on a corner tag; poses: "
+        "--poses FILE), for rehearsal (default: at random)",
+    )
+    parser.add_argument(
+        "--spacing-mm", type=positive_mm, default=None, help="--placement grid, line, circle (100)"
+    )
+    parser.add_argument("--poses", type=Path, default=None, help="--placement poses: the file")
     add_programs_option(
         parser, "a program file or folder of them (TOML) to add to the registry; repeatable"
     )
@@ -170,6 +185,49 @@ class _RateMeter:
         return (rendered - last[1]) / (now - last[0])
 
 
+def _placement(args: argparse.Namespace) -> tuple[tuple[float, float, float], ...]:
+    """The robots' starting poses in the layout ``--placement`` names (uids 1..robots)."""
+    import math
+
+    import numpy as np
+
+    from sim_backend.world.config import BODY_DIAMETER_MM, ArenaConfig, FormationConfig
+    from sim_backend.world.formation import initial_poses
+    from station.errors import StationError
+    from station.procedures.placement import (
+        Arena,
+        clear_corner_targets,
+        layout_targets,
+        load_poses,
+    )
+
+    layout, arena = args.placement, Arena()
+    if layout is None:
+        raise StationError("--spacing-mm and --poses go with --placement")
+    if (args.poses is not None) != (layout == "poses"):
+        raise StationError("--placement poses and --poses FILE go together")
+    if args.spacing_mm is not None and layout not in ("grid", "line", "circle"):
+        raise StationError("--spacing-mm is for --placement grid, line or circle")
+    if layout == "poses":
+        targets = load_poses(args.poses, arena)
+        if sorted(targets.uids) != list(range(1, args.robots + 1)):
+            raise StationError(
+                f"--poses {args.poses}: give every robot's pose, uids 1..{args.robots}"
+            )
+        order = np.argsort(targets.uids)
+        xy, theta = targets.xy[order], np.nan_to_num(targets.theta_rad[order])
+    elif layout == "clear-corners":
+        rng = np.random.default_rng(args.seed)
+        start = initial_poses(rng, args.robots, ArenaConfig(), FormationConfig(), BODY_DIAMETER_MM)
+        xy, theta = clear_corner_targets(start[:, :2], arena), start[:, 2]
+    else:
+        targets = layout_targets(layout, args.robots, arena, args.spacing_mm or 100.0)
+        xy, theta = targets.xy, np.zeros(args.robots)
+    return tuple(
+        (float(x), float(y), float(t) % (2 * math.pi)) for (x, y), t in zip(xy, theta, strict=True)
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     """Serve until Ctrl-C (or SIGTERM), then print a last status and exit 0."""
     from ohc_protocol.clock import WALL_CLOCK
@@ -191,6 +249,8 @@ def run(args: argparse.Namespace) -> int:
         "camera_fps": args.camera_fps,
         "programs": tuple(str(path) for path in args.programs),
     }
+    if args.placement is not None or args.poses is not None or args.spacing_mm is not None:
+        values["poses"] = _placement(args)
     config = build_model(LiveLabConfig, values, options=LAB_OPTIONS)
     registry = load_registry(config.programs)  # the user's program files, before any work
     if args.describe is not None:

@@ -157,6 +157,15 @@ NUMERIC: dict[tuple[tuple[str, ...], str], Takes] = {
     (("calibrate", "distance"), "--survey-s"): POSITIVE_SECONDS,
     (("virtual-lab",), "--listener"): Takes(True, 0, 0xFFFF),
 }
+NUMERIC |= {
+    (("place",), "--robots"): Takes(True, 1, 1000),
+    (("place",), "--seed"): COUNT,
+    (("place",), "--time-scale"): Takes(False, 0, 1000, low_open=True),
+    (("place",), "--spacing-mm"): POSITIVE,
+    (("place",), "--tolerance-mm"): POSITIVE,
+    (("place",), "--heading-tolerance-deg"): Takes(False, 0, 180, low_open=True),
+    (("place",), "--max-rounds"): Takes(True, 1, 100),
+}
 # Numeric arguments with a structured value, each with its own property test below.
 STRUCTURED = {
     (("pso-study",), "--noise"): NumberList,
@@ -201,6 +210,13 @@ FILES = {
     (("panel",), "--roster"): "roster",
     (("panel",), "--programs"): "program",
     (("panel",), "--spec"): "trial spec",
+}
+FILES |= {
+    (("place",), "--lab"): "lab",
+    (("place",), "--calibration"): "calibration",
+    (("place",), "--roster"): "roster",
+    (("place",), "--programs"): "program",
+    (("place",), "--poses"): "poses",
 }
 # Arguments that name a folder the command reads (each with its own test below).
 FOLDERS = {
@@ -269,6 +285,7 @@ REQUIRED = {
     ("calibrate", "roster"): ["lab", "--backend", "sim"],
     ("calibrate", "motors"): ["lab", "--backend", "sim"],
     ("calibrate", "distance"): ["lab", "--backend", "sim", "--listener", "1"],
+    ("place",): ["grid", "--backend", "sim"],
 }
 POSITIONALS = {
     ("ohc", "calib", "uid"): ["uid"],
@@ -471,6 +488,7 @@ VALID: dict[str, bytes] = {
     "image": png(),
     "calibration": calibration_json().encode(),
     "roster": b"[[robot]]\ntag = 1\nuid = 3\n[[robot]]\ntag = 2\nuid = 4\n",
+    "poses": b"uid,x_mm,y_mm,theta_deg\n3,0,0,90\n4,100,0,\n",
     "layout": b"corner_tag_size_mm = 50\n[corner_tags]\n10 = [-500, -400]\n11 = [500, -400]\n"
     b"12 = [500, 400]\n13 = [-500, 400]\n",
     "intrinsics": b'{"camera_matrix": [[1000, 0, 320], [0, 1000, 240], [0, 0, 1]], '
@@ -482,6 +500,7 @@ VALID: dict[str, bytes] = {
     "lab": lab_json().encode(),
 }
 WRONG_TYPES: dict[str, list[bytes]] = {
+    "poses": [b"uid,x_mm\n3,0\n", b"uid,x_mm,y_mm\nthree,0,0\n", b"uid,x_mm,y_mm\n3,0,0,9\n"],
     "study": [
         b'runs = "many"\n',
         b"functions = 3\n",
@@ -555,6 +574,8 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
         return argv_for_calibrate(command, name, path, root, out), "LAB"
     if command == ("panel",):
         return argv_for_panel(name, path, root, out), "--out"
+    if command == ("place",):
+        return argv_for_place(name, path, root), "--spacing-mm is for"
     if command == ("sweep",):
         return ["sweep", str(path), "--out", out], "--out"
     if command[0] == "programs":  # the program's image is missing: listing it stops there
@@ -614,6 +635,22 @@ def argv_for_panel(name: str, path: Path, root: Path, out: str) -> list[str]:
     if name == "--lab":
         return [*argv, "--lab", str(path)]
     if name in ("--programs", "--spec"):
+        return [*argv, "--backend", "sim", name, str(path)]
+    others = {"--calibration": root / "calibration.json", "--roster": root / "roster.toml"}
+    others[name] = path
+    argv += ["--backend", "real", "--camera", str(root / "no-cam")]
+    return argv + [str(x) for item in others.items() for x in item]
+
+
+def argv_for_place(name: str, path: Path, root: Path) -> list[str]:
+    """``place`` reading ``path`` as ``name``; --spacing-mm does not go with its layout, so it
+    stops there, before it opens a backend."""
+    if name == "--poses":
+        return ["place", "poses", "--backend", "sim", "--poses", str(path), "--spacing-mm", "5"]
+    argv = ["place", "clear-corners", "--spacing-mm", "5"]
+    if name == "--lab":
+        return [*argv, "--backend", "virtual", "--lab", str(path)]
+    if name == "--programs":
         return [*argv, "--backend", "sim", name, str(path)]
     others = {"--calibration": root / "calibration.json", "--roster": root / "roster.toml"}
     others[name] = path
