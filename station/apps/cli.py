@@ -34,6 +34,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "station.apps.commands.track",
     "station.apps.commands.calibrate",
     "station.apps.commands.calibrate_swarm",
+    "station.apps.commands.place",
 )
 # Modules that add actions to a subcommand registered before them: module -> that subcommand.
 FAMILY_MODULES: dict[str, str] = {
