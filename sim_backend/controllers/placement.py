@@ -13,9 +13,10 @@ from __future__ import annotations
 import numpy as np
 
 from ohc_protocol.calibration_program import EVERY_ROBOT
+from ohc_protocol.messages import DATA_BYTES
 from ohc_protocol.placement_program import PLACEMENT_TYPE, Move
 from sim_backend.controllers.calibration import _first_message
-from sim_backend.controllers.interface import MSG_BYTES, Action, Controller, Robots, Sensing
+from sim_backend.controllers.interface import Action, Controller, Robots, Sensing
 
 
 class PlacementProgram(Controller):
@@ -46,7 +47,7 @@ class PlacementProgram(Controller):
         shape = self.uid.shape
         return Action(
             motors=self.motors.copy(),
-            message=np.zeros((*shape, MSG_BYTES), np.uint8),
+            message=np.zeros((*shape, DATA_BYTES), np.uint8),
             message_type=np.zeros(shape, np.uint8),
             transmit=np.zeros(shape, bool),
             state=self.moving.astype(np.int8),

@@ -237,12 +237,15 @@ def wait_for(path: Path, timeout_s: float = 60.0) -> None:
 
 
 def test_a_trial_on_the_real_backend_reaching_a_lab_through_its_lab_file(tmp_path, capsys):
-    with VirtualLab(LiveLabConfig(robots=ROBOTS, time_scale=5.0, seed=7)) as lab:
+    program = built_cpvm(tmp_path)
+    config = LiveLabConfig(robots=ROBOTS, time_scale=5.0, seed=7, programs=(str(program),))
+    with VirtualLab(config) as lab:
         lab_file = lab.write_description(tmp_path / "lab.json")
         out = tmp_path / "out"
-        argv = ["trial", "run", str(write_spec(tmp_path, duration_s=4.0)), "--backend", "real"]
+        spec = write_spec(tmp_path, duration_s=4.0, program="cpvm-built")
+        argv = ["trial", "run", str(spec), "--backend", "real", "--programs", str(program)]
         assert main([*argv, "--lab", str(lab_file), "--out", str(out)]) == 0, capsys.readouterr()
-        assert set(lab.status()["program_of"].values()) == {"cpvm"}  # through the file's port
+        assert set(lab.status()["program_of"].values()) == {"cpvm-built"}  # the file's port
     summary = json.loads((out / "summary.json").read_text())  # tracked by the file's roster
     assert summary["backend"] == "real" and summary["uids"] == list(range(1, ROBOTS + 1))
     assert summary["interrupted"] is False

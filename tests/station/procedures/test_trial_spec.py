@@ -121,7 +121,7 @@ def test_defaults_run_at_the_start_and_pause_at_the_end():
         (
             'program = "pvm"\nduration_s = 5\n[robots]\ncount = 1\n'
             '[placement]\nkind = "explicit"\nposes = [[0, nan, 0]]\n',
-            "placement.poses[0][1]: Input should be a finite number",
+            "placement.poses[0][1]: is not a number (NaN)",
         ),
     ],
 )
