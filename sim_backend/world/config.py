@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ohc_protocol.files import load_toml_file, validate_file
 from ohc_protocol.kilolib import TICKS_PER_SECOND as TICKS_PER_SECOND  # kilolib's rate
@@ -37,12 +37,42 @@ class ArenaConfig(_Strict):
     )
 
 
-class FormationConfig(_Strict):
-    """Initial poses: uniform random without overlap, or a grid, line, pile or circle."""
+KILOMBO_ONLY_FORMATIONS = ("rline", "random_pile", "ellipse")
+Pose = tuple[float, float, float]
 
-    kind: Literal["random", "grid", "line", "pile", "circle"] = "random"
+
+class FormationConfig(_Strict):
+    """Initial poses: a random, grid, line, pile or circle placement, or explicit ``poses``.
+
+    ``placement``: ours (``"station"``: random is uniform without overlap over the arena,
+    pile a settled heap, line and grid at ``spacing_mm``) or Kilombo's (``"kilombo"``: its
+    random, line, rline, pile, random_pile, circle and ellipse as its source places them,
+    overlaps included, random in a ``box_mm`` box around the origin; see
+    ``sim_backend.world.kilombo_formation``). ``poses`` (x_mm, y_mm, theta_rad per robot,
+    kind ``"poses"``) starts every run from the same poses, as Kilombo's bots file does.
+    """
+
+    kind: Literal[
+        "random", "grid", "line", "pile", "circle", "rline", "random_pile", "ellipse", "poses"
+    ] = "random"
+    placement: Literal["station", "kilombo"] = "station"
     spacing_mm: float = Field(40.0, gt=0, description="centre spacing for grid and line")
     radius_mm: float | None = Field(None, gt=0, description="circle radius (default: fits)")
+    box_mm: tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]] = Field(
+        (100, 100), description="Kilombo's random box, width and height in whole mm"
+    )
+    poses: tuple[Pose, ...] | None = Field(None, description="kind poses: one per robot")
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        """Kilombo-only kinds need Kilombo's placement; poses go with kind "poses"."""
+        if self.kind in KILOMBO_ONLY_FORMATIONS and self.placement != "kilombo":
+            raise ValueError(f'kind {self.kind!r} is Kilombo\'s: set placement = "kilombo"')
+        if self.kind == "grid" and self.placement == "kilombo":
+            raise ValueError('Kilombo has no grid formation: use placement = "station"')
+        if (self.kind == "poses") != (self.poses is not None):
+            raise ValueError('poses and kind = "poses" go together')
+        return self
 
 
 class MotionConfig(_Strict):
@@ -113,13 +143,21 @@ class CommsConfig(_Strict):
 
 class ContactConfig(_Strict):
     """Body contacts: ours resolve every overlap each step (33 mm bodies); Kilombo's move each
-    pair of its 34 mm bodies apart by 1 mm each per step (``model``, default: the rules')."""
+    touching pair of its 34 mm bodies apart by 1 mm each, ``pair_pushes`` times per step
+    (``model``, default: the rules')."""
 
     model: RuleChoice | None = None
     push_displacement: float = Field(
         1.0, ge=0, description="share of a stopped robot relative to a moving one in a contact"
     )
     iterations: int = Field(50, ge=1, le=500)
+    pair_pushes: int = Field(
+        2,
+        ge=1,
+        le=2,
+        description="Kilombo's rule: pushes of a touching pair per step (2: its grid search, "
+        "useGrid 1, its default, visits a pair from both robots; 1: all pairs, useGrid 0)",
+    )
 
 
 TimeStep = Annotated[float, Field(gt=0, le=1)] | Literal["tick"]
@@ -146,6 +184,14 @@ class WorldConfig(_Strict):
     comms: CommsConfig = CommsConfig()
     contacts: ContactConfig = ContactConfig()
     seed: int = Field(0, ge=0, description="numpy takes no negative seeds")
+
+    @model_validator(mode="after")
+    def _poses_per_robot(self):
+        """Explicit start poses give one pose per robot."""
+        poses = self.formation.poses
+        if poses is not None and len(poses) != self.robots:
+            raise ValueError(f"formation: {len(poses)} poses for {self.robots} robots")
+        return self
 
 
 def load_world_config(path: str | Path) -> WorldConfig:

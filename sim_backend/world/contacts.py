@@ -6,7 +6,9 @@ stopped one (the thesis reports searchers pushing successful robots off the spot
 repeat until no overlap is left (or the configured number of passes). Kilombo's rule
 (``push_pairs``): one pass over the pairs, each overlapping pair moving apart by 1 mm each
 along the centre line, a still robot (both motors off) by ``push_displacement`` when the
-other's motors are on; overlaps may remain. Walls are optional (Kilombo has none).
+other's motors are on; overlaps may remain. Kilombo's grid search (``useGrid``, its default)
+lists each pair for both robots, so a pair still touching after its first push is pushed
+again from its other robot: up to twice per step (``contacts.pair_pushes``). Walls are optional (Kilombo has none).
 """
 
 from __future__ import annotations
@@ -192,8 +194,11 @@ def _push_pair(i, j, x, y, motors, diameter, push):
 
 
 @numba.njit(**NO_REFCOUNT)
-def push_pairs(x, y, motors, diameter, push, half_w, half_h, walls, use_grid, cols, rows, cell_of, start, order):  # fmt: skip
-    """Kilombo's collision rule, in place: every pair once (i before j), then the walls.
+def push_pairs(x, y, motors, diameter, push, half_w, half_h, walls, twice, use_grid, cols, rows, cell_of, start, order):  # fmt: skip
+    """Kilombo's collision rule, in place: every touching pair pushed apart once (i before
+    j), or, ``twice``, from each of its robots in turn as Kilombo's grid search does (robot
+    i ascending, each of its neighbours j in turn, pushed again while still touching); then
+    the walls.
 
     Few robots: pairs in Kilombo's order (i ascending, then j ascending). Many: the pairs of
     the grid cells of ``build_grid`` (i ascending, its neighbours cell by cell)."""
@@ -207,14 +212,14 @@ def push_pairs(x, y, motors, diameter, push, half_w, half_h, walls, use_grid, co
                 first, end = row_span(start, cols, ny, cx)
                 for k in range(first, end):
                     j = order[k]
-                    if j > i:
+                    if j > i or (twice and j != i):
                         _push_pair(i, j, x, y, motors, diameter, push)
     else:
         for i in range(n):
             xi = x[i]
-            for j in range(i + 1, n):
+            for j in range(0 if twice else i + 1, n):
                 dx = x[j] - xi
-                if dx < diameter and dx > -diameter:  # farther apart along x: cannot touch
+                if j != i and dx < diameter and dx > -diameter:  # farther along x: no touch
                     _push_pair(i, j, x, y, motors, diameter, push)
                     xi = x[i]
     if walls:

@@ -40,6 +40,7 @@ from sim_backend.world.packing import (
     I_CONTACTS,
     I_FIELD,
     I_MOTORS,
+    I_PAIR_PUSHES,
     I_PASSES,
     I_ROWS,
     I_TIMED,
@@ -154,7 +155,8 @@ def contacts_run(r, x, y, motors, wp, ip, moving, cell_of, start, order):
     if ip[I_CONTACTS] == KILOMBO:
         push_pairs(
             x[r], y[r], motors[r], wp[W_DIAMETER], wp[W_PUSH], wp[W_HALF_W], wp[W_HALF_H], walls,
-            ip[I_USE_GRID] != 0, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r], order[r],
+            ip[I_PAIR_PUSHES] == 2, ip[I_USE_GRID] != 0, ip[I_COLS], ip[I_ROWS], cell_of[r],
+            start[r], order[r],
         )  # fmt: skip
     else:
         resolve_contacts(

@@ -1,4 +1,5 @@
-"""Initial poses: uniform random without overlap, grid, line, pile, circle, or explicit poses.
+"""Initial poses: uniform random without overlap, grid, line, pile, circle, Kilombo's
+placements (``sim_backend.world.kilombo_formation``), or explicit poses.
 
 Poses are (robots, 3) arrays of x_mm, y_mm, theta_rad for one run, drawn from that run's
 set-up generator; headings are uniform random.
@@ -15,6 +16,7 @@ from sim_backend.world.config import ArenaConfig, FormationConfig
 from sim_backend.world.contacts import max_overlap, resolve_contacts
 from sim_backend.world.errors import FormationError
 from sim_backend.world.grid import GridShape, build_grid, row_span, start_entries
+from sim_backend.world.kilombo_formation import kilombo_poses
 
 MAX_REDRAWS = 2000
 
@@ -127,9 +129,22 @@ def initial_poses(
     arena: ArenaConfig,
     formation: FormationConfig,
     diameter: float,
+    *,
+    kilombo_seed: int = 0,
+    walls: bool = True,
 ) -> np.ndarray:
-    """One run's starting poses (robots, 3): x_mm, y_mm, theta_rad."""
+    """One run's starting poses (robots, 3): x_mm, y_mm, theta_rad. Kilombo's placements
+    are drawn after ``srand(kilombo_seed)`` and may overlap; explicit poses are the same
+    in every run; both are refused outside the walls only when the world has walls."""
     kind = formation.kind
+    if kind == "poses" or formation.placement == "kilombo":
+        if kind == "poses":
+            poses = np.array(formation.poses, dtype=float).reshape(robots, 3)
+        else:
+            poses = kilombo_poses(kind, robots, kilombo_seed, formation.box_mm)
+        if walls:
+            check_inside(poses, arena, diameter, f"formation {kind!r}")
+        return poses
     if kind == "random":
         xy = random_positions(rng, robots, arena, diameter)
     elif kind == "pile":
@@ -149,11 +164,8 @@ def initial_poses(
     return poses
 
 
-def check_poses(poses: np.ndarray, arena: ArenaConfig, diameter: float, what: str) -> None:
-    """Refuse poses outside the walls or with overlapping bodies."""
-    poses = np.asarray(poses, dtype=float)
-    if poses.ndim != 2 or poses.shape[1] != 3:
-        raise FormationError(f"{what}: poses must be shaped (robots, 3), got {poses.shape}")
+def check_inside(poses: np.ndarray, arena: ArenaConfig, diameter: float, what: str) -> None:
+    """Refuse poses whose body crosses a wall."""
     r = diameter / 2
     outside = (np.abs(poses[:, 0]) > arena.width_mm / 2 - r + 1e-9) | (
         np.abs(poses[:, 1]) > arena.height_mm / 2 - r + 1e-9
@@ -163,5 +175,13 @@ def check_poses(poses: np.ndarray, arena: ArenaConfig, diameter: float, what: st
         raise FormationError(
             f"{what}: robot {i} at ({poses[i, 0]:.1f}, {poses[i, 1]:.1f}) mm is outside the walls"
         )
+
+
+def check_poses(poses: np.ndarray, arena: ArenaConfig, diameter: float, what: str) -> None:
+    """Refuse poses outside the walls or with overlapping bodies."""
+    poses = np.asarray(poses, dtype=float)
+    if poses.ndim != 2 or poses.shape[1] != 3:
+        raise FormationError(f"{what}: poses must be shaped (robots, 3), got {poses.shape}")
+    check_inside(poses, arena, diameter, what)
     if poses.shape[0] > 1 and max_overlap(poses[:, 0].copy(), poses[:, 1].copy(), diameter) > 1e-6:
         raise FormationError(f"{what}: robot bodies overlap (centres closer than {diameter} mm)")

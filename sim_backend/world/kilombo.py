@@ -15,6 +15,7 @@ import difflib
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, StrictStr
 
 from ohc_protocol.files import load_json_file, validate_file
@@ -26,23 +27,20 @@ from sim_backend.world.config import (
     MotionConfig,
     WorldConfig,
 )
+from sim_backend.world.kilombo_formation import KILOMBO_FORMATIONS, kilombo_heading, random_box
 from sim_backend.world.rules import apply_preset, resolve_rules
 
 DISPLAY_KEYS = frozenset(
     {
         "GUI", "showComms", "showCommsRadius", "showHistory", "histLength", "storeHistory",
-        "stepsPerFrame", "screenshotPeriod", "imageName", "fullscreen", "displayWidth",
-        "displayHeight", "displayWidthPercent", "displayHeightPercent", "colorscheme",
+        "stepsPerFrame", "screenshotPeriod", "imageName", "fullscreen",
+        "displayWidthPercent", "displayHeightPercent", "colorscheme",
         "bot_name", "finalImage",
     }
 )  # fmt: skip
-FORMATIONS = {
-    "random": "random",
-    "line": "line",
-    "pile": "pile",
-    "circle": "circle",
-    "grid": "grid",
-}
+FORMATIONS = (*KILOMBO_FORMATIONS, "grid")  # grid: our lattice (Kilombo has none)
+DISPLAY_SIDE_MM = 500  # distribution.c's default displayWidth and displayHeight
+DISTRIBUTE_PERCENT = 0.2  # distribution.c's default share of the display for "random"
 
 Number = StrictFloat  # a JSON number: strict floats take integers too, not strings or booleans
 WHAT = "kilombo file"
@@ -68,6 +66,10 @@ class KilomboFile(BaseModel):
     turnOffsetVariation: Number | None = Field(None, ge=0)
     turnSlopeVariation: Number | None = Field(None, ge=0)
     pushDisplacement: Number | None = Field(None, ge=0)
+    useGrid: StrictInt | None = Field(None, ge=0, le=1)
+    displayWidth: StrictInt | None = Field(None, ge=1)
+    displayHeight: StrictInt | None = Field(None, ge=1)
+    distributePercent: Number | None = Field(None, gt=0)
     stateFileName: StrictStr | None = None
     stateFileSteps: StrictInt | None = Field(None, ge=0)
 
@@ -99,11 +101,46 @@ def _check_keys(path: Path, data: dict) -> dict:
     return simulation
 
 
+def load_kilombo_bots(path: str | Path) -> tuple[tuple[float, float, float], ...]:
+    """The start poses of a Kilombo bots file (its ``-b``: an object whose ``bot_states``
+    list each robot's ID, x_position, y_position and compass direction, as Kilombo's
+    state files do), in our axes (x_mm, y_mm, theta_rad); IDs must be 0 .. n-1 in order."""
+    path = Path(path)
+    what = "kilombo bots file"
+    data = load_json_file(path, what=what, error=ConfigError)
+    states = data.get("bot_states") if isinstance(data, dict) else None
+    if not isinstance(states, list) or not states:
+        raise ConfigError(f"{what} {path}: expected an object with a non-empty bot_states list")
+    rows = []
+    for i, bot in enumerate(states):
+        keys = ("ID", "x_position", "y_position", "direction")
+        values = [bot.get(key) if isinstance(bot, dict) else None for key in keys]
+        bad = [key for key, v in zip(keys, values, strict=True) if not _is_number(v)]
+        if bad:
+            raise ConfigError(f"{what} {path}: bot_states[{i}]: {bad[0]} must be a number")
+        if values[0] != i:
+            raise ConfigError(f"{what} {path}: bot_states[{i}]: ID {values[0]} (IDs must be 0 .. n-1 in order)")  # fmt: skip
+        rows.append(values[1:])
+    poses = np.array(rows, dtype=float)
+    if not np.isfinite(poses).all():
+        raise ConfigError(f"{what} {path}: poses must be finite numbers")
+    poses[:, 2] = kilombo_heading(poses[:, 2])
+    return tuple(tuple(float(v) for v in row) for row in poses)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
 def load_kilombo(
-    path: str | Path, base: WorldConfig | None = None, rules: str = "kilombo"
+    path: str | Path,
+    base: WorldConfig | None = None,
+    rules: str = "kilombo",
+    bots: str | Path | None = None,
 ) -> KilomboImport:
     """Read a kilombo.json onto ``base`` (default: the thesis world) under Kilombo's rules,
-    or under ours with ``rules="station"`` (``base``'s own)."""
+    or under ours with ``rules="station"`` (``base``'s own); ``bots``, a Kilombo bots file,
+    gives the robots and their start poses instead of nBots and the formation."""
     path = Path(path)
     data = load_json_file(path, what=WHAT, error=ConfigError)
     if not isinstance(data, dict):
@@ -119,8 +156,15 @@ def load_kilombo(
     world = base or WorldConfig()
     if rules == "kilombo":
         world = apply_preset(world, "kilombo")
+    world = _to_world(parsed, world, f"{WHAT} {path}")
+    if bots is not None:
+        poses = load_kilombo_bots(bots)
+        formation = world.formation.model_copy(
+            update=dict(kind="poses", placement="kilombo", poses=poses)
+        )
+        world = world.model_copy(update=dict(robots=len(poses), formation=formation))
     return KilomboImport(
-        world=_to_world(parsed, world),
+        world=world,
         duration_s=None if parsed.simulationTime is None else float(parsed.simulationTime),
         time_step_s=None if parsed.timeStep is None else float(parsed.timeStep),
         state_file=parsed.stateFileName,
@@ -129,7 +173,7 @@ def load_kilombo(
     )
 
 
-def _to_world(k: KilomboFile, base: WorldConfig) -> WorldConfig:
+def _to_world(k: KilomboFile, base: WorldConfig, where: str) -> WorldConfig:
     """Map Kilombo's settings onto a WorldConfig."""
     motion = base.motion.model_dump()
     if k.speed is not None:
@@ -156,9 +200,8 @@ def _to_world(k: KilomboFile, base: WorldConfig) -> WorldConfig:
     contacts = base.contacts.model_dump()
     if k.pushDisplacement is not None:
         contacts["push_displacement"] = float(k.pushDisplacement)
-    formation = base.formation.model_dump()
-    if k.formation is not None:
-        formation["kind"] = FORMATIONS[k.formation]
+    contacts["pair_pushes"] = 1 if k.useGrid == 0 else 2
+    formation = _formation(k, base.formation, where)
     time_step = base.time_step_s
     if k.timeStep is not None and base.rules == "kilombo":
         time_step = float(k.timeStep)
@@ -170,14 +213,34 @@ def _to_world(k: KilomboFile, base: WorldConfig) -> WorldConfig:
             motion=MotionConfig(**motion),
             comms=CommsConfig(**comms),
             contacts=ContactConfig(**contacts),
-            formation=FormationConfig(**formation),
+            formation=formation,
         )
     )
 
 
+def _formation(k: KilomboFile, base: FormationConfig, where: str) -> FormationConfig:
+    """Kilombo's placement of the file's formation ("random" unless it names one), its random
+    box from displayWidth/displayHeight and distributePercent as distribution.c takes them."""
+    kind = k.formation or "random"
+    percent = DISTRIBUTE_PERCENT if k.distributePercent is None else k.distributePercent
+    box = tuple(
+        random_box(DISPLAY_SIDE_MM if side is None else side, percent)
+        for side in (k.displayWidth, k.displayHeight)
+    )
+    if kind == "random" and min(box) < 1:
+        raise ConfigError(
+            f"{where}: formation 'random': distributePercent x displayWidth/displayHeight "
+            f"gives a {box[0]} x {box[1]} mm box (each side must be at least 1 mm)"
+        )
+    placement = "station" if kind == "grid" else "kilombo"
+    update = dict(kind=kind, placement=placement, box_mm=(max(box[0], 1), max(box[1], 1)))
+    return FormationConfig(**{**base.model_dump(), **update, "poses": None})
+
+
 def kilombo_settings(world: WorldConfig, duration_s: float | None = None) -> dict:
     """The kilombo.json simulation keys of a world (its resolved figures and time step), so
-    that ``load_kilombo`` of them gives the same world under Kilombo's rules."""
+    that ``load_kilombo`` of them gives the same world under Kilombo's rules (a formation
+    placed our way is written by its name: Kilombo, and the import, place it Kilombo's way)."""
     from sim_backend.world.motion import motion_figures
 
     figures = motion_figures(world.motion)
@@ -197,6 +260,9 @@ def kilombo_settings(world: WorldConfig, duration_s: float | None = None) -> dic
         "turnOffsetVariation": figures["offset_spread"],
         "turnSlopeVariation": figures["slope_spread"],
         "pushDisplacement": world.contacts.push_displacement,
+        "useGrid": 1 if world.contacts.pair_pushes == 2 else 0,
+        "displayWidth": world.formation.box_mm[0] * 5,  # x distributePercent 0.2: the box
+        "displayHeight": world.formation.box_mm[1] * 5,
     }
     if duration_s is not None:
         settings["simulationTime"] = duration_s

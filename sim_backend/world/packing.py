@@ -42,8 +42,9 @@ N_WP = 15
     I_DISTANCE,
     I_DELIVERY,
     I_MEASURED,
-) = range(13)
-N_IP = 13
+    I_PAIR_PUSHES,
+) = range(14)
+N_IP = 14
 STATION, KILOMBO = 0, 1
 RULE_CODES = {"station": STATION, "kilombo": KILOMBO}
 TICK_EPSILON = 1e-9  # so that k x 0.62 = 31.000... is tick 31, not 30

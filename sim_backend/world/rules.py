@@ -35,6 +35,7 @@ from typing import Literal
 from sim_backend.world.config import BODY_DIAMETER_MM, TICKS_PER_SECOND, WorldConfig
 
 KILOMBO_BODY_DIAMETER_MM = 34.0
+ONE_TICK_TOLERANCE = 1e-6  # relative: single precision's rounding of 1/31 s is 3e-8
 KILOMBO_INBOX = 64  # more than can arrive in one step: every message is delivered
 
 RULE_SETS: dict[str, dict[str, object]] = {
@@ -98,6 +99,12 @@ class Rules:
     def ticks_per_step(self) -> float:
         """kilo_ticks per step (1.0 exactly when a step is a tick)."""
         return 1.0 if self.time_step_s is None else self.time_step_s * TICKS_PER_SECOND
+
+    @property
+    def one_loop_per_tick(self) -> bool:
+        """Whether every step is one kilo_tick: ours, or a time step of 1/31 s within
+        floating-point error (Kilombo reads its timeStep in single precision)."""
+        return abs(self.ticks_per_step - 1.0) <= ONE_TICK_TOLERANCE
 
 
 def rule_field(config: WorldConfig, key: str):

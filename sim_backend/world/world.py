@@ -117,7 +117,18 @@ class World:
         rngs = [setup_generator(config.seed, first_run + r) for r in range(runs)]
         if poses is None:
             start = np.stack(
-                [initial_poses(g, n, config.arena, config.formation, self.diameter) for g in rngs]
+                [
+                    initial_poses(
+                        g,
+                        n,
+                        config.arena,
+                        config.formation,
+                        self.diameter,
+                        kilombo_seed=config.seed + first_run + r,
+                        walls=self.rules.walls,
+                    )  # fmt: skip
+                    for r, g in enumerate(rngs)
+                ]
             )
         else:
             start = np.broadcast_to(np.asarray(poses, dtype=float), (runs, n, 3)).copy()
@@ -196,6 +207,7 @@ class World:
         ip[pk.I_DISTANCE] = pk.RULE_CODES[rules.distance_estimate]
         ip[pk.I_DELIVERY] = pk.RULE_CODES[rules.delivery]
         ip[pk.I_MEASURED] = int(c.comms.comm_model == "measured")
+        ip[pk.I_PAIR_PUSHES] = c.contacts.pair_pushes
         self.wp, self.ip = wp, ip
         self.image = np.ascontiguousarray(self.field.image, dtype=float)
 
@@ -211,17 +223,24 @@ class World:
             )
         )
         runner = controller.c_runner(self.tick_buffers())
-        if runner is not None and self.rules.time_step_s is not None:
+        if runner is not None and not self.rules.one_loop_per_tick:
             raise WorldRunError(
                 f"controller {controller.name!r}: a C program runs one loop per kilo_tick; "
-                f"time_step_s = {self.rules.time_step_s} (several loops per tick) is not "
-                'supported for C programs yet: use time_step_s = "tick"'
+                f"time_step_s = {self.rules.time_step_s} is "
+                f"{self.rules.ticks_per_step:.6g} ticks per step: use a time step of one "
+                'tick (1/31 s, or time_step_s = "tick")'
             )
         self.controller = controller
         self.c_runner = runner
 
     def tick_buffers(self) -> TickBuffers:
-        """The world's per-tick arrays, for a C program to read and write in place."""
+        """The world's per-tick arrays, for a C program to read and write in place.
+
+        Under timed steps a message goes out at the end of the step whose tick reaches the
+        slot (Kilombo's order), so the program is asked for it after that step's loop: its
+        slots are given one tick later (message_tx_success() then runs at the next tick)."""
+        timed = self.ip[pk.I_TIMED] != 0
+        self._c_phase = self.phase + 1 if timed else self.phase
         return TickBuffers(
             light=self.light,
             inbox_count=self.inbox_count,
@@ -238,7 +257,7 @@ class World:
             y_mm=self.y,
             cos_theta=self.ct,
             sin_theta=self.st,
-            tx_phase=self.phase,
+            tx_phase=self._c_phase,
             tx_period=self.rules.period_ticks,
             sensor_offset_mm=np.array([self.config.light.sensor_offset_mm], dtype=float),
         )

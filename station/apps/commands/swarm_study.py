@@ -112,6 +112,12 @@ def register(subparsers) -> None:
         "--kilombo", type=Path, default=None, help="import a kilombo.json as the world"
     )
     parser.add_argument(
+        "--kilombo-bots",
+        type=Path,
+        default=None,
+        help="with --kilombo: Kilombo's bots file (its -b), the robots' start poses",
+    )
+    parser.add_argument(
         "--sensitivity",
         action="store_true",
         help="switch one rule at a time to the other rule set's and tabulate the success rates",
@@ -204,7 +210,10 @@ def build_config(args: argparse.Namespace):
     else:
         algorithms = () if programs else parse_algorithms("pvm,cpvm,s-cpvm,cs-cpvm")
     has_file = bool(args.world or args.kilombo)
-    world, file_duration, source = base_world(args.world, args.kilombo, args.preset)
+    world, file_duration, source = base_world(
+        args.world, args.kilombo, args.preset, args.kilombo_bots
+    )
+    check_program_steps(world, programs, source)
     runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else 100)
     duration = args.duration
     if duration is None:
@@ -251,6 +260,19 @@ def build_config(args: argparse.Namespace):
         if not (has_file and field in typed and typed[field] is None)
     }
     return build_model(StudyConfig, values, options=options, source=source)
+
+
+def check_program_steps(world, programs: tuple[str, ...], source: str | None) -> None:
+    """C programs run one loop per kilo_tick: refuse a world whose step is not one tick."""
+    from sim_backend.world.rules import resolve_rules
+
+    rules = resolve_rules(world)
+    if programs and not rules.one_loop_per_tick:
+        raise StudyOptionError(
+            f"--program: {source or 'the world'}: a time step of {rules.time_step_s} s is "
+            f"{rules.ticks_per_step:.6g} kilo_ticks per step, and a C program runs one loop "
+            "per kilo_tick: give a time step of one tick (timeStep 1/31 = 0.03225806451612903)"
+        )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -36,6 +36,7 @@ def sim_world_config(spec: TrialSpec, base: WorldConfig | None = None) -> WorldC
     placement = spec.placement
     if placement.kind != "explicit":
         data["formation"] = {
+            **data["formation"],  # a kilombo.json's placement (Kilombo's) and random box stay
             "kind": placement.kind,
             "spacing_mm": placement.spacing_mm,
             "radius_mm": placement.radius_mm,

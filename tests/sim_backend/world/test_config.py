@@ -117,7 +117,9 @@ def test_kilombo_import_maps_every_simulation_key(tmp_path):
         imported.state_file,
         imported.state_file_steps,
     ) == (120, 0.0322, "states.json", 100)
-    assert imported.ignored_keys == ("GUI", "displayWidth", "showComms")
+    assert imported.ignored_keys == ("GUI", "showComms")
+    assert (w.formation.placement, w.formation.box_mm) == ("kilombo", (160, 100))
+    assert w.contacts.pair_pushes == 2  # useGrid: Kilombo's default, 1
     World(w)  # the imported world builds
 
 
@@ -165,7 +167,8 @@ def test_the_kilombo_preset_round_trips_through_kilombo_json(tmp_path):
             seed=9,
             comms=CommsConfig(msg_success=0.8, distance_noise_mm=5, radius_mm=80),
             motion=MotionConfig(speed_mm_s=8.0, speed_spread=0.125, offset_spread=1.5),
-            contacts=ContactConfig(push_displacement=0.5),
+            contacts=ContactConfig(push_displacement=0.5, pair_pushes=1),
+            formation=FormationConfig(placement="kilombo", box_mm=(120, 90)),
             time_step_s=0.025,
         ),
         "kilombo",

@@ -115,8 +115,9 @@ def test_a_motor_outside_the_band_does_not_count():
     assert world.th[0, 0] == pytest.approx(math.radians(TURN_DEG_S) * 0.02)
 
 
-def test_a_pair_30_mm_apart_ends_32_mm_apart_after_one_step():
-    world = pose_world(kilombo(2), [[0.0, 0.0, 0.0], [60.0, 0.0, 1.0]])
+def test_a_pair_30_mm_apart_ends_32_mm_apart_after_one_step_without_the_grid():
+    """useGrid 0: Kilombo's all-pairs search pushes each touching pair once per step."""
+    world = pose_world(kilombo(2, contacts=ContactConfig(pair_pushes=1)), [[0.0, 0.0, 0.0], [60.0, 0.0, 1.0]])  # fmt: skip
     world.attach(Scripted([0, 0]))
     world.x[0, 1] = 30.0  # overlapping bodies (34 mm): Kilombo does not resolve them at once
     world.step()
@@ -125,8 +126,22 @@ def test_a_pair_30_mm_apart_ends_32_mm_apart_after_one_step():
     assert world.x[0, 1] - world.x[0, 0] == pytest.approx(34.0)  # 1 mm each again: touching
 
 
+@pytest.mark.parametrize("robots", [2, 70])  # all pairs, and the grid (robots 2.. far off)
+def test_under_the_grid_a_touching_pair_is_pushed_apart_twice_per_step(robots):
+    """useGrid 1 (Kilombo's default): each robot of a pair finds the other, so a pair still
+    touching after its first push is pushed again: 30 mm apart, 34 mm after one step."""
+    far = [[-900.0 + 50 * (k % 36), 800.0 + 100 * (k // 36), 0.0] for k in range(robots - 2)]
+    for gap, after in ((30.0, 34.0), (33.0, 35.0)):  # 35 mm after one push: no second one
+        world = pose_world(kilombo(robots), [[0.0, 0.0, 0.0], [60.0, 0.0, 1.0], *far])
+        world.attach(Scripted([0, 0]))
+        world.x[0, 1] = gap  # overlapping bodies (34 mm)
+        world.step()
+        assert world.x[0, 1] - world.x[0, 0] == pytest.approx(after)
+        assert world.x[0, 0] + world.x[0, 1] == pytest.approx(gap)  # symmetric pushes
+
+
 def test_a_still_robot_is_pushed_by_push_displacement():
-    config = kilombo(2, contacts=ContactConfig(push_displacement=0.25))
+    config = kilombo(2, contacts=ContactConfig(push_displacement=0.25, pair_pushes=1))
     world = pose_world(config, [[0.0, 0.0, 0.0], [60.0, 0.0, 0.0]])
     # robot 0's motors are on (255: outside the band, so it does not drive); robot 1's are off
     world.attach(Scripted(np.array([[[255, 255], [0, 0]]])))
