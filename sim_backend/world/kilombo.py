@@ -5,7 +5,10 @@ preset) unless ours are asked for. Simulation keys map onto ``WorldConfig`` (nBo
 formation, randSeed, commsRadius, msgSuccessRate, distanceNoise, distanceCoefficient, speed,
 speedVariation, turnRate, turnOffsetVariation, turnSlopeVariation, pushDisplacement, and
 timeStep under Kilombo's rules); simulationTime becomes the trial's duration; under our
-rules timeStep is kept as information, as are stateFileName and stateFileSteps.
+rules timeStep is kept as information, as are stateFileName and stateFileSteps; useGrid
+sets how often a touching pair is pushed per step; the formation is placed Kilombo's way
+(``sim_backend.world.kilombo_formation``) from displayWidth, displayHeight and
+distributePercent, and a bots file (``load_kilombo_bots``) gives explicit start poses.
 Display-only keys are accepted and ignored; any other key is an error naming it.
 """
 
