@@ -7,7 +7,7 @@
 #
 # The same sources run in the simulator through sim_backend/native.
 
-PROGRAMS := pvm cpvm s_cpvm cs_cpvm calibration survey hello
+PROGRAMS := pvm cpvm s_cpvm cs_cpvm rw_pvm calibration survey hello
 BUILD ?= build
 CC := avr-gcc
 OBJCOPY := avr-objcopy

@@ -1,6 +1,7 @@
 /*
- * The thesis's pseudo-vector-motion controllers (PVM, CPVM, S-CPVM, CS-CPVM) as one kilolib
- * program; firmware/pvm.c, cpvm.c, s_cpvm.c and cs_cpvm.c choose the algorithm. The rules are
+ * The thesis's pseudo-vector-motion controllers (PVM, CPVM, S-CPVM, CS-CPVM) and RW-PVM, the
+ * roulette-wheel combination it proposes, as one kilolib program; firmware/pvm.c, cpvm.c,
+ * s_cpvm.c, cs_cpvm.c and rw_pvm.c choose the algorithm. The rules are
  * those of sim_backend/controllers/pvm.py, tick for tick (a test runs both in one world):
  *
  * - every kilo_tick the light reading L is compared with the last differing reading: lower is
@@ -16,13 +17,22 @@
  *   or heard) that long, or within PVM_COLLISION_MM of a robot that says it succeeded;
  *   CS-CPVM as S-CPVM, but from tick PVM_CUMULATIVE_FROM on the ticks at nBest accumulate
  *   across visits (restarting when nBest changes). CPVM-family successes stop for good.
+ * - RW-PVM: each decision spins a roulette wheel (two rand_hard() bytes, lib/roulette.c) for
+ *   the factor of the step: momentum (forward), cognition (CPVM's reaction to the class) or
+ *   social (towards the neighbour whose message brought nBest: forward while its distance
+ *   shrinks, a turn when it grew). Social is available while that neighbour was heard within
+ *   PVM_SOCIAL_MEMORY ticks and reported a reading better than ours; else its weight goes to
+ *   the others. Success as CS-CPVM's.
  * - collisions: a message from closer than PVM_COLLISION_MM: the lower uid goes forward, the
  *   other stops for that tick.
  * Messages (type NORMAL): reading u16 (low byte first), uid u16, collision-wait, success.
  * The LED shows the search state (colours below; the simulator reads them as states).
  *
  * Compile-time options (the Python controller's options of the same names):
- *   PVM_ALGORITHM          PVM_ALG_PVM, PVM_ALG_CPVM, PVM_ALG_SCPVM or PVM_ALG_CSCPVM
+ *   PVM_ALGORITHM          PVM_ALG_PVM, PVM_ALG_CPVM, PVM_ALG_SCPVM, PVM_ALG_CSCPVM or
+ *                          PVM_ALG_RWPVM
+ *   PVM_W_MOMENTUM, PVM_W_COGNITIVE, PVM_W_SOCIAL  RW-PVM's weights as integer shares of
+ *                          10000 (PVMConfig.weights)    PVM_SOCIAL_MEMORY  64
  *   PVM_CLASSIFY_STEP      0: classify every tick (the published code), 1: once per step
  *   PVM_STEP_TICKS         10     PVM_TURN_AROUND_TICKS  256    PVM_SUCCESS_TICKS 300
  *   PVM_CUMULATIVE_FROM    3500   PVM_COLLISION_MM       40
@@ -43,6 +53,7 @@
 #define PVM_ALG_CPVM 1
 #define PVM_ALG_SCPVM 2
 #define PVM_ALG_CSCPVM 3
+#define PVM_ALG_RWPVM 4
 #define PVM_TURN_RANDOM 0
 #define PVM_TURN_LEFT 1
 #define PVM_TURN_RIGHT 2
@@ -74,9 +85,24 @@
 #ifndef PVM_UID0_ONLY
 #define PVM_UID0_ONLY 0
 #endif
+#ifndef PVM_W_MOMENTUM
+#define PVM_W_MOMENTUM 2500
+#endif
+#ifndef PVM_W_COGNITIVE
+#define PVM_W_COGNITIVE 5000
+#endif
+#ifndef PVM_W_SOCIAL
+#define PVM_W_SOCIAL 2500
+#endif
+#ifndef PVM_SOCIAL_MEMORY
+#define PVM_SOCIAL_MEMORY 64
+#endif
+#define PVM_ROULETTE (PVM_ALGORITHM == PVM_ALG_RWPVM)
 
 #define PVM_SOCIAL (PVM_ALGORITHM >= PVM_ALG_SCPVM)
 #define INITIAL_READING 1023
+
+#include "roulette.c"
 
 /* The search state on the LED. */
 #define COLOUR_FORWARD RGB(0, 1, 0)
@@ -108,6 +134,13 @@ static message_t out;
 /* What this tick's messages said, gathered by message_rx (an interrupt on the robot). */
 static volatile uint16_t heard_min;
 static volatile uint8_t heard_join, heard_yield, heard_go_on;
+
+/* RW-PVM: the neighbour followed (the one whose message brought nBest), its reported
+ * reading, the last two distances measured to it and the tick it was last heard. */
+static volatile int32_t soc_uid;
+static volatile int16_t soc_reading, soc_dist, soc_prev;
+static volatile uint8_t heard_target;
+static uint32_t soc_tick;
 
 /* The search message; its CRC is recomputed only when its contents change. */
 static void write_message(int16_t reading, uint8_t wait, uint8_t success)
@@ -166,6 +199,18 @@ static void message_rx(message_t *msg, distance_measurement_t *dist)
     uint16_t uid = (uint16_t)(msg->data[2] | (msg->data[3] << 8));
     uint8_t close = estimate_distance(dist) < PVM_COLLISION_MM;
     if (PVM_SOCIAL) {
+        uint8_t d = estimate_distance(dist);
+        if (PVM_ROULETTE && reading < heard_min && (int32_t)reading < (int32_t)nbest) {
+            soc_uid = uid;
+            soc_reading = (int16_t)reading;
+            soc_dist = d;
+            soc_prev = -1;
+            heard_target = 1;
+        } else if (PVM_ROULETTE && (int32_t)uid == soc_uid) {
+            soc_prev = soc_dist;
+            soc_dist = d;
+            heard_target = 1;
+        }
         if (reading < heard_min)
             heard_min = reading;
         if (msg->data[5] && close)
@@ -191,8 +236,20 @@ static void decide(uint32_t tick, int16_t reading, uint8_t cls)
     }
     uint8_t last_was_turn = motion == MOTION_LEFT || motion == MOTION_RIGHT;
     uint32_t length = PVM_STEP_TICKS;
+    uint8_t factor = FACTOR_COGNITIVE;
+    if (PVM_ROULETTE) {
+        uint8_t available = soc_uid >= 0 && tick - soc_tick <= PVM_SOCIAL_MEMORY &&
+                            soc_reading < reading;
+        factor = roulette_spin(available);
+    }
     if (PVM_ALGORITHM == PVM_ALG_PVM) {
         motion = dcls == CLASS_BETTER ? MOTION_FORWARD : turn_dir;
+    } else if (factor == FACTOR_MOMENTUM) {
+        motion = MOTION_FORWARD;
+    } else if (factor == FACTOR_SOCIAL) {
+        uint8_t grew = soc_prev >= 0 && soc_dist > soc_prev;
+        soc_prev = soc_dist;
+        motion = grew ? turn_dir : MOTION_FORWARD;
     } else if (dcls == CLASS_BETTER) {
         motion = MOTION_FORWARD;
         none_steps = 0;
@@ -215,7 +272,7 @@ static void decide(uint32_t tick, int16_t reading, uint8_t cls)
         none_steps = 0;
     }
     step_end = tick + length;
-    turn_around = PVM_ALGORITHM != PVM_ALG_PVM && dcls == CLASS_WORSE;
+    turn_around = PVM_ALGORITHM != PVM_ALG_PVM && factor == FACTOR_COGNITIVE && dcls == CLASS_WORSE;
 }
 
 /* The success counter after this tick's reading (the rule of each algorithm). */
@@ -251,16 +308,19 @@ static void declare_success(int16_t reading)
 static void search_tick(uint32_t tick)
 {
     uint16_t h_min;
-    uint8_t h_join, h_yield, h_go_on;
+    uint8_t h_join, h_yield, h_go_on, h_target;
     PVM_ATOMIC
     {
         h_min = heard_min;
         h_join = heard_join;
         h_yield = heard_yield;
         h_go_on = heard_go_on;
+        h_target = heard_target;
         heard_min = 0xFFFF;
-        heard_join = heard_yield = heard_go_on = 0;
+        heard_join = heard_yield = heard_go_on = heard_target = 0;
     }
+    if (h_target)
+        soc_tick = tick;
     if (PVM_ALGORITHM != PVM_ALG_PVM && succeeded) {
         apply_motion(MOTION_STOP);
         write_message(last_reading, 0, 1);
@@ -328,7 +388,12 @@ static void setup(void)
     none_steps = prev_worse = turn_around = 0;
     applied_left = applied_right = 0;
     heard_min = 0xFFFF;
-    heard_join = heard_yield = heard_go_on = 0;
+    heard_join = heard_yield = heard_go_on = heard_target = 0;
+    soc_uid = -1;
+    soc_reading = INITIAL_READING;
+    soc_dist = 0;
+    soc_prev = -1;
+    soc_tick = 0;
     if (PVM_INITIAL_TURN == PVM_TURN_LEFT)
         turn_dir = MOTION_LEFT;
     else if (PVM_INITIAL_TURN == PVM_TURN_RIGHT)

@@ -176,6 +176,17 @@ class DebugLines:
         return len(self.text)
 
 
+def robot_seeds(rngs, n: int) -> np.ndarray:
+    """(runs, robots, 2) uint64 seeds from each run's generator: kilolib's rand_hard() per
+    robot, and one rand_soft() seed per run that its robots share (the native runtime's, and
+    a vectorised program's that draws as its C twin does)."""
+    seeds = np.empty((len(rngs), n, 2), np.uint64)
+    for r, rng in enumerate(rngs):
+        seeds[r, :, 0] = rng.integers(0, 2**63, n, dtype=np.int64).astype(np.uint64)
+        seeds[r, :, 1] = np.uint64(rng.integers(0, 2**32))
+    return seeds
+
+
 class Controller(ABC):
     """A vectorised robot program; see the module docstring for the contract."""
 

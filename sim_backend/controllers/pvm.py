@@ -1,6 +1,7 @@
-"""The thesis's four pseudo-vector-motion controllers: PVM, CPVM, S-CPVM, CS-CPVM.
+"""The thesis's four pseudo-vector-motion controllers (PVM, CPVM, S-CPVM, CS-CPVM) and a
+fifth, RW-PVM, the roulette-wheel combination the thesis proposes.
 
-One compiled per-robot kernel implements all four (they share motions, steps, measurement
+One compiled per-robot kernel implements all five (they share motions, steps, measurement
 classes and collision handling and differ in their success rules and in using neighbours'
 messages). ``PVMController`` runs it over (runs, robots) arrays behind the controller
 interface, and hands the same kernel to the world for compiled multi-tick runs.
@@ -19,6 +20,16 @@ Rules, per tick (``tick`` classification, as the published code does):
   received) for 300 consecutive ticks, or within 40 mm of a robot that says it succeeded;
   CS-CPVM as S-CPVM, but from tick 3500 on the ticks at nBest accumulate across visits
   (restarting when nBest changes). CPVM-family successes stop the robot for good.
+- RW-PVM: at each decision a roulette wheel (``roulette``) picks the factor that guides
+  the step, with probabilities from the weights ``w_momentum``, ``w_cognitive``,
+  ``w_social``: momentum keeps the heading (FORWARD); cognition reacts as CPVM does (its
+  NONE and WORSE counters advance only on its own steps; WORSE turns around, back towards
+  the robot's best); social heads for the neighbour whose message brought the robot's nBest:
+  FORWARD while its measured distance shrinks, a turn step when it grew. Social is available
+  only while that neighbour was heard within ``social_memory_ticks`` and its reported reading
+  is better than the robot's; otherwise its weight goes to the other two in proportion
+  (cognition, the robot's own reading against its last, is always available). Success as
+  CS-CPVM's.
 - collisions: a neighbour's message closer than 40 mm (and not succeeded): the lower uid
   goes forward, the other stops for that tick.
 Messages (type NORMAL): reading u16 (low byte first), uid u16, collision-wait, success.
@@ -35,7 +46,7 @@ from typing import Literal
 
 import numba
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from sim_backend.controllers.interface import (
     MSG_BYTES,
@@ -44,28 +55,46 @@ from sim_backend.controllers.interface import (
     Controller,
     Robots,
     Sensing,
+    robot_seeds,
+)
+from sim_backend.controllers.roulette import (
+    COGNITIVE,
+    MOMENTUM,
+    SOCIAL,
+    integer_weights,
+    rand_hard,
+    spin,
+    split_seeds,
 )
 
-ALGORITHMS = ("pvm", "cpvm", "s-cpvm", "cs-cpvm")
-PVM, CPVM, SCPVM, CSCPVM = range(4)
+ALGORITHMS = ("pvm", "cpvm", "s-cpvm", "cs-cpvm", "rw-pvm")
+Algorithm = Literal["pvm", "cpvm", "s-cpvm", "cs-cpvm", "rw-pvm"]
+PVM, CPVM, SCPVM, CSCPVM, RWPVM = range(5)
 STOP, FORWARD, LEFT, RIGHT = range(4)
 NONE, BETTER, WORSE, SUCCESS = range(4)
 # Search states shown in trajectories and recordings.
 SEARCH_FORWARD, SEARCH_TURN, TURN_AROUND, COLLISION_WAIT, SUCCEEDED = range(5)
 STATE_NAMES = ("forward", "turn", "turn-around", "collision-wait", "success")
 INITIAL_READING = 1023
+# RW-PVM's weights (momentum, cognitive, social), from a sweep on the parabolic well.
+DEFAULT_WEIGHTS = (1.0, 2.0, 1.0)
+NO_UID = -1
 
 # Per-robot state fields (int32).
 (
     F_LAST_DIFF, F_LAST_DIFF_TICK, F_BEST, F_NBEST, F_COUNT, F_SUCCESS, F_SUCCESS_TICK,
     F_MOTION, F_STEP_END, F_TURN_DIR, F_NONE_STEPS, F_PREV_WORSE, F_PREV_DECISION,
     F_LAST_READING, F_CLASS, F_TURN_AROUND, F_LAST_TICK,
-) = range(17)  # fmt: skip
-N_FIELDS = 17
+    F_SOC_UID, F_SOC_READING, F_SOC_DIST, F_SOC_PREV, F_SOC_TICK, F_RNG_LOW, F_RNG_HIGH,
+    F_FACTOR, F_CHOSEN_MOMENTUM, F_CHOSEN_COGNITIVE, F_CHOSEN_SOCIAL,
+) = range(28)  # fmt: skip
+N_FIELDS = 28
 FIELD_NAMES = (
     "last_diff", "last_diff_tick", "best", "nbest", "count", "success", "success_tick",
     "motion", "step_end", "turn_dir", "none_steps", "prev_worse", "prev_decision",
     "last_reading", "class", "turn_around", "last_tick",
+    "social_uid", "social_reading", "social_distance", "social_previous", "social_tick",
+    "rng_low", "rng_high", "factor", "chosen_momentum", "chosen_cognitive", "chosen_social",
 )  # fmt: skip
 # Parameters (int64).
 (
@@ -78,8 +107,12 @@ FIELD_NAMES = (
     P_COLLISION_MM,
     P_UID0_ONLY,
     P_COUNT_TICKS,
-) = range(9)
-N_PARAMS = 9
+    P_W_MOMENTUM,
+    P_W_COGNITIVE,
+    P_W_SOCIAL,
+    P_SOCIAL_MEMORY,
+) = range(13)
+N_PARAMS = 13
 
 
 class PVMConfig(BaseModel):
@@ -87,7 +120,7 @@ class PVMConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    algorithm: Literal["pvm", "cpvm", "s-cpvm", "cs-cpvm"] = "s-cpvm"
+    algorithm: Algorithm = "s-cpvm"
     classify: Literal["tick", "step"] = "tick"
     step_ticks: int = Field(10, ge=1)
     turn_around_ticks: int = Field(256, ge=1)
@@ -103,6 +136,29 @@ class PVMConfig(BaseModel):
         description="success counters advance once per loop (a counter in loop(), as Kilombo "
         "runs it when several loops see one kilo_tick) or by the kilo_ticks elapsed",
     )
+    w_momentum: float = Field(
+        DEFAULT_WEIGHTS[0], ge=0, description="rw-pvm: the wheel's weight of keeping the heading"
+    )
+    w_cognitive: float = Field(
+        DEFAULT_WEIGHTS[1], ge=0, description="rw-pvm: weight of the own-memory (CPVM) reaction"
+    )
+    w_social: float = Field(
+        DEFAULT_WEIGHTS[2], ge=0, description="rw-pvm: weight of heading for a better neighbour"
+    )
+    social_memory_ticks: int = Field(
+        64, ge=1, description="rw-pvm: a neighbour not heard for longer is no longer followed"
+    )
+
+    @model_validator(mode="after")
+    def _weights_sum(self) -> PVMConfig:
+        if self.w_momentum + self.w_cognitive + self.w_social <= 0:
+            raise ValueError("w_momentum + w_cognitive + w_social must be positive")
+        return self
+
+    @property
+    def weights(self) -> tuple[int, int, int]:
+        """RW-PVM's weights as integer shares, as the kernel and the C program hold them."""
+        return integer_weights((self.w_momentum, self.w_cognitive, self.w_social))
 
     def params(self) -> np.ndarray:
         """The kernel's parameter vector."""
@@ -116,6 +172,8 @@ class PVMConfig(BaseModel):
         p[P_COLLISION_MM] = self.collision_mm
         p[P_UID0_ONLY] = int(self.transmitters == "uid0")
         p[P_COUNT_TICKS] = int(self.count == "ticks")
+        p[P_W_MOMENTUM], p[P_W_COGNITIVE], p[P_W_SOCIAL] = self.weights
+        p[P_SOCIAL_MEMORY] = self.social_memory_ticks
         return p
 
 
@@ -144,6 +202,34 @@ def _write_message(msg, r, i, reading, uid, wait, success):
     msg[r, i, 6] = 0
     msg[r, i, 7] = 0
     msg[r, i, 8] = 0
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _roulette(tick, r, i, reading, state_a, p):
+    """RW-PVM: the factor that guides the next step, spun from the robot's rand_hard()
+    stream; social is available while the followed neighbour, heard within the memory,
+    reported a reading better than this robot's."""
+    u = (rand_hard(state_a, r, i, F_RNG_LOW, F_RNG_HIGH) << 8) | rand_hard(
+        state_a, r, i, F_RNG_LOW, F_RNG_HIGH
+    )
+    available = (
+        state_a[r, i, F_SOC_UID] != NO_UID
+        and tick - state_a[r, i, F_SOC_TICK] <= p[P_SOCIAL_MEMORY]
+        and state_a[r, i, F_SOC_READING] < reading
+    )
+    factor = spin(u, p[P_W_MOMENTUM], p[P_W_COGNITIVE], p[P_W_SOCIAL], available)
+    state_a[r, i, F_FACTOR] = factor
+    state_a[r, i, F_CHOSEN_MOMENTUM + factor] += 1
+    return factor
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _towards_neighbour(r, i, state_a):
+    """RW-PVM's social step: forward while the followed neighbour's distance shrinks (or is
+    not yet known to grow), a turn when it grew; the measurement pair is used once."""
+    grew = state_a[r, i, F_SOC_PREV] >= 0 and state_a[r, i, F_SOC_DIST] > state_a[r, i, F_SOC_PREV]
+    state_a[r, i, F_SOC_PREV] = state_a[r, i, F_SOC_DIST]
+    return state_a[r, i, F_TURN_DIR] if grew else FORWARD
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -175,6 +261,16 @@ def pvm_kernel(
             if m_reading < state_a[r, i, F_NBEST]:
                 state_a[r, i, F_NBEST] = m_reading
                 nbest_changed = True
+                if alg == RWPVM:  # follow the neighbour that brought the better reading
+                    state_a[r, i, F_SOC_UID] = m_uid
+                    state_a[r, i, F_SOC_READING] = m_reading
+                    state_a[r, i, F_SOC_DIST] = dist_a[r, i, k]
+                    state_a[r, i, F_SOC_PREV] = -1
+                    state_a[r, i, F_SOC_TICK] = tick
+            elif alg == RWPVM and m_uid == state_a[r, i, F_SOC_UID]:
+                state_a[r, i, F_SOC_PREV] = state_a[r, i, F_SOC_DIST]
+                state_a[r, i, F_SOC_DIST] = dist_a[r, i, k]
+                state_a[r, i, F_SOC_TICK] = tick
             if data_a[r, i, k, 5] != 0 and close:
                 join = True
         if close:
@@ -242,8 +338,15 @@ def pvm_kernel(
             dcls = cls
         last_was_turn = state_a[r, i, F_MOTION] == LEFT or state_a[r, i, F_MOTION] == RIGHT
         length = p[P_STEP]
+        factor = COGNITIVE
+        if alg == RWPVM:
+            factor = _roulette(tick, r, i, reading, state_a, p)
         if alg == PVM:
             motion = FORWARD if dcls == BETTER else state_a[r, i, F_TURN_DIR]
+        elif factor == MOMENTUM:
+            motion = FORWARD
+        elif factor == SOCIAL:
+            motion = _towards_neighbour(r, i, state_a)
         elif dcls == BETTER:
             motion = FORWARD
             state_a[r, i, F_NONE_STEPS] = 0
@@ -265,7 +368,9 @@ def pvm_kernel(
             state_a[r, i, F_NONE_STEPS] = 0
         state_a[r, i, F_MOTION] = motion
         state_a[r, i, F_STEP_END] = tick + length
-        state_a[r, i, F_TURN_AROUND] = 1 if (alg != PVM and dcls == WORSE) else 0
+        state_a[r, i, F_TURN_AROUND] = (
+            1 if (alg != PVM and factor == COGNITIVE and dcls == WORSE) else 0
+        )
     motion = state_a[r, i, F_MOTION]
     wait = 0
     if yield_stop:
@@ -328,6 +433,12 @@ def initial_state(robots: Robots, config: PVMConfig) -> np.ndarray:
     st[..., F_LAST_READING] = INITIAL_READING
     st[..., F_SUCCESS_TICK] = -1
     st[..., F_LAST_TICK] = -1
+    st[..., F_SOC_UID] = NO_UID
+    st[..., F_SOC_READING] = INITIAL_READING
+    st[..., F_SOC_PREV] = -1
+    if config.algorithm == "rw-pvm":  # rand_hard() seeds, drawn first as the C twin's are
+        seeds = robot_seeds(robots.rngs, n)[..., 0]
+        st[..., F_RNG_LOW], st[..., F_RNG_HIGH] = split_seeds(seeds)
     if config.initial_turn == "random":
         turn = np.array([LEFT if g.random() < 0.5 else RIGHT for g in robots.rngs], np.int32)
     else:

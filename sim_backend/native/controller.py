@@ -47,6 +47,7 @@ from sim_backend.controllers.interface import (
     Robots,
     Sensing,
     TickBuffers,
+    robot_seeds,
 )
 from sim_backend.native.build import Library, NativeBuildError, load_program
 from sim_backend.world.ccall import c_step_runs
@@ -104,16 +105,6 @@ def initial_eeproms(uid: np.ndarray, calibration: np.ndarray) -> np.ndarray:
     ):
         eeprom[..., address] = calibration[..., k]
     return eeprom
-
-
-def robot_seeds(rngs, n: int) -> np.ndarray:
-    """(runs, robots, 2) uint64 seeds from each run's generator: rand_hard() per robot, and
-    one rand_soft() seed per run that its robots share."""
-    seeds = np.empty((len(rngs), n, 2), np.uint64)
-    for r, rng in enumerate(rngs):
-        seeds[r, :, 0] = rng.integers(0, 2**63, n, dtype=np.int64).astype(np.uint64)
-        seeds[r, :, 1] = np.uint64(rng.integers(0, 2**32))
-    return seeds
 
 
 class NativeController(Controller):

@@ -1,4 +1,5 @@
-"""The thesis's four controllers as C programs (firmware/pvm.c ...), run by the host runtime.
+"""The thesis's four controllers and RW-PVM as C programs (firmware/pvm.c ...), run by the
+host runtime.
 
 The C programs follow sim_backend/controllers/pvm.py rule for rule; a PVMConfig's options
 become their compile-time options, and the LED colours they show map back to the search
@@ -19,7 +20,13 @@ from sim_backend.controllers.pvm import (
 from sim_backend.native.controller import NativeController
 from sim_backend.programs.builds import FIRMWARE
 
-SOURCES = {"pvm": "pvm.c", "cpvm": "cpvm.c", "s-cpvm": "s_cpvm.c", "cs-cpvm": "cs_cpvm.c"}
+SOURCES = {
+    "pvm": "pvm.c",
+    "cpvm": "cpvm.c",
+    "s-cpvm": "s_cpvm.c",
+    "cs-cpvm": "cs_cpvm.c",
+    "rw-pvm": "rw_pvm.c",
+}
 
 
 def rgb(r: int, g: int, b: int) -> int:
@@ -49,6 +56,10 @@ def pvm_defines(config: PVMConfig) -> dict[str, object]:
         "PVM_COLLISION_MM": config.collision_mm,
         "PVM_INITIAL_TURN": INITIAL_TURNS[config.initial_turn],
         "PVM_UID0_ONLY": int(config.transmitters == "uid0"),
+        "PVM_W_MOMENTUM": config.weights[0],
+        "PVM_W_COGNITIVE": config.weights[1],
+        "PVM_W_SOCIAL": config.weights[2],
+        "PVM_SOCIAL_MEMORY": config.social_memory_ticks,
     }
 
 

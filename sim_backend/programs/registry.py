@@ -13,7 +13,7 @@ or, for a program in C, ``c_source = "random_walk.c"`` (relative to the TOML fil
 ``controller``: the simulator then runs the C source itself (sim_backend/native), with
 ``[options]`` as its compile-time options.
 
-The station's own programs are built in: the four thesis controllers (simulated by the
+The station's own programs are built in: the four thesis controllers and RW-PVM (simulated by the
 vectorised Python controllers, or by their C sources), the calibration and survey programs
 and a minimal example (simulated by their C sources). Their images are the ones
 ``kilostation programs build`` built from firmware/ when it has run, stand-ins before.
@@ -257,6 +257,7 @@ THESIS_PROGRAMS = (
     ("cpvm", "cpvm.c", "CPVM: adds the robot's own memory"),
     ("s-cpvm", "s_cpvm.c", "S-CPVM: adds neighbours' knowledge (success spreads to within 40 mm)"),
     ("cs-cpvm", "cs_cpvm.c", "CS-CPVM: as S-CPVM, with cumulative success from tick 3500"),
+    ("rw-pvm", "rw_pvm.c", "RW-PVM: a roulette wheel picks momentum, memory or a neighbour"),
 )
 # Station programs the virtual lab runs as vectorised Python stand-ins of their C source
 # (they write the swarm's EEPROM images; the C source runs with make_c_controller).
@@ -288,7 +289,7 @@ def _image(name: str, built) -> tuple[Path, str | None]:
 
 
 def builtin_registry() -> ProgramRegistry:
-    """The station's own programs: the four thesis controllers, calibration, survey, hello."""
+    """The station's own programs: the thesis controllers and RW-PVM, calibration, survey, hello."""
     built = read_manifest()
     bundles = []
     for name, file, description in THESIS_PROGRAMS:

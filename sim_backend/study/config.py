@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
-from sim_backend.controllers.pvm import ALGORITHMS
+from sim_backend.controllers.pvm import ALGORITHMS, DEFAULT_WEIGHTS, Algorithm
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from sim_backend.world.rules import PresetName
 
@@ -37,7 +37,7 @@ HEADLINE_CONDITIONS = (
 
 
 class StudyConfig(BaseModel):
-    """The thesis's robot-level study (defaults: 4 algorithms x 4 conditions x 100 runs).
+    """The thesis's robot-level study (defaults: 5 algorithms x 4 conditions x 100 runs).
 
     Each condition's world is ``world`` (e.g. a TOML or kilombo.json file's) under
     ``preset`` (None: the world's own rules and figures) with the study's robots, seed and
@@ -46,7 +46,7 @@ class StudyConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
-    algorithms: tuple[Literal["pvm", "cpvm", "s-cpvm", "cs-cpvm"], ...] = ALGORITHMS  # type: ignore[assignment]
+    algorithms: tuple[Algorithm, ...] = ALGORITHMS  # type: ignore[assignment]
     programs: tuple[str, ...] = Field(
         (), description="C programs (source files) run by the native runtime, as more entries"
     )
@@ -64,7 +64,17 @@ class StudyConfig(BaseModel):
     transmitters: Literal["all", "uid0"] = "all"
     classify: Literal["tick", "step"] = "tick"
     count: Literal["loops", "ticks"] = "loops"
+    rw_weights: tuple[
+        Annotated[float, Field(ge=0)], Annotated[float, Field(ge=0)], Annotated[float, Field(ge=0)]
+    ] = Field(DEFAULT_WEIGHTS, description="RW-PVM's weights: momentum, cognitive, social")
     chunk_runs: int = Field(25, ge=1, description="runs per chunk (results do not depend on it)")
+
+    @field_validator("rw_weights")
+    @classmethod
+    def _weights_sum(cls, weights: tuple[float, float, float]) -> tuple[float, float, float]:
+        if sum(weights) <= 0:
+            raise ValueError("the weights must not all be 0")
+        return weights
 
     @field_validator("duration_s")
     @classmethod

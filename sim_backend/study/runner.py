@@ -72,15 +72,17 @@ def entry_label(entry: str) -> str:
 def controller_for(study: StudyConfig, entry: str) -> Controller:
     """The controller of one entry: a vectorised algorithm, or a C program in the native
     runtime (a thesis controller's source with the study's options and its success rule)."""
+    w_momentum, w_cognitive, w_social = study.rw_weights
+    options = dict(
+        transmitters=study.transmitters,
+        classify=study.classify,
+        count=study.count,
+        w_momentum=w_momentum,
+        w_cognitive=w_cognitive,
+        w_social=w_social,
+    )
     if not entry.endswith(".c"):
-        return PVMController(
-            PVMConfig(
-                algorithm=entry,
-                transmitters=study.transmitters,
-                classify=study.classify,
-                count=study.count,
-            )
-        )
+        return PVMController(PVMConfig(algorithm=entry, **options))
     from sim_backend.native import NativeController
     from sim_backend.native.thesis import SOURCES, native_pvm_controller
     from sim_backend.programs.builds import FIRMWARE
@@ -88,12 +90,7 @@ def controller_for(study: StudyConfig, entry: str) -> Controller:
     path = Path(entry).resolve()
     for algorithm, file in SOURCES.items():
         if path == (FIRMWARE / file).resolve():
-            return native_pvm_controller(
-                algorithm=algorithm,
-                transmitters=study.transmitters,
-                classify=study.classify,
-                count=study.count,
-            )
+            return native_pvm_controller(algorithm=algorithm, **options)
     return NativeController(path)
 
 

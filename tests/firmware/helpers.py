@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 FIRMWARE = Path(__file__).resolve().parents[2] / "firmware"
-PROGRAMS = ("pvm", "cpvm", "s_cpvm", "cs_cpvm", "calibration", "survey", "hello")
+PROGRAMS = ("pvm", "cpvm", "s_cpvm", "cs_cpvm", "rw_pvm", "calibration", "survey", "hello")
 EM_AVR = 83  # ELF e_machine of Atmel AVR
 
 needs_avr = pytest.mark.skipif(

@@ -18,7 +18,7 @@ def test_build_registers_every_image_and_the_registry_uses_them(tmp_path, capsys
     before = {bundle.name: bundle.sha256 for bundle in builtin_registry()}
     assert main(["programs", "build", "--kilolib", str(kilolib_double(tmp_path / "kilolib"))]) == 0
     out = capsys.readouterr().out
-    assert f"7 images registered in {build_dir()}" in out
+    assert f"8 images registered in {build_dir()}" in out
     manifest = json.loads((build_dir() / "programs.json").read_text())["programs"]
     assert set(manifest) == set(program_sources())
     registry = builtin_registry()

@@ -57,9 +57,9 @@ def register(subparsers) -> None:
     run_parser.add_argument("--out", required=True, type=Path, help="output folder DIR")
     run_parser.add_argument(
         "--algorithm",
-        choices=["pvm", "cpvm", "s-cpvm", "cs-cpvm"],
+        choices=["pvm", "cpvm", "s-cpvm", "cs-cpvm", "rw-pvm"],
         default=None,
-        help="a thesis controller, simulated in Python (default s-cpvm)",
+        help="a thesis controller or rw-pvm, simulated in Python (default s-cpvm)",
     )
     run_parser.add_argument(
         "--program",

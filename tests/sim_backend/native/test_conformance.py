@@ -1,5 +1,6 @@
-"""Gymnasium-style conformance: the thesis controllers in C (native runtime) equal the
-vectorised Python controllers tick for tick, in the world and on scripted inputs.
+"""Gymnasium-style conformance: the thesis controllers and RW-PVM in C (native runtime) equal
+the vectorised Python controllers tick for tick, in the world and on scripted inputs (RW-PVM's
+roulette draws from rand_hard() on both sides, seeded alike, so it is compared as it is).
 
 One difference is inherent: with ``initial_turn="random"`` the Python controller draws one
 direction per run from the run's generator, the C program draws it with rand_soft() (the same
@@ -28,9 +29,11 @@ from tests.sim_backend.native.helpers import noisy_world, robots
 SHORT = dict(success_ticks=60, cumulative_from_tick=200, turn_around_ticks=64)
 CASES = [
     dict(algorithm=a, initial_turn=t, classify=c)
-    for a in ("pvm", "cpvm", "s-cpvm", "cs-cpvm")
+    for a in ("pvm", "cpvm", "s-cpvm", "cs-cpvm", "rw-pvm")
     for t, c in (("left", "tick"), ("right", "step"))
 ] + [dict(algorithm="s-cpvm", initial_turn="left", transmitters="uid0")]
+# RW-PVM's wheel draws from rand_hard() on both sides; weights that make every factor common.
+RW_WEIGHTS = dict(w_momentum=1.0, w_cognitive=1.0, w_social=2.0)
 
 
 def twin_worlds(options, runs=3, robots_=20, seed=5):
@@ -62,6 +65,8 @@ def assert_same(a: World, b: World) -> None:
 
 @pytest.mark.parametrize("options", CASES, ids=lambda o: "-".join(o.values()))
 def test_the_c_controller_moves_like_the_vectorised_one(options):
+    if options["algorithm"] == "rw-pvm":
+        options = {**options, **RW_WEIGHTS}
     python_world, python, c_world, native = twin_worlds({**options, **SHORT})
     for _ in range(300):  # tick for tick
         python_world.run(1)
@@ -77,6 +82,8 @@ def test_the_c_controller_moves_like_the_vectorised_one(options):
     np.testing.assert_array_equal(when, native_when)
     if options["algorithm"] != "pvm":
         assert declared.any(), "the case should reach successes"
+    if options["algorithm"] == "rw-pvm":
+        assert (python.field("chosen_social") > 0).sum() >= 10, "social steps should be taken"
 
 
 @pytest.mark.slow
@@ -90,7 +97,7 @@ def test_cs_cpvm_in_c_equals_the_vectorised_one_on_the_thesis_run():
     np.testing.assert_array_equal(python.success()[1], native.success()[1])
 
 
-@pytest.mark.parametrize("algorithm", ["pvm", "cpvm", "s-cpvm", "cs-cpvm"])
+@pytest.mark.parametrize("algorithm", ["pvm", "cpvm", "s-cpvm", "cs-cpvm", "rw-pvm"])
 @pytest.mark.parametrize("classify", ["tick", "step"])
 def test_the_c_controller_answers_scripted_inputs_like_the_vectorised_one(algorithm, classify):
     options = dict(algorithm=algorithm, classify=classify, initial_turn="right", **SHORT)
@@ -99,7 +106,7 @@ def test_the_c_controller_answers_scripted_inputs_like_the_vectorised_one(algori
     assert described.uid.shape == (RUNS, ROBOTS)
     python, native = PVMController(PVMConfig(**options)), native_pvm_controller(**options)
     python.reset(described)
-    native.reset(described)
+    native.reset(robots([0, 3, 5, 7], runs=RUNS, seed=1))  # fresh generators, the same seeds
     for tick in range(light.shape[0]):
         inputs = Sensing(light[tick], count[tick], data[tick], types[tick], dist[tick])
         expected, got = python.step(tick, inputs), native.step(tick, inputs)

@@ -15,10 +15,10 @@ from sim_backend.programs.stand_in import stand_in_hex, stand_in_image
 def test_the_stations_programs_are_registered_with_distinct_images():
     registry = builtin_registry()
     assert registry.names() == [
-        "pvm", "cpvm", "s-cpvm", "cs-cpvm", "calibration", "survey", "hello"
+        "pvm", "cpvm", "s-cpvm", "cs-cpvm", "rw-pvm", "calibration", "survey", "hello"
     ]  # fmt: skip
     hashes = {bundle.sha256 for bundle in registry}
-    assert len(hashes) == 7
+    assert len(hashes) == 8
     for bundle in registry:
         assert registry.by_hash(bundle.sha256) is bundle
         assert bundle.image_kind == "stand-in" and bundle.c_source.is_file()
