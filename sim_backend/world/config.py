@@ -61,6 +61,11 @@ class MotionConfig(_Strict):
     turn_deg_s: float | None = Field(None, ge=0)
     speed_spread: float | None = Field(None, ge=0, description="relative sd of speed per robot")
     turn_spread: float | None = Field(None, ge=0, description="relative sd of pivot rates")
+    spread_shape: Literal["normal", "uniform"] = Field(
+        "normal",
+        description="uniform: each robot's speed and pivot-rate factors uniform in "
+        "[1 - spread, 1 + spread] (speed_spread, turn_spread) instead of normal",
+    )
     offset_spread: float | None = Field(None, ge=0, description="sd of the motor offset (units)")
     slope_spread: float | None = Field(None, ge=0, description="relative sd of the motor slope")
     drift_deg_s: float | None = Field(

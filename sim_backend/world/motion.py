@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from scipy.special import ndtr
 
 from sim_backend.world.config import TICKS_PER_SECOND, MotionConfig
 from sim_backend.world.jit import NO_REFCOUNT
@@ -88,6 +89,15 @@ def motion_figures(config: MotionConfig) -> dict[str, float]:
     return figures
 
 
+RATE_DRAWS = slice(4, 7)  # the draws of the pivot rates (left, right) and the speed
+
+
+def uniform_draws(normal: np.ndarray) -> np.ndarray:
+    """Standard normal draws mapped to uniform ones in [-1, 1] (through the normal CDF), so
+    a uniform spread consumes the same random numbers as the normal one."""
+    return 2.0 * ndtr(normal) - 1.0
+
+
 def sample_profiles(
     config: MotionConfig, rngs: list[np.random.Generator], robots: int, rules: Rules
 ) -> MotorProfiles:
@@ -98,6 +108,8 @@ def sample_profiles(
     f = motion_figures(config)
     draws = np.stack([rng.standard_normal((robots, 7)) for rng in rngs])
     drift = np.stack([rng.standard_normal(robots) for rng in rngs])
+    if config.spread_shape == "uniform":
+        draws[..., RATE_DRAWS] = uniform_draws(draws[..., RATE_DRAWS])
     if rules.motors == "kilombo":
         table, calibration = _kilombo_table(f, draws, rules.time_step_s or 1.0 / TICKS_PER_SECOND)
     else:

@@ -31,11 +31,11 @@ def test_swarm_study_quick_writes_every_output(tmp_path, capsys):
     assert main(["swarm-study", "--out", str(out), "--quick", "--robots", "15"]) == 0
     summary = pd.read_csv(out / "summary.csv")
     assert list(summary.columns) == SUMMARY_COLUMNS
-    assert len(summary) == 16  # 4 algorithms x 4 headline conditions
-    assert set(summary["algorithm"]) == {"pvm", "cpvm", "s-cpvm", "cs-cpvm"}
+    assert len(summary) == 20  # 5 algorithms x 4 headline conditions
+    assert set(summary["algorithm"]) == {"pvm", "cpvm", "s-cpvm", "cs-cpvm", "rw-pvm"}
     assert (summary["runs"] == 4).all() and (summary["robots"] == 15).all()
     runs = pd.read_parquet(out / "runs.parquet")
-    assert len(runs) == 16 * 4 * 15
+    assert len(runs) == 20 * 4 * 15
     assert {"x_mm", "y_mm", "theta_rad", "success", "success_t_s", "nearest_min"} <= set(
         runs.columns
     )

@@ -1,9 +1,11 @@
-"""``kilostation swarm-study``: the four controllers under the thesis's conditions."""
+"""``kilostation swarm-study``: the thesis's four controllers and RW-PVM under the thesis's
+conditions, and (``--robustness``) against the swarm's motor spread."""
 
 from __future__ import annotations
 
 import argparse
 import difflib
+import math
 import sys
 from pathlib import Path
 
@@ -34,6 +36,7 @@ OPTIONS = {
     "transmitters": "--transmitters",
     "classify": "--classify",
     "count": "--count",
+    "rw_weights": "--rw-weights",
 }
 
 
@@ -45,7 +48,7 @@ def register(subparsers) -> None:
     """Add the ``swarm-study`` subcommand."""
     parser = subparsers.add_parser(
         "swarm-study",
-        help="run the robot-level study: PVM, CPVM, S-CPVM, CS-CPVM in the Kilobot world",
+        help="run the robot-level study: PVM, CPVM, S-CPVM, CS-CPVM, RW-PVM in the Kilobot world",
         description=(
             "Runs every algorithm under every condition (distance noise mm : message success), "
             "100 runs of 30 robots, 500 s on the parabolic well (1500 s on Rastrigin); writes "
@@ -58,7 +61,9 @@ def register(subparsers) -> None:
             "given on the command line wins over the file. --sensitivity reruns the study "
             "switching one rule at a time between our rules and Kilombo's and writes "
             "sensitivity.csv and sensitivity.md (each variant's chunks under "
-            "--out/variants/NAME/parts, resumed the same way)."
+            "--out/variants/NAME/parts, resumed the same way). --robustness reruns the study "
+            "at each motor spread and writes summary.md, robustness.csv and "
+            "figures/robustness.png (each spread's chunks under --out/spreads/sNN/parts)."
         ),
     )
     parser.add_argument("--out", required=True, type=Path, help="output folder")
@@ -68,7 +73,8 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--algorithms",
         default=None,
-        help="comma-separated (default: all four, or none when --program is given)",
+        help="comma-separated: pvm, cpvm, s-cpvm, cs-cpvm, rw-pvm (default: all five, or none "
+        "when --program is given)",
     )
     parser.add_argument(
         "--program",
@@ -134,6 +140,22 @@ def register(subparsers) -> None:
         default="loops",
         help="success counters advance once per loop (default) or by kilo_ticks elapsed",
     )
+    parser.add_argument(
+        "--rw-weights",
+        type=rw_weights,
+        default=None,
+        metavar="M,C,S",
+        help="RW-PVM's roulette weights: momentum, cognitive, social (default: the "
+        "controller's, see README); not negative, not all 0",
+    )
+    parser.add_argument(
+        "--robustness",
+        type=spreads,
+        default=None,
+        metavar="PCT,...",
+        help="rerun the study at each motor spread (percent, 0 <= s < 100): every robot's "
+        "speed and pivot-rate factors uniform in [1 - s, 1 + s], uncalibrated",
+    )
     parser.add_argument("--quick", action="store_true", help="smoke test: 4 runs of 40 s")
     add_executor_options(parser)
     parser.set_defaults(handler=run)
@@ -189,11 +211,46 @@ def parse_programs(paths: list[str]) -> tuple[str, ...]:
     return tuple(programs)
 
 
+def rw_weights(text: str) -> tuple[float, float, float]:
+    """An argparse ``type=``: three comma-separated weights, none negative, not all 0."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        weights = tuple(float(p) for p in parts)
+    except ValueError:
+        weights = ()
+    if len(weights) != 3 or not all(math.isfinite(w) for w in weights):
+        raise argparse.ArgumentTypeError(f"{text!r} is not three weights M,C,S")
+    if min(weights) < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: a weight is negative")
+    if sum(weights) <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: the weights sum to 0")
+    return weights  # type: ignore[return-value]
+
+
+def spreads(text: str) -> tuple[float, ...]:
+    """An argparse ``type=``: motor spreads in percent (0 <= s < 100), as fractions."""
+    values = []
+    for part in (p.strip() for p in text.split(",") if p.strip()):
+        try:
+            pct = float(part)
+        except ValueError:
+            pct = math.nan
+        if not 0 <= pct < 100:
+            raise argparse.ArgumentTypeError(
+                f"{part!r} is not a motor spread in percent (0 <= spread < 100)"
+            )
+        values.append(pct / 100.0)
+    if not values:
+        raise argparse.ArgumentTypeError("no spread given")
+    return tuple(dict.fromkeys(values))
+
+
 HEADLINE = "0:1.0,10:1.0,0:0.8,10:0.8"
 
 
 def build_config(args: argparse.Namespace):
     """The StudyConfig the options ask for: a world file's settings, then the options given."""
+    from sim_backend.controllers.pvm import ALGORITHMS, DEFAULT_WEIGHTS
     from sim_backend.study.config import Condition, StudyConfig
     from station.apps.commands.sim import base_world
     from station.apps.options import build_model
@@ -202,7 +259,7 @@ def build_config(args: argparse.Namespace):
     if args.algorithms is not None:
         algorithms = parse_algorithms(args.algorithms)
     else:
-        algorithms = () if programs else parse_algorithms("pvm,cpvm,s-cpvm,cs-cpvm")
+        algorithms = () if programs else parse_algorithms(",".join(ALGORITHMS))
     has_file = bool(args.world or args.kilombo)
     world, file_duration, source = base_world(args.world, args.kilombo, args.preset)
     runs = args.runs if args.runs is not None else (QUICK["runs"] if args.quick else 100)
@@ -242,6 +299,7 @@ def build_config(args: argparse.Namespace):
         transmitters=args.transmitters,
         classify=args.classify,
         count=args.count,
+        rw_weights=args.rw_weights if args.rw_weights is not None else DEFAULT_WEIGHTS,
     )
     # A value the file gave is named by its key after the file, not by an option not typed.
     typed = {"robots": args.robots, "seed": args.seed, "duration_s": args.duration}
@@ -272,8 +330,12 @@ def run(args: argparse.Namespace) -> int:
     config = build_config(args)
     executor = make_executor(args)
     out = prepare_output_dir(args.out, "--out")
+    if args.sensitivity and args.robustness:
+        raise StudyOptionError("--sensitivity and --robustness: choose one")
     if args.sensitivity:
         return run_sensitivity_table(config, out, executor)
+    if args.robustness:
+        return run_robustness_table(config, args.robustness, out, executor)
     store = study_parts(out, config, RESULT_TABLES)
     with (
         executor,
@@ -353,6 +415,52 @@ def run_sensitivity_table(config, out, executor) -> int:
     if not result.complete:
         print(
             f"kilostation swarm-study: interrupted; kept {len(result.results)} finished variants in {out}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    return 0
+
+
+def run_robustness_table(config, spreads, out, executor) -> int:
+    """The robustness study of ``config`` at ``spreads`` under ``out`` on ``executor``; an
+    interruption keeps the finished spreads (and their chunks)."""
+    from tqdm import tqdm
+
+    from sim_backend.study.robustness import (
+        finished_robustness_ticks,
+        run_robustness,
+        total_robustness_ticks,
+        write_robustness,
+    )
+    from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
+
+    head_start = finished_robustness_ticks(config, spreads, out)  # refuses other settings
+    with (
+        executor,
+        StopRequest("writing the spreads finished so far") as stop,
+        tqdm(
+            total=total_robustness_ticks(config, spreads),
+            initial=head_start,
+            unit="robot-ticks",
+            unit_scale=True,
+            desc="swarm-study --robustness",
+            file=sys.stderr,
+            disable=None,
+        ) as bar,
+    ):
+        result = run_robustness(config, spreads, bar.update, stop, executor=executor, out=out)
+    if result is None:
+        print(
+            "kilostation swarm-study: interrupted before any spread finished; nothing written",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    written = write_robustness(result, config, out)
+    print(f"swarm-study: wrote {len(written)} files under {out} (summary.md, robustness.csv)")
+    if not result.complete:
+        print(
+            f"kilostation swarm-study: interrupted; kept {len(result.results)} finished "
+            f"spreads in {out}",
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from sim_backend.world.config import ArenaConfig, MotionConfig, WorldConfig
+from sim_backend.world.motion import SPEED, TURN_L, TURN_R
 from sim_backend.world.world import World
 from tests.sim_backend.world.helpers import Scripted
 
@@ -91,3 +92,20 @@ def test_an_imbalanced_straight_pair_steers_by_the_robots_steer_and_can_cancel_i
     expected = 0.5 * (1 + right_effect) / 2 + 2.0 * (1 - right_effect)
     assert world.th[0, 1] - math.pi / 2 == pytest.approx(math.radians(expected * 10), rel=1e-6)
     assert abs(world.th[0, 1] - math.pi / 2) < abs(world.th[0, 0] - math.pi / 2) / 3
+
+
+def test_a_uniform_spread_draws_speed_and_pivot_factors_in_its_band():
+    def world(shape):
+        motion = MotionConfig(speed_spread=0.3, turn_spread=0.3, spread_shape=shape)
+        return World(WorldConfig(robots=400, motion=motion, seed=3), runs=2)
+
+    uniform, normal = world("uniform"), world("normal")
+    nominal = World(WorldConfig(robots=400, seed=3), runs=2)
+    for column in (TURN_L, TURN_R, SPEED):
+        factor = uniform.profiles[..., column] / nominal.profiles[..., column]
+        assert factor.min() >= 0.7 - 1e-12 and factor.max() <= 1.3 + 1e-12
+        assert factor.min() < 0.72 and factor.max() > 1.28  # the band is filled ...
+        assert np.histogram(factor, bins=3, range=(0.7, 1.3))[0].min() > 200  # ... evenly
+    # The same random numbers are drawn: the swarm starts where the normal spread's does.
+    np.testing.assert_array_equal(uniform.x, normal.x)
+    np.testing.assert_array_equal(uniform.y, normal.y)
