@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from sim_backend.controllers.interface import MSG_BYTES, Robots, Sensing
+from ohc_protocol.messages import DATA_BYTES
+from sim_backend.controllers.interface import Robots, Sensing
 from sim_backend.controllers.pvm import PVMConfig, PVMController
 
 ROBOTS = 1000
@@ -27,7 +28,7 @@ def sensing(tick: int, neighbour: bool) -> Sensing:
     reports 100, so the social factor stays available."""
     light = np.full((1, ROBOTS), 500 + tick % 2, np.int16)
     count = np.full((1, ROBOTS), int(neighbour), np.int16)
-    data = np.zeros((1, ROBOTS, 1, MSG_BYTES), np.uint8)
+    data = np.zeros((1, ROBOTS, 1, DATA_BYTES), np.uint8)
     data[..., 0], data[..., 1] = 100, 0
     data[..., 2], data[..., 3] = 60000 & 255, 60000 >> 8
     types = np.zeros((1, ROBOTS, 1), np.uint8)
