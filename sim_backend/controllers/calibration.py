@@ -58,17 +58,7 @@ class CalibrationProgram(Controller):
         runs, robots, slot, data = _first_message(sensing, CALIBRATION_TYPE)
         if runs.size:
             self._act(tick, runs, robots, data)
-        due = self.moving & (tick >= self.motion_end)
-        self.motors[due] = 0
-        self.moving[due] = False
-        shape = self.uid.shape
-        return Action(
-            motors=self.motors.copy(),
-            message=np.zeros((*shape, DATA_BYTES), np.uint8),
-            message_type=np.zeros(shape, np.uint8),
-            transmit=np.zeros(shape, bool),
-            state=self.moving.astype(np.int8),
-        )
+        return timed_motion_action(tick, self.motors, self.moving, self.motion_end)
 
     def eeprom_writes(self) -> EepromWrites | None:
         """The bytes the last step wrote."""
@@ -141,6 +131,24 @@ class CalibrationProgram(Controller):
         stop = command == CalCommand.STOP
         self.motors[runs[stop], robots[stop]] = 0
         self.moving[runs[stop], robots[stop]] = False
+
+
+def timed_motion_action(
+    tick: int, motors: np.ndarray, moving: np.ndarray, motion_end: np.ndarray
+) -> Action:
+    """End the timed motions due at ``tick`` (in place: motors off, no longer moving) and
+    the Action of a station program that only moves: the motors, silent, its state moving."""
+    due = moving & (tick >= motion_end)
+    motors[due] = 0
+    moving[due] = False
+    shape = moving.shape
+    return Action(
+        motors=motors.copy(),
+        message=np.zeros((*shape, DATA_BYTES), np.uint8),
+        message_type=np.zeros(shape, np.uint8),
+        transmit=np.zeros(shape, bool),
+        state=moving.astype(np.int8),
+    )
 
 
 def _first_message(sensing: Sensing, msg_type: int):

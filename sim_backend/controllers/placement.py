@@ -13,9 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from ohc_protocol.calibration_program import EVERY_ROBOT
-from ohc_protocol.messages import DATA_BYTES
 from ohc_protocol.placement_program import PLACEMENT_TYPE, Move
-from sim_backend.controllers.calibration import _first_message
+from sim_backend.controllers.calibration import _first_message, timed_motion_action
 from sim_backend.controllers.interface import Action, Controller, Robots, Sensing
 
 
@@ -41,17 +40,7 @@ class PlacementProgram(Controller):
         runs, robots, _, data = _first_message(sensing, PLACEMENT_TYPE)
         if runs.size:
             self._act(tick, runs, robots, data)
-        due = self.moving & (tick >= self.motion_end)
-        self.motors[due] = 0
-        self.moving[due] = False
-        shape = self.uid.shape
-        return Action(
-            motors=self.motors.copy(),
-            message=np.zeros((*shape, DATA_BYTES), np.uint8),
-            message_type=np.zeros(shape, np.uint8),
-            transmit=np.zeros(shape, bool),
-            state=self.moving.astype(np.int8),
-        )
+        return timed_motion_action(tick, self.motors, self.moving, self.motion_end)
 
     def _act(self, tick: int, runs: np.ndarray, robots: np.ndarray, data: np.ndarray) -> None:
         """Robots (runs, robots) act on their message ``data`` (k, 9) when it is new to them."""
