@@ -19,11 +19,15 @@ RUN_ROW_BYTES = 16 * 8  # a row of the runs table: 12 columns and the entry's la
 SAMPLE_ROW_BYTES = 11 * 8  # a row of the samples table: 7 columns and the labels
 
 
+def world_robot_bytes(inbox_size: int) -> int:
+    """A robot's arrays in one run of a World: its own, its inbox of ``inbox_size`` messages
+    (data, type, int16 distance, int64 CRC) and its controller's state."""
+    return ROBOT_BYTES + inbox_size * (DATA_BYTES + 1 + 2 + 8) + CONTROLLER_BYTES
+
+
 def robot_bytes(study: StudyConfig) -> int:
-    """A robot's arrays in one run: its own, its inbox of ``inbox_size`` messages (data,
-    type, int16 distance, int64 CRC) and its controller's state."""
-    inbox = resolve_rules(world_config(study, study.conditions[0])).inbox_size
-    return ROBOT_BYTES + inbox * (DATA_BYTES + 1 + 2 + 8) + CONTROLLER_BYTES
+    """A robot's arrays in one run of the study's world (its rules' inbox)."""
+    return world_robot_bytes(resolve_rules(world_config(study, study.conditions[0])).inbox_size)
 
 
 def study_footprint(study: StudyConfig, workers: int = 1) -> Footprint:

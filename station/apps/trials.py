@@ -31,6 +31,40 @@ def run_with_progress(backend, spec, out: Path, registry, run: int, what: str):
         )
 
 
+def check_trial_fits(spec, base_world, what: str, lower: str) -> None:
+    """Refuse, before any work, a simulated trial of ``spec`` (in ``base_world``) that would
+    not fit in this machine's memory."""
+    from station.apps.memory import check_memory
+    from station.procedures.trials.footprint import trial_footprint, trial_shape
+
+    shape = trial_shape(spec, base_world)
+    check_memory(
+        trial_footprint(shape).total,
+        f"{what} of {shape.robots} robots x {shape.samples} samples",
+        lower,
+    )
+
+
+def check_match_fits(spec, runs: int, what: str, lower: str, kept=None, offset_s: float = 0.0):
+    """Refuse, before any work, a matched trial of ``spec`` with ``runs`` simulated runs (of
+    the ``kept`` real run, else of one the spec would record) that would not fit in memory."""
+    from station.apps.memory import check_memory
+    from station.procedures.trials.ensemble import sample_ticks
+    from station.procedures.trials.footprint import kept_run_shape, matched_footprint, trial_shape
+
+    if kept is None:
+        shape, every, end_t_s = trial_shape(spec), sample_ticks(spec), spec.duration_s
+    else:
+        t_s = kept.table["t_s"].to_numpy()
+        shape, every = kept_run_shape(spec, kept.table), sample_ticks(spec, t_s)
+        end_t_s = float(t_s.max()) - offset_s
+    check_memory(
+        matched_footprint(shape, runs, every, end_t_s).total,
+        f"{what} of {runs} runs x {shape.robots} robots x {shape.samples} samples",
+        lower,
+    )
+
+
 def trial_line(result, what: str) -> str:
     """What a trial ran and wrote, in a line."""
     summary = result.summary

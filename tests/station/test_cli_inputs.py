@@ -83,16 +83,100 @@ HUGE = [
     (["pso-study", "--out", "{out}", "--particles", "100000000000"], "100000000000 particles"),
     (["swarm-study", "--out", "{out}", "--runs", "100000000000"], "swarm-study of 100000000000"),
     (["sweep", "{spec}", "--out", "{out}"], "sweep"),
+    (["demo", "--out", "{out}", "--runs", "100000000000"], "demo of 100000000000 runs x 30"),
+    (["demo", "--out", "{out}", "--robots", "1000", "--duration", "1000000"], "demo of 50 runs"),
+    (
+        [
+            "trial",
+            "match",
+            "{trial}",
+            "--real",
+            "virtual",
+            "--out",
+            "{out}",
+            "--runs",
+            "100000000000",
+        ],
+        "trial match of 100000000000 runs x 30 robots",
+    ),
+    (["trial", "match", "{big_trial}", "--real", "virtual", "--out", "{out}"], "x 10000 robots"),
+    (
+        [
+            "trial",
+            "match",
+            "{trial}",
+            "--real-from",
+            "{kept}",
+            "--out",
+            "{out}",
+            "--runs",
+            "100000000000",
+        ],
+        "trial match of 100000000000 runs x 3 robots x 4 samples",
+    ),
+    (
+        ["sim", "run", "--out", "{out}", "--robots", "10000", "--duration", "1000000"],
+        "sim run of 10000 robots",
+    ),
+    (
+        [
+            "sim",
+            "run",
+            "--out",
+            "{out}",
+            "--robots",
+            "1000",
+            "--duration",
+            "1000000",
+            "--sample-every",
+            "1",
+        ],
+        "sim run of 1000 robots x 31000002 samples",
+    ),
 ]
+TRIAL_TEXT = (
+    'program = "cs-cpvm"\nduration_s = {duration}\nsample_hz = 100\n[robots]\ncount = {robots}\n'
+)
 
 
-@pytest.mark.parametrize(("argv", "what"), HUGE, ids=[" ".join(c[0][:1] + c[0][3:4]) for c in HUGE])
+def kept_run(folder):
+    """A real run as ``trial run`` keeps it: 3 robots tracked 4 times."""
+    folder.mkdir()
+    rows = [(t, uid) for t in (0.0, 0.1, 0.2, 0.3) for uid in (1, 2, 3)]
+    table = {
+        "run": [0] * len(rows),
+        "t_s": [t for t, _ in rows],
+        "tick": [round(t * 31) for t, _ in rows],
+        "uid": [uid for _, uid in rows],
+        "x_mm": [100.0 * uid for _, uid in rows],
+        "y_mm": [100 * t for t, _ in rows],
+        "theta_rad": [0.0] * len(rows),
+        "state": [0] * len(rows),
+    }
+    pq.write_table(pa.table(table), folder / "trajectory.parquet")
+    return folder
+
+
+@pytest.mark.parametrize(
+    ("argv", "what"),
+    HUGE,
+    ids=[" ".join(a for a in c[0] if a[0] != "{" and a != "--out") for c in HUGE],
+)
 def test_a_study_too_large_for_memory_is_refused_before_any_work(tmp_path, capsys, argv, what):
     """`pso-study --iterations 1000000000000` grew to 17 GB before it failed."""
     spec = tmp_path / "sweep.toml"
     spec.write_text("[study]\nruns = 100000000000\n[grid]\nrobots = [5, 10]\n")
-    out = tmp_path / "out"
-    argv = [a.replace("{out}", str(out)).replace("{spec}", str(spec)) for a in argv]
+    files = {
+        "{spec}": spec,
+        "{trial}": tmp_path / "trial.toml",
+        "{big_trial}": tmp_path / "big.toml",
+    }
+    files["{trial}"].write_text(TRIAL_TEXT.format(duration=60, robots=30))
+    files["{big_trial}"].write_text(TRIAL_TEXT.format(duration=1000000, robots=10000))
+    files["{kept}"] = kept_run(tmp_path / "kept")
+    out = files["{out}"] = tmp_path / "out"
+    for name, path in files.items():
+        argv = [a.replace(name, str(path)) for a in argv]
     one_line(capsys, run_cli(argv), what, "would need about", "TB of memory", "available")
     assert not out.exists()
 
@@ -114,6 +198,48 @@ def test_the_particle_estimate_counts_every_array_a_block_draws():
     draws = kernel_draws(8, 7, 5, 0.1, rng)
     drawn = pulls.nbytes + draws.nbytes + x.nbytes + v.nbytes
     assert drawn <= block_bytes(config, 8) <= drawn + 4 * x.nbytes + 8 * 8 * (7 + 1)
+
+
+def test_the_ensemble_estimate_is_within_a_factor_of_what_it_allocates():
+    """The matched trial's estimate is the World's and ``run_ensemble``'s own arrays and table."""
+    import tracemalloc
+
+    import numpy as np
+    import pandas as pd
+
+    from sim_backend.programs import load_registry
+    from station.procedures.trials.ensemble import (
+        ensemble_world,
+        run_ensemble,
+        sample_ticks,
+        start_poses,
+    )
+    from station.procedures.trials.footprint import (
+        ensemble_footprint,
+        ensemble_samples,
+        trial_shape,
+    )
+    from station.procedures.trials.spec import trial_spec_from_dict
+
+    spec = trial_spec_from_dict(
+        {"program": "cs-cpvm", "duration_s": 30.0, "sample_hz": 10, "robots": {"count": 10}}
+    )
+    first = pd.DataFrame(
+        {"t_s": 0.0, "uid": np.arange(10), "x_mm": -270.0 + 60 * np.arange(10), "y_mm": 0.0}
+    ).assign(theta_rad=0.0)
+    start, registry = start_poses(first, spec.arena), load_registry()
+    ensemble_world(spec, start, 2, registry).run(1)  # its kernels compiled before measuring
+    tracemalloc.start()
+    try:
+        table = run_ensemble(ensemble_world(spec, start, 20, registry), 30.0, sample_ticks(spec))
+        allocated = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    shape = trial_shape(spec)
+    samples = ensemble_samples(30.0, sample_ticks(spec))
+    assert len(table) == 20 * samples * 10
+    estimate = ensemble_footprint(20, 10, samples, shape.robot_bytes).total
+    assert allocated <= estimate <= 2 * allocated
 
 
 # -- 5. NaN is "not a number", not a bound it fails ------------------------------------------

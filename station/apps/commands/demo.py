@@ -79,8 +79,11 @@ def run(args: argparse.Namespace) -> int:
     """The demo: a lab, a real run on it, the ensemble, the comparison, the summary."""
     import time
 
+    from station.apps.trials import check_match_fits
     from station.outputs import prepare_output_dir
 
+    spec = demo_spec(args.out, args.robots, args.duration, args.seed)
+    check_match_fits(spec, args.runs, "demo", "--runs, --robots or --duration")
     out = prepare_output_dir(args.out, "--out")
     started = time.monotonic()
     print(
@@ -128,16 +131,30 @@ distance_noise_mm = 0.0
 """
 
 
+def demo_spec_text(out: Path, robots: int, duration_s: float, seed: int) -> str:
+    """The text of the demo's trial spec, ``out/trial.toml``."""
+    return SPEC_TEXT.format(
+        program=DEMO_PROGRAM, duration_s=float(duration_s), seed=seed, robots=robots,
+        spec=out / "trial.toml", out=out,
+    )  # fmt: skip
+
+
+def demo_spec(out: Path, robots: int, duration_s: float, seed: int):
+    """The demo's trial spec as it will be written (nothing is written)."""
+    import tomllib
+
+    from station.procedures.trials.spec import trial_spec_from_dict
+
+    text = demo_spec_text(out, robots, duration_s, seed)
+    return trial_spec_from_dict(tomllib.loads(text), source="demo options")
+
+
 def write_demo_spec(out: Path, robots: int, duration_s: float, seed: int):
     """The demo's trial spec, written to ``out/trial.toml`` (to match again) and read back."""
     from station.procedures.trials.spec import load_trial_spec
 
     path = out / "trial.toml"
-    text = SPEC_TEXT.format(
-        program=DEMO_PROGRAM, duration_s=float(duration_s), seed=seed, robots=robots, spec=path,
-        out=out,
-    )  # fmt: skip
-    path.write_text(text)
+    path.write_text(demo_spec_text(out, robots, duration_s, seed))
     return load_trial_spec(path)
 
 

@@ -211,7 +211,7 @@ def chosen_program(args: argparse.Namespace, registry):
 def run(args: argparse.Namespace) -> int:
     """Run one trial on the sim backend (``trial run --backend sim`` with these options)."""
     from sim_backend.programs import load_registry
-    from station.apps.trials import report, run_with_progress
+    from station.apps.trials import check_trial_fits, report, run_with_progress
     from station.backend import read_swarm
     from station.outputs import prepare_output_dir
     from station.procedures.trials.backends import open_trial_backend
@@ -221,6 +221,7 @@ def run(args: argparse.Namespace) -> int:
     registry, bundle = chosen_program(args, load_registry())
     spec = trial_spec(args, config, duration, bundle)
     check_trial_inputs(spec, registry)
+    check_trial_fits(spec, config, "sim run", "--robots or --duration (or raise --sample-every)")
     out = prepare_output_dir(args.out, "--out")
     backend = open_trial_backend(read_swarm("sim"), spec, registry=registry, base_world=config)
     with backend:

@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
 def match_kept_run(args: argparse.Namespace, spec, registry, settings) -> int:
     """``--real-from``: the match of a kept real run, no swarm touched."""
     from station.apps.options import OptionError
-    from station.apps.trials import matched_kept_run
+    from station.apps.trials import check_match_fits, matched_kept_run
     from station.outputs import prepare_output_dir
     from station.procedures.trials.matched import read_kept_run
 
@@ -117,6 +117,7 @@ def match_kept_run(args: argparse.Namespace, spec, registry, settings) -> int:
             f"{', '.join(given)} cannot be used with --real-from (the real run is read, not run)"
         )
     kept = read_kept_run(args.real_from)  # a folder without a real run: before --out is made
+    check_match_fits(spec, settings.runs, "trial match", "--runs", kept, settings.offset_s)
     out = prepare_output_dir(args.out, "--out")
     return matched_kept_run(
         spec, kept, out, registry, settings, "trial match", spec_name=str(args.spec)
@@ -126,13 +127,16 @@ def match_kept_run(args: argparse.Namespace, spec, registry, settings) -> int:
 def match_live_run(args: argparse.Namespace, spec, registry, settings) -> int:
     """``--real virtual|real``: the real run on the backend, then the match."""
     from station.apps.options import OptionError, swarm_options
-    from station.apps.trials import matched_trial
+    from station.apps.trials import check_match_fits, matched_trial
     from station.outputs import prepare_output_dir
     from station.procedures.trials.backends import open_trial_backend, read_trial_swarm
     from station.procedures.trials.warmup import warm_kernels
 
     if args.real is None:
         raise OptionError("give --real virtual|real, or --real-from DIR for a kept real run")
+    check_match_fits(
+        spec, settings.runs, "trial match", "--runs, or the spec's robots, duration_s or sample_hz"
+    )
     swarm = read_trial_swarm(spec, args.real, **swarm_options(args))
     out = prepare_output_dir(args.out, "--out")
     warm_kernels(spec, registry)  # before a lab in this process films the trial

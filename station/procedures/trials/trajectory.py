@@ -85,6 +85,12 @@ _TYPES = {
 }
 
 
+def row_bytes(columns: tuple[str, ...] | None = None) -> int:
+    """Bytes of one row of a trajectory table of ``columns`` (default: every column a
+    trajectory can have)."""
+    return sum(_TYPES[c].bit_width // 8 for c in (columns or _TYPES))
+
+
 class TrajectoryWriter:
     """Appends pose batches to a trial's trajectory (one row per robot per sample): every
     flush a finished segment file, ``close()`` joins them into ``path``.
