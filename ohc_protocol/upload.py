@@ -10,6 +10,7 @@ on the hardware: the OHC loses serial bytes while it sends a page with interrupt
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -25,6 +26,10 @@ from ohc_protocol.strict import StrictModel
 
 HARDWARE_MIN_GAP_S = 0.130
 DEFAULT_PASSES = 3
+PARTS_PER_PAGE = 22  # IR messages of 6 bytes that make one 128-byte page
+DEFAULT_IR_LOSS = 0.05  # the part loss assumed when none is given or measured
+TARGET_SHARE = 0.99
+MAX_NEEDED_PASSES = 10_000
 
 
 class UploadConfig(StrictModel):
@@ -56,11 +61,35 @@ class UploadReport:
     passes_completed: int
     packets_sent: int
     elapsed_s: float
-    ended_by: str  # "passes", "time" or "cancel"
+    ended_by: str  # "passes", "time", "cancel" or "programmed" (after_pass said so)
 
     @property
     def packets_per_pass(self) -> int:
         return self.page_count + 1
+
+
+def passes_needed(
+    page_count: int, loss: float, *, robots: int = 1, target: float = TARGET_SHARE
+) -> int:
+    """The fewest passes after which every robot of ``robots`` has every page with
+    probability ``target``, when each IR part is lost with probability ``loss``.
+
+    A page is written in a pass only when all its 22 parts arrive: (1 - loss)^22. A robot
+    needs each of its ``page_count`` pages in some pass, so P(robot done in n passes) =
+    (1 - (1 - (1 - loss)^22)^n)^page_count, and the robots are independent: n is the least
+    with P^robots >= target (robots=1: ``target`` of robots programmed, on average).
+    """
+    if page_count < 1 or robots < 1 or not 0.0 < target < 1.0:
+        raise ValueError("passes_needed: page_count and robots >= 1, 0 < target < 1")
+    if not 0.0 <= loss < 1.0:
+        raise ValueError(f"passes_needed: part loss must be in [0, 1), got {loss:g}")
+    whole = (1.0 - loss) ** PARTS_PER_PAGE
+    if whole >= 1.0:
+        return 1
+    # per page: 1 - (1 - whole)^n >= target^(1 / (page_count * robots))
+    per_page = target ** (1.0 / (page_count * robots))
+    n = math.ceil(math.log(1.0 - per_page) / math.log(1.0 - whole) - 1e-9)
+    return min(max(n, 1), MAX_NEEDED_PASSES)
 
 
 def pass_floor_s(page_count: int, packet_gap_s: float = HARDWARE_MIN_GAP_S) -> float:
@@ -109,6 +138,7 @@ def upload(
     *,
     progress: Callable[[int], None] | None = None,
     cancel: Cancel | None = None,
+    after_pass: Callable[[int], bool] | None = None,
 ) -> UploadReport:
     """Program the robots in range; STOP at the end.
 
@@ -117,7 +147,9 @@ def upload(
     (whichever first), or until ``cancel()`` turns true. ``progress(n)`` is told each step:
     the BOOT phase as one step when it ends, then each packet. A time limit that cannot fit
     one pass is refused (UploadTimeError) before anything is sent. STOP is sent on every way
-    out, Ctrl-C included, at least 130 ms after the last packet. If the port fails,
+    out, Ctrl-C included, at least 130 ms after the last packet. ``after_pass(n)`` is asked
+    after each complete pass n: True ends the upload there (``ended_by`` "programmed": the
+    caller saw every robot leave its bootloader). If the port fails,
     UploadInterruptedError says how far it got and what the robots are left doing.
     """
     config = config or UploadConfig()
@@ -143,6 +175,8 @@ def upload(
         while ended_by is None and (config.passes is None or passes_done < config.passes):
             ended_by = _send_pass(link, packets, deadline, cancel, progress)
             passes_done += ended_by is None
+            if ended_by is None and after_pass is not None and after_pass(passes_done):
+                ended_by = "programmed"
         sent = link.packets_sent - first_packet
     except LinkLostError as error:
         sent = link.packets_sent - first_packet

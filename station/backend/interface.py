@@ -40,7 +40,7 @@ import sys
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
@@ -98,15 +98,27 @@ def describe_error(error: BaseException) -> str:
 
 @dataclass(frozen=True)
 class UploadResult:
-    """What an upload did: pages, complete passes, lab seconds taken, why it ended, and
-    (simulator) which controller the robots now run."""
+    """What an upload did: pages, complete passes, lab seconds taken, why it ended,
+    (simulator) which controller the robots now run, and per robot whether it is programmed.
+
+    ``programmed``: uid -> True (left the bootloader for the new program), False (still in
+    it, or never entered it), None (not verifiable: not tracked, or no camera);
+    ``verified``: whether the camera (or the simulator) checked the robots at all.
+    """
 
     program: str
     page_count: int
     passes_completed: int
     elapsed_s: float
-    ended_by: str  # "passes", "time", "cancel" or "selected" (sim: nothing to transmit)
+    ended_by: str  # "passes", "time", "cancel", "programmed" or "selected" (sim)
     controller: str | None = None
+    programmed: dict[int, bool | None] = field(default_factory=dict)
+    verified: bool = False
+
+    @property
+    def unprogrammed(self) -> tuple[int, ...]:
+        """The robots seen not programmed (False), in uid order."""
+        return tuple(sorted(u for u, ok in self.programmed.items() if ok is False))
 
 
 @dataclass(frozen=True)
@@ -168,14 +180,19 @@ class Backend(ABC):
         *,
         passes: int | None = None,
         duration_s: float | None = None,
+        max_passes: int | None = None,
         progress: Callable[[int], None] | None = None,
         cancel: Callable[[], bool] | None = None,
     ) -> UploadResult:
         """Program every robot in range with ``program``; ``progress(n)`` as packets go out;
-        ``cancel()`` true ends it between packets (``ended_by`` "cancel")."""
+        ``cancel()`` true ends it between packets (``ended_by`` "cancel"). Without
+        ``passes`` or ``duration_s`` a backend with a camera passes until every tracked robot
+        has left its bootloader, at most ``max_passes`` times (default: what the part loss
+        needs, ``passes_needed``); ``programmed`` in the result says which robots did."""
         self._check_open()
-        if passes is not None and passes < 1:
-            raise BackendError(f"upload passes must be at least 1, got {passes}")
+        for name, count in (("passes", passes), ("max passes", max_passes)):
+            if count is not None and count < 1:
+                raise BackendError(f"upload {name} must be at least 1, got {count}")
         _check_seconds("upload duration", duration_s, allow_none=True)
         self._stopped = False
         limit = f"{passes} passes" if passes else "the default passes"
@@ -187,7 +204,12 @@ class Backend(ABC):
             f"{limit}"
         )
         return self._upload(
-            program, passes=passes, duration_s=duration_s, progress=progress, cancel=cancel
+            program,
+            passes=passes,
+            duration_s=duration_s,
+            max_passes=max_passes,
+            progress=progress,
+            cancel=cancel,
         )
 
     def upload_steps(
@@ -415,6 +437,7 @@ class Backend(ABC):
         *,
         passes: int | None,
         duration_s: float | None,
+        max_passes: int | None,
         progress: Callable[[int], None] | None,
         cancel: Callable[[], bool] | None,
     ) -> UploadResult:

@@ -30,11 +30,18 @@ from ohc_protocol.link import OHCLink
 from ohc_protocol.messages import Message
 from ohc_protocol.packets import LedToggle
 from ohc_protocol.program import Program
-from ohc_protocol.upload import UploadConfig, upload, upload_steps
+from ohc_protocol.upload import (
+    DEFAULT_IR_LOSS,
+    UploadConfig,
+    passes_needed,
+    upload,
+    upload_steps,
+)
 from sim_backend.programs import ProgramRegistry, load_registry
 from sim_backend.programs.stand_in import is_stand_in
 from station.backend import Backend, BackendError, CameraView, PoseBatch, UploadResult
 from station.backend.camera import CameraFeed, arena_from_image
+from station.backend.upload_watch import BootWatch
 from vision_tracker.arena import ArenaCalibration, ArenaLayout
 from vision_tracker.errors import ArenaCalibrationError, TrackerError
 from vision_tracker.frames import Frame
@@ -59,7 +66,8 @@ class RealBackend(Backend):
     ``family`` and ``detector`` (aruco, apriltag3 or auto) say how tags are found.
     ``time_scale``: lab seconds per wall second (1 for hardware). ``registry``: the programs
     the station knows (default: the built-in ones and $KILOSTATION_PROGRAMS'); an upload of
-    an image none of them has is warned about. ``real_robots`` (True): the robots are real,
+    an image none of them has is warned about. ``ir_loss``: the IR part loss an upload
+    assumes when it bounds its passes (5%). ``real_robots`` (True): the robots are real,
     so a stand-in image (it halts them) is refused; the virtual backend sets it False.
     """
 
@@ -81,6 +89,7 @@ class RealBackend(Backend):
         registry: ProgramRegistry | None = None,
         tracker: TrackerConfig | None = None,
         upload_config: UploadConfig | None = None,
+        ir_loss: float = DEFAULT_IR_LOSS,
         first_frame_timeout_s: float = FIRST_FRAME_TIMEOUT_S,
         real_robots: bool = True,
         notify: Callable[[str], None] | None = None,
@@ -90,6 +99,8 @@ class RealBackend(Backend):
             clock = LabClock(time_scale)
         except ValueError as error:
             raise BackendError(f"real backend: {error}") from None
+        if not 0.0 <= ir_loss < 1.0:
+            raise BackendError(f"real backend: ir_loss must be in [0, 1), got {ir_loss:g}")
         if camera is None:
             raise BackendError("real backend: no camera given (a device index, URL or file)")
         super().__init__(clock=clock, notify=notify)
@@ -100,6 +111,7 @@ class RealBackend(Backend):
         self._feed: CameraFeed | None = None
         self._registry = registry if registry is not None else load_registry()
         self._upload_config = upload_config or default_upload_config(self.clock.scale)
+        self.ir_loss = float(ir_loss)
         try:
             self._pipelines = _Pipelines(
                 roster if isinstance(roster, Roster) else _load_roster(roster),
@@ -159,16 +171,39 @@ class RealBackend(Backend):
                 "(the virtual backend runs stand-ins)"
             )
 
-    def _upload(self, program: Program, *, passes, duration_s, progress, cancel) -> UploadResult:
+    def _upload(
+        self, program: Program, *, passes, duration_s, max_passes, progress, cancel
+    ) -> UploadResult:
         bundle = self._registry.by_hash(program.sha256)
         if bundle is None:
             self.notify(
                 f"program {program.name!r}: its image ({program.sha256[:12]}...) is not a "
                 "registered program, so no simulator controller matches it"
             )
-        config = self._config_for(passes, duration_s)
+        config = self._config_for(program, passes, duration_s, max_passes)
+        watch = BootWatch(self._feed, self._uids())
+        verifying = not self._explicit(passes, duration_s)
+
+        def seen(count: int) -> None:
+            watch.take()
+            if progress is not None:
+                progress(count)
+
+        judged: list[tuple[set[int], set[int]]] = []
+
+        def after_pass(done: int) -> bool:
+            """Whether every tracked robot was read out of its bootloader after this pass."""
+            judged[:] = [watch.still_in_boot(self.clock.now())]
+            booting, unread = judged[0]
+            return verifying and bool(watch.tracked) and not booting and not unread
+
         with self._linked("uploading"):
-            report = upload(self._link, program, config, progress=progress, cancel=cancel)
+            report = upload(
+                self._link, program, config, progress=seen, cancel=cancel, after_pass=after_pass
+            )
+        if report.ended_by != "programmed" or not judged:
+            judged[:] = [watch.still_in_boot(self.clock.now())]
+        programmed = watch.programmed(*judged[0])
         return UploadResult(
             program=report.program,
             page_count=report.page_count,
@@ -176,16 +211,31 @@ class RealBackend(Backend):
             elapsed_s=report.elapsed_s,
             ended_by=report.ended_by,
             controller=None if bundle is None else f"{bundle.name} ({bundle.controller})",
+            programmed=programmed,
+            verified=any(v is not None for v in programmed.values()),
         )
 
-    def _config_for(self, passes: int | None, duration_s: float | None) -> UploadConfig:
-        """The upload settings, with the passes or time limit asked for."""
+    def _explicit(self, passes: int | None, duration_s: float | None) -> bool:
+        """Whether the passes or a time limit were asked for (then exactly those are sent)."""
+        fixed = {"passes", "duration_s"} & self._upload_config.model_fields_set
+        return passes is not None or duration_s is not None or bool(fixed)
+
+    def _config_for(
+        self, program: Program, passes: int | None, duration_s: float | None, max_passes=None
+    ) -> UploadConfig:
+        """The upload settings: the passes or time limit asked for, or else at most
+        ``max_passes`` (default: what ``ir_loss`` needs for every tracked robot)."""
+        if not self._explicit(passes, duration_s):
+            bound = max_passes or passes_needed(
+                program.page_count, self.ir_loss, robots=max(len(self._uids()), 1)
+            )
+            return self._upload_config.model_copy(update={"passes": bound})
         if passes is None and duration_s is None:
             return self._upload_config
         return self._upload_config.model_copy(update={"passes": passes, "duration_s": duration_s})
 
     def _upload_steps(self, program: Program, passes, duration_s) -> int | None:
-        return upload_steps(program, self._config_for(passes, duration_s))
+        return upload_steps(program, self._config_for(program, passes, duration_s))
 
     def _broadcast(self, message: Message, duration_s: float, keep: bool) -> None:
         with self._linked("broadcasting"):

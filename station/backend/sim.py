@@ -250,7 +250,9 @@ class SimBackend(Backend):
             time.sleep(min(remaining, PACED_POLL_S))
 
     # ----- what the base class asks for ------------------------------------------------------
-    def _upload(self, program: Program, *, passes, duration_s, progress, cancel) -> UploadResult:
+    def _upload(
+        self, program: Program, *, passes, duration_s, max_passes, progress, cancel
+    ) -> UploadResult:
         """Every robot's flash gets the image (as a completed upload leaves it): robots IDLE."""
         with self._lock:
             self._sync()
@@ -276,6 +278,8 @@ class SimBackend(Backend):
             elapsed_s=0.0,
             ended_by="selected",
             controller=None if bundle is None else f"{bundle.name} ({bundle.controller})",
+            programmed={int(u): True for u in self._uids()},
+            verified=True,
         )
 
     def _upload_steps(self, program: Program, passes, duration_s) -> int:

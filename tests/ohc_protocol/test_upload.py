@@ -159,3 +159,17 @@ def test_config_refuses_unknown_keys_and_bad_values():
     assert UploadConfig().passes == 3 and not UploadConfig().below_hardware_pacing
     assert UploadConfig(packet_gap_s=0.05).below_hardware_pacing
     assert UploadConfig(duration_s=10).passes is None
+
+
+def test_passes_needed_known_values():
+    from ohc_protocol.upload import passes_needed
+
+    # one page, 5% part loss: a page arrives whole with 0.95^22 = 0.3235 a pass, so 1 - 0.6765^n
+    # >= 0.99 needs n = 12; two pages need (1 - 0.6765^n)^2 >= 0.99: n = 14
+    assert passes_needed(1, 0.05) == 12
+    assert passes_needed(2, 0.05) == 14
+    assert passes_needed(2, 0.05, robots=5) == 18  # all five robots, 99% of the time
+    assert passes_needed(58, 0.05, robots=10) == 29  # the 58-page program
+    assert passes_needed(2, 0.0) == 1  # nothing lost: one pass
+    with pytest.raises(ValueError, match="part loss"):
+        passes_needed(2, 1.0)
