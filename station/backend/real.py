@@ -41,7 +41,7 @@ from sim_backend.programs import ProgramRegistry, load_registry
 from sim_backend.programs.stand_in import is_stand_in
 from station.backend import Backend, BackendError, CameraView, PoseBatch, UploadResult
 from station.backend.camera import CameraFeed, arena_from_image
-from station.backend.upload_watch import BootWatch
+from station.backend.upload_watch import PAGE_SHOWN_S, BootWatch
 from vision_tracker.arena import ArenaCalibration, ArenaLayout
 from vision_tracker.errors import ArenaCalibrationError, TrackerError
 from vision_tracker.frames import Frame
@@ -184,12 +184,16 @@ class RealBackend(Backend):
         watch = BootWatch(self._feed, self._uids())
         verifying = not self._explicit(passes, duration_s)
 
+        judged: list[tuple[set[int], set[int]]] = []
+
         def seen(count: int) -> None:
-            watch.take()
+            """Read the LEDs as packets go; in the first pass, after every page."""
+            if judged:
+                watch.take()
+            else:
+                watch.frame_after(self.clock.now() + PAGE_SHOWN_S)
             if progress is not None:
                 progress(count)
-
-        judged: list[tuple[set[int], set[int]]] = []
 
         def after_pass(done: int) -> bool:
             """Whether every tracked robot was read out of its bootloader after this pass."""

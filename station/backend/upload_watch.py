@@ -20,6 +20,7 @@ from station.backend.interface import Observation
 from vision_tracker.led_reader import code_levels
 
 MIN_CONFIDENCE = 0.5  # LED readings less sure than this are not used
+PAGE_SHOWN_S = 0.15  # lab s after a page packet when the robots' LEDs show it (parts on air)
 SETTLE_S = 0.3  # lab s after a pass before the LEDs tell (the OHC's last parts are on air)
 READINGS = 2  # readings of each tracked robot wanted after a pass
 WAIT_WALL_S = 5.0  # wall seconds to wait for them at most
@@ -60,6 +61,15 @@ class BootWatch:
                     if b:
                         self.seen_in_boot.add(int(uid))
         return got
+
+    def frame_after(self, t_s: float, wall_s: float = 1.0) -> None:
+        """Read batches until one stamped after ``t_s`` (lab s) came, or ``wall_s`` passed:
+        during the first pass every page then shows each robot in its bootloader."""
+        deadline = time.monotonic() + wall_s
+        while self._latest_t < t_s and time.monotonic() < deadline:
+            if self.feed.failure is not None:
+                return
+            self.take(0.05)
 
     def still_in_boot(self, pass_end_s: float) -> tuple[set[int], set[int]]:
         """After a pass that ended at ``pass_end_s`` (lab s): the tracked robots whose LED

@@ -11,6 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ohc_protocol.upload import DEFAULT_IR_LOSS
 from station.apps.options import integer, milliseconds, positive_seconds, seconds
 
 # Commands that the OHC repeats: CLI name -> (message type name, default duration in s, help).
@@ -38,6 +39,7 @@ motor_value = integer(0, 255, base=0, what="a motor value")
 robot_uid = integer(0, 0xFFFF, base=0, what="a robot uid")
 user_type = integer(0, 127, base=0, what="a user message type")  # 128..255: system commands
 passes_count = integer(1, 100_000, what="a number of passes")
+EXIT_UNPROGRAMMED = 3  # ohc upload: a tracked robot was left unprogrammed
 # Upload fields -> the option that sets them (for errors that name what the user typed).
 UPLOAD_OPTIONS = {
     "packet_gap_s": "--gap-ms",
@@ -45,6 +47,17 @@ UPLOAD_OPTIONS = {
     "duration_s": "--time",
     "bootload_s": "--bootload-s",
 }
+
+
+def loss_share(text: str) -> float:
+    """A part loss: a number from 0 to 0.9."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value <= 0.9:
+        raise argparse.ArgumentTypeError(f"a part loss is from 0 to 0.9, got {value:g}")
+    return value
 
 
 def hex_bytes(text: str) -> bytes:
@@ -64,6 +77,12 @@ def _add_port(parser: argparse.ArgumentParser, *, required: bool = False) -> Non
         "--port",
         required=required,
         help="serial device, pty or pyserial URL (default: the one FTDI 0403:6001 OHC attached)",
+    )
+    parser.add_argument(
+        "--lab",
+        type=Path,
+        default=None,
+        help="lab file (from virtual-lab --describe): its OHC port (and, to upload, its camera)",
     )
 
 
@@ -171,18 +190,39 @@ def _register_calib(commands) -> None:
 def _register_upload(commands) -> None:
     upload = commands.add_parser(
         "upload",
-        help="upload an Intel-HEX program to the robots in range",
+        help="upload a program (an Intel-HEX file or a registered program's name)",
         description=(
             "Send BOOT, then passes of the size packet and every page, paced for the OHC, "
-            "then STOP. Robots that missed part of a page get it on a later pass."
+            "then STOP. Robots that missed part of a page get it on a later pass. With --lab "
+            "the lab's camera watches the robots: passes go on until every tracked robot has "
+            "left its bootloader (at most --max-passes), and each robot is reported programmed "
+            "or not (exit status 3 when one is not). Without a camera the passes are those the "
+            "--ir-loss needs for 99%% of robots, unverified."
         ),
     )
     _add_port(upload)
     upload.add_argument(
-        "file", metavar="FILE", type=Path, help="Intel-HEX program (at most 28,160 bytes)"
+        "file",
+        metavar="FILE|NAME",
+        help="Intel-HEX program (at most 28,160 bytes), or a registered program's name",
     )
     upload.add_argument(
-        "--passes", type=passes_count, help="number of passes (default 3, or unlimited with --time)"
+        "--passes",
+        type=passes_count,
+        help="exactly this many passes (default: until verified, or what --ir-loss needs)",
+    )
+    upload.add_argument(
+        "--max-passes",
+        type=passes_count,
+        metavar="N",
+        help="with a camera, pass at most N times (default: what --ir-loss needs for every robot)",
+    )
+    upload.add_argument(
+        "--ir-loss",
+        type=loss_share,
+        default=DEFAULT_IR_LOSS,
+        metavar="P",
+        help=f"chance an IR part is lost, 0..0.9 (default {DEFAULT_IR_LOSS:g})",
     )
     upload.add_argument(
         "--time",
@@ -193,9 +233,10 @@ def _register_upload(commands) -> None:
     upload.add_argument(
         "--gap-ms",
         type=milliseconds,
-        default=0.130,
+        default=None,
         metavar="MS",
-        help="least time between packets (default 130; the OHC loses pages below ~117)",
+        help="least time between packets (default 130, 300 on a time-scaled lab; the OHC "
+        "loses pages below ~117)",
     )
     upload.add_argument(
         "--bootload-s",
@@ -213,10 +254,23 @@ def _register_upload(commands) -> None:
 
 
 # -- handlers ----------------------------------------------------------------------------
+def _port(args) -> str | None:
+    """The port asked for: --port, or the one --lab's lab file names."""
+    if getattr(args, "lab", None) is None:
+        return args.port
+    from ohc_protocol.errors import OHCError
+
+    if args.port is not None:
+        raise OHCError("give --port or --lab, not both (the lab file names its port)")
+    from sim_backend.virtual_lab.labfile import load_lab_file
+
+    return load_lab_file(args.lab).port
+
+
 def _open(args):
     from ohc_protocol.link import OHCLink
 
-    return OHCLink(args.port)
+    return OHCLink(_port(args))
 
 
 def _warn_if_replied(link) -> None:
@@ -329,67 +383,158 @@ def run_ports(args) -> int:
 
 
 def run_upload(args) -> int:
-    from ohc_protocol.packets import PAGE_SIZE
-    from ohc_protocol.program import load_hex
-    from ohc_protocol.upload import UploadConfig, check_time_fits, upload, upload_steps
+    from ohc_protocol.upload import UploadConfig, check_time_fits, passes_needed
     from station.apps.options import build_model
-    from station.apps.progress import interrupted, long_work
 
-    program = load_hex(args.file)
+    program = _program(args.file)
     values = dict(
-        packet_gap_s=args.gap_ms,
+        packet_gap_s=args.gap_ms if args.gap_ms is not None else _default_gap_s(args),
         passes=args.passes,
         duration_s=args.time,
         bootload_s=0.0 if args.no_bootload else args.bootload_s,
     )
-    config = build_model(UploadConfig, values, options=UPLOAD_OPTIONS)
+    given = {key: value for key, value in values.items() if value is not None}
+    config = build_model(UploadConfig, given, options=UPLOAD_OPTIONS)
     check_time_fits(program, config, time_name="--time", gap_name="--gap-ms")
     if config.below_hardware_pacing:
         print(
-            f"kilostation ohc upload: warning: {args.gap_ms * 1000:g} ms between packets is "
+            f"kilostation ohc upload: warning: {config.packet_gap_s * 1000:g} ms between packets is "
             "below the 130 ms a real OHC needs; pages will be lost",
             file=sys.stderr,
         )
-    per_pass = program.page_count + 1
-    boot_steps = 1 if config.bootload_s > 0 else 0
-    # First Ctrl-C: cancel between packets (the upload ends with STOP and its report);
-    # a second one stops at once, and the link still sends STOP on the way out.
-    with (
-        _open(args) as link,
-        long_work(
-            f"BOOT {config.bootload_s:g} s" if boot_steps else "upload",
-            total=upload_steps(program, config),
-            unit="step",
-            stopping="ending the upload with STOP",
-            shown=True,
-        ) as work,
-    ):
-        bar = work.bar
-
-        def advance(count: int) -> None:
-            bar.update(count)
-            packets = bar.n - boot_steps
-            if packets <= 0:
-                bar.set_description("upload", refresh=False)
-                return
-            rate = bar.format_dict.get("rate") or 0.0
-            current = (packets - 1) // per_pass + 1
-            of = f"/{config.passes}" if config.passes else ""
-            page_bytes_s = rate * PAGE_SIZE * program.page_count / per_pass
-            bar.set_postfix_str(f"pass {current}{of}, {page_bytes_s:.0f} B/s", refresh=False)
-
-        report = upload(link, program, config, progress=advance, cancel=work.stop)
+    if args.lab is not None:
+        return _upload_watched(args, program, config)
+    if args.passes is None and args.time is None:
+        needed = passes_needed(program.page_count, args.ir_loss)
+        config = config.model_copy(update={"passes": args.max_passes or needed})
+    report = _upload_raw(args, program, config)
     print(
         f"{program.name}: {program.page_count} pages (sha256 {program.sha256[:12]}), "
         f"{report.passes_completed} complete passes, {report.packets_sent} packets in "
         f"{report.elapsed_s:.1f} s; STOP sent"
     )
     if report.ended_by == "cancel":
+        from station.apps.progress import interrupted
+
         return interrupted("ohc upload", "sent STOP")
     print(
-        "robots still blinking blue missed a page: run "
-        f"`kilostation ohc upload --no-bootload {args.file}` for more passes"
+        f"could not verify (no camera: give --lab to watch the robots); {config.passes} passes "
+        f"program 99% of robots at {args.ir_loss:g} part loss. Robots still blinking blue "
+        f"missed a page: run `kilostation ohc upload --no-bootload {args.file}` for more passes"
     )
+    return 0
+
+
+def _default_gap_s(args) -> float:
+    """The packet gap when --gap-ms is not given: the hardware's, or a time-scaled lab's."""
+    from station.backend.real import default_upload_config
+
+    scale = 1.0
+    if args.lab is not None:
+        from sim_backend.virtual_lab.labfile import load_lab_file
+
+        scale = load_lab_file(args.lab).time_scale
+    return default_upload_config(scale).packet_gap_s
+
+
+def _program(file: str):
+    """The program FILE names: an Intel-HEX file, or else a registered program's name."""
+    from ohc_protocol.program import load_hex
+
+    path = Path(file)
+    if path.exists() or path.suffix.lower() in (".hex", ".ihx"):
+        return load_hex(path)
+    from sim_backend.programs import load_registry
+
+    return load_registry().get(file).program
+
+
+def _upload_bar(program, config, total):
+    """The progress bar of an upload and the function that advances it by steps."""
+    from ohc_protocol.packets import PAGE_SIZE
+    from station.apps.progress import long_work
+
+    per_pass = program.page_count + 1
+    boot_steps = 1 if config.bootload_s > 0 else 0
+    # First Ctrl-C: cancel between packets (the upload ends with STOP and its report);
+    # a second one stops at once, and the link still sends STOP on the way out.
+    work = long_work(
+        f"BOOT {config.bootload_s:g} s" if boot_steps else "upload",
+        total=total,
+        unit="step",
+        stopping="ending the upload with STOP",
+        shown=True,
+    )
+
+    def advance(bar, count: int) -> None:
+        bar.update(count)
+        packets = bar.n - boot_steps
+        if packets <= 0:
+            bar.set_description("upload", refresh=False)
+            return
+        rate = bar.format_dict.get("rate") or 0.0
+        current = (packets - 1) // per_pass + 1
+        of = f"/{config.passes}" if config.passes else ""
+        page_bytes_s = rate * PAGE_SIZE * program.page_count / per_pass
+        bar.set_postfix_str(f"pass {current}{of}, {page_bytes_s:.0f} B/s", refresh=False)
+
+    return work, advance
+
+
+def _upload_raw(args, program, config):
+    """Upload over the OHC alone (no camera): exactly the configured passes or time."""
+    from ohc_protocol.upload import upload, upload_steps
+
+    work_context, advance = _upload_bar(program, config, upload_steps(program, config))
+    with _open(args) as link, work_context as work:
+        return upload(
+            link,
+            program,
+            config,
+            progress=lambda count: advance(work.bar, count),
+            cancel=work.stop,
+        )
+
+
+def _upload_watched(args, program, config) -> int:
+    """Upload through the lab's OHC with its camera watching; report every robot."""
+    from station.apps.progress import interrupted
+    from station.backend.opening import open_swarm, read_swarm
+
+    if args.port is not None:
+        from ohc_protocol.errors import OHCError
+
+        raise OHCError("give --port or --lab, not both (the lab file names its port)")
+    request = read_swarm("virtual", lab=args.lab)
+    with open_swarm(request, upload_config=config, ir_loss=args.ir_loss) as swarm:
+        limits = dict(passes=args.passes, duration_s=args.time)
+        total = swarm.upload_steps(program, **limits)
+        work_context, advance = _upload_bar(program, config, total)
+        with work_context as work:
+            result = swarm.upload(
+                program,
+                **limits,
+                max_passes=args.max_passes,
+                progress=lambda count: advance(work.bar, count),
+                cancel=work.stop,
+            )
+    print(
+        f"{program.name}: {program.page_count} pages (sha256 {program.sha256[:12]}), "
+        f"{result.passes_completed} complete passes in {result.elapsed_s:.1f} s; STOP sent"
+    )
+    if result.ended_by == "cancel":
+        return interrupted("ohc upload", "sent STOP")
+    words = {True: "programmed", False: "NOT programmed", None: "not verified (not seen)"}
+    for uid, ok in sorted(result.programmed.items()):
+        print(f"robot {uid}: {words[ok]}")
+    missing = result.unprogrammed
+    if missing:
+        print(
+            f"kilostation ohc upload: {len(missing)} robots not programmed: "
+            f"{', '.join(map(str, missing))}",
+            file=sys.stderr,
+        )
+        return EXIT_UNPROGRAMMED
     return 0
 
 
