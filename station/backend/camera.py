@@ -24,7 +24,7 @@ from ohc_protocol.clock import LabClock
 from station.backend.interface import Observation
 from vision_tracker.arena import ArenaCalibration, ArenaLayout, Intrinsics, calibrate_arena
 from vision_tracker.errors import ArenaCalibrationError
-from vision_tracker.frames import Frame
+from vision_tracker.frames import Frame, to_gray
 from vision_tracker.pipeline import TrackedFrame, TrackingPipeline
 from vision_tracker.tag_detector import DetectorConfig, TagDetector
 from vision_tracker.tracker import PoseBatch
@@ -45,8 +45,8 @@ def arena_from_image(
     tag_height_mm: float = 0.0,
     detector: DetectorConfig | None = None,
 ) -> ArenaCalibration:
-    """The arena calibration from one grey-scale frame showing the corner tags, found with
-    ``detector`` (its family and detector; tags up to CORNER_TAG_MAX_PX a side)."""
+    """The arena calibration from one frame (grey or colour) showing the corner tags, found
+    with ``detector`` (its family and detector; tags up to CORNER_TAG_MAX_PX a side)."""
     config = (detector or DetectorConfig()).model_copy(
         update={"max_tag_side_px": CORNER_TAG_MAX_PX}
     )
@@ -54,7 +54,7 @@ def arena_from_image(
     corner_ids = np.array(sorted(layout.corner_tags), dtype=np.int64)
     height, width = image.shape[:2]
     return calibrate_arena(
-        TagDetector(config).detect(image, expected=corner_ids),
+        TagDetector(config).detect(to_gray(image), expected=corner_ids),
         (width, height),
         layout=layout,
         intrinsics=intrinsics,

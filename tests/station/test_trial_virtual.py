@@ -86,14 +86,18 @@ def test_a_trial_on_the_virtual_backend_through_the_cli(tmp_path, capsys):
     assert main([*argv, "--time-scale", str(SCALE)]) == 0
     assert f"trial run: cpvm, {ROBOTS} robots on virtual, " in capsys.readouterr().out
     trajectory = pd.read_parquet(out / "trajectory.parquet")
-    assert list(trajectory.columns) == list(TRAJECTORY_COLUMNS)
+    assert list(trajectory.columns) == [*TRAJECTORY_COLUMNS, "led", "led_confidence"]
     assert sorted(trajectory["uid"].unique()) == list(range(1, ROBOTS + 1))
     times = trajectory["t_s"].unique()
     assert times.min() >= 1.0 - 1e-6 and times.max() <= 12.0 + 1e-6 and len(times) > 5
     assert (np.diff(times) > 0).all()
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["backend"] == "virtual" and summary["upload"]["passes_completed"] == 3
-    assert 11.0 < summary["observed_s"] <= 12.0
+    upload = summary["upload"]  # passes until the camera sees no robot in the bootloader
+    assert summary["backend"] == "virtual" and upload["passes_completed"] >= 1
+    assert upload["verified"] and set(upload["programmed"]) == {
+        str(u) for u in range(1, ROBOTS + 1)
+    }
+    assert 10.9 < summary["observed_s"] <= 12.0  # the last sample on the disk (about 11 s)
     assert (
         summary["upload"]["controller"].startswith("cpvm") and "declared_successes" not in summary
     )
