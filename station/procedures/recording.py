@@ -10,6 +10,7 @@ full disk) is a RecordingError naming the file, at the next ``flush_recording`` 
 from __future__ import annotations
 
 import contextlib
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -57,7 +58,23 @@ def open_recording(
             if not getattr(stream, _FAILED, False):  # said once is enough
                 flush_recording(stream, path)
         finally:
-            stream.disconnect()
+            _disconnect(stream, path)
+
+
+def _disconnect(stream: rr.RecordingStream, path: Path) -> None:
+    """Close the stream's file, waiting at most FLUSH_TIMEOUT_S: on a full disk Rerun's
+    disconnect can wait for ever on a file writer that died (seen under load), and a trial
+    must still pause its swarm and say what it kept (a RecordingError then)."""
+    closer = threading.Thread(target=stream.disconnect, name="rerun-disconnect", daemon=True)
+    closer.start()
+    closer.join(FLUSH_TIMEOUT_S)
+    if closer.is_alive():
+        failed = getattr(stream, _FAILED, False)
+        setattr(stream, _FAILED, True)
+        if not failed:
+            raise RecordingError(
+                f"{path}: the recording was not finished within {FLUSH_TIMEOUT_S:g} s (a full disk?)"
+            )
 
 
 def flush_recording(stream: rr.RecordingStream, path: str | Path) -> None:
