@@ -64,11 +64,13 @@ def open_recording(
 def _disconnect(stream: rr.RecordingStream, path: Path) -> None:
     """Close the stream's file, waiting at most FLUSH_TIMEOUT_S: on a full disk Rerun's
     disconnect can wait for ever on a file writer that died (seen under load), and a trial
-    must still pause its swarm and say what it kept (a RecordingError then)."""
+    must still pause its swarm, say what it kept and exit (a RecordingError then, and Rerun's
+    own exit handler, which would wait on the same writer, is unregistered)."""
     closer = threading.Thread(target=stream.disconnect, name="rerun-disconnect", daemon=True)
     closer.start()
     closer.join(FLUSH_TIMEOUT_S)
     if closer.is_alive():
+        rr.unregister_shutdown()  # Rerun's exit handler would wait on that writer too
         failed = getattr(stream, _FAILED, False)
         setattr(stream, _FAILED, True)
         if not failed:
