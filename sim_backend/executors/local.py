@@ -109,10 +109,13 @@ def _release(pool: ProcessPoolExecutor, workers: set, graceful: bool) -> None:
 
 
 def _end(pool: ProcessPoolExecutor, workers: set) -> None:
-    """End the worker processes at once (they compute only: what they held was not finished)."""
+    """End the worker processes at once (they compute only: what they held was not finished).
+    The pool is not waited for: its manager thread sees the workers gone and ends by itself,
+    whereas closing its queues under it (a second Ctrl-C during a graceful shutdown) made it
+    print a traceback."""
     for worker in workers:
         worker.terminate()
-    pool.shutdown(wait=True, cancel_futures=True)
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _in_process(

@@ -32,7 +32,7 @@ def test_a_file_that_is_not_utf8_is_one_error_naming_the_file_and_line(tmp_path,
     ("text", "message"),
     [
         ("seed = -1\n", "seed: Input should be greater than or equal to 0"),
-        ("[comms]\nradius_mm = nan\n", "comms.radius_mm: Input should be a finite number"),
+        ("[comms]\nradius_mm = nan\n", r"comms.radius_mm: is not a number \(NaN\)"),
         ("[light]\nnoise_sd = inf\n", "light.noise_sd: Input should be a finite number"),
         ("world = 3\n", "Input should be a valid dictionary"),
     ],
@@ -52,7 +52,7 @@ def test_kilombo_files_refuse_negative_seeds_and_nan(tmp_path):
     with pytest.raises(ConfigError, match="randSeed: Input should be greater than or equal to 0"):
         load_kilombo(path)
     path.write_text('{"commsRadius": NaN}')
-    with pytest.raises(ConfigError, match="commsRadius: Input should be a finite number"):
+    with pytest.raises(ConfigError, match=r"commsRadius: is not a number \(NaN\)"):
         load_kilombo(path)
 
 

@@ -127,7 +127,7 @@ def test_roster_tags_outside_the_family_or_on_the_corners_are_refused(calibratio
         ),
         (
             "[[robot]]\ntag = 1\nuid = 1\nheading_offset_deg = nan\n",
-            r"robot\[0\]\.heading_offset_deg: Input should be a finite number",
+            r"robot\[0\]\.heading_offset_deg: is not a number \(NaN\)",
         ),
         (b"[[robot]]\ntag = 1 # \xff\n", r"line 2: not UTF-8 text \(byte 0xff\)"),
         ("", r"robot: Field required"),

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from ohc_protocol.upload import DEFAULT_IR_LOSS
-from station.apps.options import integer, milliseconds, positive_seconds, seconds
+from station.apps.options import integer, milliseconds, number, positive_seconds, seconds
 
 # Commands that the OHC repeats: CLI name -> (message type name, default duration in s, help).
 # Sleeping robots wake every 8 s to listen, so WAKEUP runs longer than that by default.
@@ -39,6 +39,7 @@ motor_value = integer(0, 255, base=0, what="a motor value")
 robot_uid = integer(0, 0xFFFF, base=0, what="a robot uid")
 user_type = integer(0, 127, base=0, what="a user message type")  # 128..255: system commands
 passes_count = integer(1, 100_000, what="a number of passes")
+loss_share = number(0.0, 0.9)  # --ir-loss: the share of IR parts lost
 EXIT_UNPROGRAMMED = 3  # ohc upload: a tracked robot was left unprogrammed
 # Upload fields -> the option that sets them (for errors that name what the user typed).
 UPLOAD_OPTIONS = {
@@ -47,17 +48,6 @@ UPLOAD_OPTIONS = {
     "duration_s": "--time",
     "bootload_s": "--bootload-s",
 }
-
-
-def loss_share(text: str) -> float:
-    """A part loss: a number from 0 to 0.9."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0.0 <= value <= 0.9:
-        raise argparse.ArgumentTypeError(f"a part loss is from 0 to 0.9, got {value:g}")
-    return value
 
 
 def hex_bytes(text: str) -> bytes:
@@ -72,12 +62,15 @@ def hex_bytes(text: str) -> bytes:
 
 
 # -- parser ------------------------------------------------------------------------------
-def _add_port(parser: argparse.ArgumentParser, *, required: bool = False) -> None:
+def _add_port(parser: argparse.ArgumentParser, *, required: bool = False, lab: bool = True) -> None:
+    """--port, and (for the OHC's commands, not a robot's debug port) --lab."""
     parser.add_argument(
         "--port",
         required=required,
         help="serial device, pty or pyserial URL (default: the one FTDI 0403:6001 OHC attached)",
     )
+    if not lab:
+        return
     parser.add_argument(
         "--lab",
         type=Path,
@@ -152,7 +145,7 @@ def register(subparsers) -> None:
         help="print a robot's debug serial output with timestamps",
         description="Read text lines from a robot's debug serial port (38400 8N1).",
     )
-    _add_port(debug, required=True)
+    _add_port(debug, required=True, lab=False)
     debug.add_argument("--time", type=positive_seconds, metavar="S", help="stop after S seconds")
     debug.set_defaults(handler=run_debug)
 

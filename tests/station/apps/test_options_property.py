@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 from station.apps.cli import build_parser
 from station.apps.commands.calibrate import squares
 from station.apps.commands.ohc import hex_bytes
-from station.apps.commands.swarm_study import conditions
+from station.apps.commands.swarm_study import conditions, rw_weights, spreads
 from station.apps.options import Number, NumberList
 from tests.station.cli_walk import arguments, leaf_parsers, name_of, run_cli
 from tests.station.test_outputs import OTHER_OUTPUTS
@@ -165,12 +165,17 @@ NUMERIC |= {
     (("place",), "--tolerance-mm"): POSITIVE,
     (("place",), "--heading-tolerance-deg"): Takes(False, 0, 180, low_open=True),
     (("place",), "--max-rounds"): Takes(True, 1, 100),
+    (("ohc", "upload"), "--ir-loss"): Takes(False, 0, 0.9),
+    (("ohc", "upload"), "--max-passes"): Takes(True, 1, 100_000),
+    (("virtual-lab",), "--spacing-mm"): POSITIVE,
 }
 # Numeric arguments with a structured value, each with its own property test below.
 STRUCTURED = {
     (("pso-study",), "--noise"): NumberList,
     (("swarm-study",), "--conditions"): conditions,
     (("calibrate", "intrinsics"), "--squares"): squares,
+    (("swarm-study",), "--rw-weights"): rw_weights,  # tests/station/test_swarm_study_robustness.py
+    (("swarm-study",), "--robustness"): spreads,
 }
 # Arguments that name a file the command reads, and what is in it.
 FILES = {
@@ -218,6 +223,19 @@ FILES |= {
     (("place",), "--programs"): "program",
     (("place",), "--poses"): "poses",
 }
+# The OHC's commands take a lab file for its port (a robot's debug port is not the OHC's).
+OHC_POSITIONALS = {
+    ("ohc", "upload"): ["cs-cpvm"],
+    ("ohc", "send"): ["01"],
+    ("ohc", "calib", "uid"): ["1"],
+    ("ohc", "calib", "left"): ["60"],
+    ("ohc", "calib", "right"): ["60"],
+    ("ohc", "calib", "straight"): ["60", "60"],
+}
+OHC_COMMANDS = [("ohc", c) for c in ("bootload", "run", "pause", "wakeup", "sleep", "voltage")]
+OHC_COMMANDS += [("ohc", c) for c in ("reset", "charge", "stop", "led", "send", "upload")]
+OHC_COMMANDS += [("ohc", "calib", c) for c in ("uid", "left", "right", "straight", "save")]
+FILES |= {(command, "--lab"): "lab" for command in OHC_COMMANDS}
 # Arguments that name a folder the command reads (each with its own test below).
 FOLDERS = {
     (("trial", "match"), "--real-from"),
@@ -226,6 +244,11 @@ FOLDERS = {
 }
 # The panel's HTTPS certificate and key (tests/station/apps/panel/test_panel_safety.py).
 CERTIFICATES = {(("panel",), "--certfile"), (("panel",), "--keyfile")}
+# Files with their own tests: Kilombo's bots file (tests/sim_backend/world/
+# test_kilombo_formation.py) and a virtual lab's placement poses (tests/station/test_place_cli.py).
+OWN_TESTS = {(("swarm-study",), "--kilombo-bots"), (("virtual-lab",), "--poses")}
+# A file, or a registered program's name: not a Path argument, but read as a file when it is one.
+FILE_OR_NAME = {(("ohc", "upload"), "FILE")}
 NOT_NUMERIC = (None, hex_bytes)  # names, ports, tag families, camera specs; message bytes
 
 
@@ -267,7 +290,7 @@ def test_every_file_argument_has_a_row():
             written = action.dest == "out" or (command, name_of(action)) in OTHER_OUTPUTS
             if action.type is Path and not written:
                 files.add((command, name_of(action)))
-    assert files == set(FILES) | FOLDERS | CERTIFICATES
+    assert files | FILE_OR_NAME == set(FILES) | FOLDERS | CERTIFICATES | OWN_TESTS
 
 
 # -- numbers ----------------------------------------------------------------------------
@@ -569,6 +592,8 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
         return [*command, "--no-camera", "--describe", str(root / FOLDER), name, str(path)], (
             "--describe"
         )
+    if command[0] == "ohc":  # the lab file names a port that does not exist
+        return [*command, *OHC_POSITIONALS.get(command, []), name, str(path)], "no-such-port"
     out = str(root / FILE)
     if command[0] == "trial":
         return argv_for_trial(command[1], name, path, root, out), "--out"
