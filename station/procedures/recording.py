@@ -31,6 +31,7 @@ TIME_TIMELINE = "time"
 # At most this long for Rerun to write what was logged: a file writer that died (a full disk)
 # can leave a flush waiting for ever.
 FLUSH_TIMEOUT_S = 20.0
+DEAD_WRITER_S = 2.0  # ... and at most this long to close a stream whose writer already failed
 _FAILED = "_kilostation_write_failed"  # set on a stream whose file could not be written
 
 
@@ -68,7 +69,7 @@ def _disconnect(stream: rr.RecordingStream, path: Path) -> None:
     own exit handler, which would wait on the same writer, is unregistered)."""
     closer = threading.Thread(target=stream.disconnect, name="rerun-disconnect", daemon=True)
     closer.start()
-    closer.join(FLUSH_TIMEOUT_S)
+    closer.join(DEAD_WRITER_S if getattr(stream, _FAILED, False) else FLUSH_TIMEOUT_S)
     if closer.is_alive():
         rr.unregister_shutdown()  # Rerun's exit handler would wait on that writer too
         failed = getattr(stream, _FAILED, False)
