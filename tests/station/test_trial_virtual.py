@@ -200,11 +200,15 @@ def test_a_lab_killed_mid_trial_is_a_clear_error_and_keeps_the_data(tmp_path):
         stderr=subprocess.DEVNULL,
     )  # fmt: skip
     out = tmp_path / "out"
+    spec = write_spec(tmp_path, duration_s=600.0)
+    # no upload: its passes wait on the camera (5 frames a second here), and this test is
+    # about the observation the lab's death cuts short
+    spec.write_text("upload = false\n" + spec.read_text())
     trial = None
     try:
         wait_for(lab_json)
         trial = subprocess.Popen(
-            [str(KILOSTATION), "trial", "run", str(write_spec(tmp_path, duration_s=600.0)),
+            [str(KILOSTATION), "trial", "run", str(spec),
              "--backend", "virtual", "--lab", str(lab_json), "--out", str(out)],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
