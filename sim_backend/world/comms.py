@@ -2,7 +2,7 @@
 
 A robot transmits when the kilo_ticks of a step reach its next slot (then the slot moves on
 by ``period`` ticks; the first slot is its phase). Every robot within the communication radius
-(centre to centre) receives it, each reception succeeding independently with probability
+(centre to centre) whose straight path from the sender crosses no obstacle receives it, each reception succeeding independently with probability
 ``msg_success`` (the disc model) or with ``msg_success`` times a reception curve measured on
 real Kilobots (the measured model). It arrives with ``estimate_distance()``, ours:
 coefficient * (d - 33) + 33 plus Gaussian noise, as an integer mm, never below 33; Kilombo's:
@@ -23,10 +23,12 @@ from ohc_protocol.crc import CRC_TABLE, INITIAL_VALUE
 from ohc_protocol.messages import DATA_BYTES
 from sim_backend.world.grid import row_span
 from sim_backend.world.jit import NO_REFCOUNT
+from sim_backend.world.obstacles import segment_blocked
 from sim_backend.world.packing import (
     I_DELIVERY,
     I_DISTANCE,
     I_MEASURED,
+    I_OBSTACLES,
     I_PERIOD,
     KILOMBO,
     W_DIST_COEFF,
@@ -128,6 +130,7 @@ def deliver_messages(msg_tick, r, x, y, next_slot, offers, out_msg, out_type, wp
     r2 = radius * radius
     period = ip[I_PERIOD]
     check_crc = ip[I_DELIVERY] != KILOMBO
+    walled = ip[I_OBSTACLES] > 0
     for j in range(n):
         if msg_tick < next_slot[j]:
             continue
@@ -148,7 +151,7 @@ def deliver_messages(msg_tick, r, x, y, next_slot, offers, out_msg, out_type, wp
                     dx = x[i] - x[j]
                     dy = y[i] - y[j]
                     d2 = dx * dx + dy * dy
-                    if d2 < r2:
+                    if d2 < r2 and not (walled and segment_blocked(x[j], y[j], x[i], y[i], wp, ip)):
                         _receive(j, i, math.sqrt(d2), r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc)  # fmt: skip
         else:
             for i in range(n):
@@ -157,7 +160,7 @@ def deliver_messages(msg_tick, r, x, y, next_slot, offers, out_msg, out_type, wp
                 dx = x[i] - x[j]
                 dy = y[i] - y[j]
                 d2 = dx * dx + dy * dy
-                if d2 < r2:
+                if d2 < r2 and not (walled and segment_blocked(x[j], y[j], x[i], y[i], wp, ip)):
                     _receive(j, i, math.sqrt(d2), r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc)  # fmt: skip
 
 

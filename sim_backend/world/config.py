@@ -24,14 +24,42 @@ class ConfigError(SimError):
     """A world configuration file or value is wrong (the message names the file and key)."""
 
 
+Rectangle = tuple[float, float, float, float]
+
+
 class ArenaConfig(StrictModel):
-    """The walled arena, centred at the origin (the thesis whiteboard by default)."""
+    """The walled arena, centred at the origin (the thesis whiteboard by default).
+
+    ``obstacles``: walls inside the arena, each an axis-aligned rectangle
+    (x_min_mm, y_min_mm, x_max_mm, y_max_mm); robots collide with them and a message whose
+    straight path from sender to receiver crosses one is lost.
+    """
 
     width_mm: float = Field(ARENA_WIDTH_MM, gt=0)
     height_mm: float = Field(ARENA_HEIGHT_MM, gt=0)
     walls: bool | None = Field(
         None, description="robots stay inside (default: the rules'; Kilombo's world has none)"
     )
+    obstacles: tuple[Rectangle, ...] = Field(
+        (), description="rectangles x_min_mm, y_min_mm, x_max_mm, y_max_mm inside the arena"
+    )
+
+    @model_validator(mode="after")
+    def _obstacles_inside(self):
+        """Each obstacle is a rectangle of positive size inside the arena."""
+        half_w, half_h = self.width_mm / 2, self.height_mm / 2
+        for k, (x0, y0, x1, y1) in enumerate(self.obstacles):
+            if not (x0 < x1 and y0 < y1):
+                raise ValueError(
+                    f"obstacles[{k}]: ({x0:g}, {y0:g}, {x1:g}, {y1:g}) needs x_min < x_max and "
+                    "y_min < y_max"
+                )
+            if x0 < -half_w or x1 > half_w or y0 < -half_h or y1 > half_h:
+                raise ValueError(
+                    f"obstacles[{k}]: ({x0:g}, {y0:g}, {x1:g}, {y1:g}) mm is outside the "
+                    f"arena (x within +-{half_w:g}, y within +-{half_h:g})"
+                )
+        return self
 
 
 KILOMBO_ONLY_FORMATIONS = ("rline", "random_pile", "ellipse")
@@ -104,10 +132,62 @@ class MotionConfig(StrictModel):
     leg_angle_deg: float = Field(125.5, ge=0, le=180, description="heading to rear leg angle")
 
 
-class LightConfig(StrictModel):
-    """The light field and how a robot reads it."""
+Point = tuple[float, float]
+FieldKind = Literal["parabolic", "rastrigin", "image", "moving", "events", "rosenbrock"]
 
-    field: Literal["parabolic", "rastrigin", "image"] = "parabolic"
+
+class EventConfig(StrictModel):
+    """An event: a parabolic well, (d^2) / 1000 light units at d mm from its centre, present
+    from ``appear_s`` until ``die_s``. Its centre starts at ``path_mm``'s first point when it
+    appears and moves along the path at ``speed_mm_s``; at the end it stays (``loop``: it
+    goes on from the first point again, the path closed)."""
+
+    path_mm: tuple[Point, ...] = Field(((0.0, 0.0),), min_length=1)
+    speed_mm_s: float = Field(0.0, ge=0)
+    loop: bool = False
+    appear_s: float = Field(0.0, ge=0)
+    die_s: float | None = Field(None, gt=0, description="default: never")
+
+    @model_validator(mode="after")
+    def _dies_after_it_appears(self):
+        """An event dies after it appears."""
+        if self.die_s is not None and self.die_s <= self.appear_s:
+            raise ValueError(f"die_s ({self.die_s:g}) must be after appear_s ({self.appear_s:g})")
+        return self
+
+
+# --field moving without events: one well crossing the arena at 1 mm/s, and back.
+DEFAULT_MOVING = (
+    EventConfig(path_mm=((-300.0, -150.0), (300.0, 150.0)), speed_mm_s=1.0, loop=True),
+)
+# --field events without events: a first fire that dies at 250 s, a second appearing at 150 s.
+DEFAULT_EVENTS = (
+    EventConfig(path_mm=((-250.0, 0.0),), die_s=250.0),
+    EventConfig(path_mm=((250.0, 100.0),), appear_s=150.0),
+)
+
+
+class RosenbrockConfig(StrictModel):
+    """Rosenbrock's valley over the arena: gain x ((a - u)^2 + b (v - u^2)^2) light units with
+    u = x / unit_mm, v = y / unit_mm; its minimum is at (a, a^2) x unit_mm."""
+
+    a: float = 1.0
+    b: float = Field(100.0, gt=0)
+    unit_mm: float = Field(200.0, gt=0)
+    gain: float = Field(10.0, gt=0)
+
+
+class LightConfig(StrictModel):
+    """The light field and how a robot reads it.
+
+    ``moving`` and ``events`` are wells that move, appear and die (``events``; default
+    ``DEFAULT_MOVING`` or ``DEFAULT_EVENTS``); the field is the lowest active well (1023 where
+    none is); ``rosenbrock`` is the valley of ``rosenbrock``'s parameters.
+    """
+
+    field: FieldKind = "parabolic"
+    events: tuple[EventConfig, ...] = Field((), description="moving/events: the wells")
+    rosenbrock: RosenbrockConfig = RosenbrockConfig()
     image_path: str | None = None
     image_scale: float = Field(1023.0 / 255.0, gt=0, description="light units per grey level")
     sensor_offset_mm: float = Field(0.0, description="sensor ahead of the centre")
@@ -186,6 +266,18 @@ class WorldConfig(StrictModel):
     comms: CommsConfig = CommsConfig()
     contacts: ContactConfig = ContactConfig()
     seed: int = Field(0, ge=0, description="numpy takes no negative seeds")
+
+    @model_validator(mode="after")
+    def _events_inside(self):
+        """Every point of an event's path is inside the arena."""
+        half_w, half_h = self.arena.width_mm / 2, self.arena.height_mm / 2
+        for k, event in enumerate(self.light.events):
+            for x, y in event.path_mm:
+                if abs(x) > half_w or abs(y) > half_h:
+                    raise ValueError(
+                        f"light.events[{k}].path_mm: ({x:g}, {y:g}) mm is outside the arena"
+                    )
+        return self
 
     @model_validator(mode="after")
     def _poses_per_robot(self):

@@ -30,16 +30,19 @@ import numpy as np  # noqa: E402
 
 from sim_backend.world.ccall import call_c
 from sim_backend.world.comms import deliver_messages
+from sim_backend.world.config import TICKS_PER_SECOND
 from sim_backend.world.contacts import push_pairs, resolve_contacts
 from sim_backend.world.grid import refresh_grid
 from sim_backend.world.jit import NO_REFCOUNT
 from sim_backend.world.light import CALLABLE, field_at, quantise
 from sim_backend.world.motion import advance_pose, advance_pose_kilombo
+from sim_backend.world.obstacles import keep_out
 from sim_backend.world.packing import (
     I_COLS,
     I_CONTACTS,
     I_FIELD,
     I_MOTORS,
+    I_OBSTACLES,
     I_PAIR_PUSHES,
     I_PASSES,
     I_ROWS,
@@ -88,8 +91,8 @@ def grid_run(r, x, y, wp, ip, cell_of, start, order):
 
 
 @numba.njit(**NO_REFCOUNT)
-def light_run(r, x, y, ct, st, light_true, image, wp, ip, rng, light):
-    """Every robot's light reading of run r (get_ambientlight()), noise included."""
+def light_run(r, t, x, y, ct, st, light_true, image, wp, ip, rng, light):
+    """Every robot's light reading of run r at ``t`` s (get_ambientlight()), noise included."""
     code = ip[I_FIELD]
     width = 2.0 * wp[W_HALF_W]
     height = 2.0 * wp[W_HALF_H]
@@ -101,7 +104,7 @@ def light_run(r, x, y, ct, st, light_true, image, wp, ip, rng, light):
         else:
             sx = x[r, i] + off * ct[r, i]
             sy = y[r, i] + off * st[r, i]
-            value = field_at(code, image, width, height, sx, sy)
+            value = field_at(code, image, width, height, sx, sy, t)
         if noise > 0.0:
             value += noise * normal(rng, r)
         light[r, i] = quantise(value)
@@ -118,10 +121,12 @@ def messages_run(r, msg_tick, x, y, wp, ip, rng, next_slot, offers, out_msg, out
 
 
 @numba.njit(**NO_REFCOUNT)
-def sense_run(r, msg_tick, x, y, th, ct, st, light_true, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
-    """Run r at the start of a step: grid, light readings, message deliveries."""
+def sense_run(r, step, x, y, th, ct, st, light_true, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
+    """Run r at the start of step ``step``: grid, light readings, message deliveries."""
+    msg_tick = message_tick(step, wp, ip)
     grid_run(r, x, y, wp, ip, cell_of, start, order)
-    light_run(r, x, y, ct, st, light_true, image, wp, ip, rng, light)
+    t = step * wp[W_TICKS_PER_STEP] / TICKS_PER_SECOND
+    light_run(r, t, x, y, ct, st, light_true, image, wp, ip, rng, light)
     messages_run(r, msg_tick, x, y, wp, ip, rng, next_slot, offers, out_msg, out_type, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
 
 
@@ -164,6 +169,8 @@ def contacts_run(r, x, y, motors, wp, ip, moving, cell_of, start, order):
             ip[I_PASSES], ip[I_USE_GRID] != 0, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r],
             order[r], walls,
         )  # fmt: skip
+    if ip[I_OBSTACLES] > 0:
+        keep_out(x[r], y[r], 0.5 * wp[W_DIAMETER], wp, ip)
 
 
 @numba.njit(**NO_REFCOUNT)
@@ -176,9 +183,8 @@ def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, star
 @numba.njit(cache=True, error_model="numpy")
 def sense_all(step, x, y, th, ct, st, light_true, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
     """sense_run for every run, at the start of step ``step``."""
-    msg_tick = message_tick(step, wp, ip)
     for r in range(x.shape[0]):
-        sense_run(r, msg_tick, x, y, th, ct, st, light_true, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+        sense_run(r, step, x, y, th, ct, st, light_true, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -200,8 +206,7 @@ def run_fused(kernel, step0, steps, x, y, th, ct, st, image, wp, ip, rng, next_s
     for r in numba.prange(runs):  # runs are independent: own arrays and random stream
         for step in range(step0, step0 + steps):
             tick = tick_of(step, per_step, timed)
-            msg_tick = message_tick(step, wp, ip)
-            sense_run(r, msg_tick, x, y, th, ct, st, dummy, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+            sense_run(r, step, x, y, th, ct, st, dummy, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
             for i in range(n):
                 tx, state, mt = kernel(
                     tick, r, i, light, inbox_count, inbox_data, inbox_type, inbox_dist,
@@ -224,8 +229,7 @@ def run_fused_c(step_fns, after_fns, io, copy_of_run, step0, steps, x, y, th, ct
         c = copy_of_run[r]
         for step in range(step0, step0 + steps):
             tick = tick_of(step, per_step, timed)
-            msg_tick = message_tick(step, wp, ip)
-            sense_run(r, msg_tick, x, y, th, ct, st, dummy, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+            sense_run(r, step, x, y, th, ct, st, dummy, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
             call_c(step_fns[c], io, r, tick)
             act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order)
             if after_fns[c] != 0:

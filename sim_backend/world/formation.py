@@ -17,6 +17,7 @@ from sim_backend.world.contacts import max_overlap, resolve_contacts
 from sim_backend.world.errors import FormationError
 from sim_backend.world.grid import GridShape, build_grid, row_span, start_entries
 from sim_backend.world.kilombo_formation import kilombo_poses
+from sim_backend.world.obstacles import overlapping
 
 MAX_REDRAWS = 2000
 
@@ -44,7 +45,8 @@ def _overlaps_earlier(x, y, diameter, half_w, half_h, cell, cols, rows, cell_of,
 def random_positions(
     rng: np.random.Generator, robots: int, arena: ArenaConfig, diameter: float
 ) -> np.ndarray:
-    """Uniform random centres inside the walls with no two bodies overlapping (rejection)."""
+    """Uniform random centres inside the walls with no two bodies overlapping and none on an
+    obstacle (rejection)."""
     half_w, half_h = arena.width_mm / 2 - diameter / 2, arena.height_mm / 2 - diameter / 2
     if half_w <= 0 or half_h <= 0:
         raise FormationError(
@@ -66,7 +68,10 @@ def random_positions(
             shape.cols,
             shape.rows,
         )
-        if not _overlaps_earlier(x, y, *args, cell_of, start, order, hit):
+        crowded = _overlaps_earlier(x, y, *args, cell_of, start, order, hit)
+        if arena.obstacles:
+            hit |= overlapping(x, y, diameter / 2, arena.obstacles)
+        if not crowded and not hit.any():
             return np.column_stack([x, y])
         count = int(hit.sum())
         x[hit] = rng.uniform(-half_w, half_w, count)
@@ -165,8 +170,14 @@ def initial_poses(
 
 
 def check_inside(poses: np.ndarray, arena: ArenaConfig, diameter: float, what: str) -> None:
-    """Refuse poses whose body crosses a wall."""
+    """Refuse poses whose body crosses a wall or overlaps an obstacle."""
     r = diameter / 2
+    blocked = overlapping(poses[:, 0], poses[:, 1], r, arena.obstacles)
+    if blocked.any():
+        i = int(np.flatnonzero(blocked)[0])
+        raise FormationError(
+            f"{what}: robot {i} at ({poses[i, 0]:.1f}, {poses[i, 1]:.1f}) mm overlaps an obstacle"
+        )
     outside = (np.abs(poses[:, 0]) > arena.width_mm / 2 - r + 1e-9) | (
         np.abs(poses[:, 1]) > arena.height_mm / 2 - r + 1e-9
     )

@@ -43,8 +43,10 @@ N_WP = 15
     I_DELIVERY,
     I_MEASURED,
     I_PAIR_PUSHES,
-) = range(14)
-N_IP = 14
+    I_OBSTACLES,
+) = range(15)
+N_IP = 15
+# wp ends with the obstacles, 4 floats each (x_min, y_min, x_max, y_max; ip[I_OBSTACLES] of them)
 STATION, KILOMBO = 0, 1
 RULE_CODES = {"station": STATION, "kilombo": KILOMBO}
 TICK_EPSILON = 1e-9  # so that k x 0.62 = 31.000... is tick 31, not 30

@@ -33,12 +33,24 @@ from sim_backend.world import packing as pk
 from sim_backend.world.actions import check_action, check_ticks
 from sim_backend.world.ccall import c_step_runs
 from sim_backend.world.comms import MEASURED_RANGE_MM
-from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
+from sim_backend.world.config import (
+    DEFAULT_EVENTS,
+    DEFAULT_MOVING,
+    TICKS_PER_SECOND,
+    WorldConfig,
+)
 from sim_backend.world.errors import WorldRunError
 from sim_backend.world.formation import check_poses, initial_poses
 from sim_backend.world.grid import ALL_PAIRS_BELOW, GridShape, start_entries
-from sim_backend.world.light import CALLABLE, LightField, image_field
+from sim_backend.world.light import (
+    CALLABLE,
+    LightField,
+    events_field,
+    image_field,
+    rosenbrock_field,
+)
 from sim_backend.world.motion import sample_profiles
+from sim_backend.world.obstacles import pack_obstacles
 from sim_backend.world.rng import kernel_states, setup_generator
 from sim_backend.world.rules import resolve_rules
 
@@ -64,7 +76,8 @@ class WorldState:
 
 
 def load_light_field(config: WorldConfig, function: Callable | None = None) -> LightField:
-    """The configured light field (an image is read with OpenCV as grey scale)."""
+    """The configured light field (an image is read with OpenCV as grey scale; moving and
+    events fields without events take DEFAULT_MOVING, DEFAULT_EVENTS)."""
     arena = (config.arena.width_mm, config.arena.height_mm)
     if function is not None:
         return LightField(kind="parabolic", function=function, arena_mm=arena)
@@ -79,7 +92,14 @@ def load_light_field(config: WorldConfig, function: Callable | None = None) -> L
                 f"light.image_path: cannot read an image from {config.light.image_path}"
             )
         return image_field(image, arena, config.light.image_scale)
-    return LightField(kind=config.light.field, arena_mm=arena)
+    light = config.light
+    if light.field in ("moving", "events"):
+        default = DEFAULT_MOVING if light.field == "moving" else DEFAULT_EVENTS
+        return events_field(light.events or default, arena, light.field)
+    if light.field == "rosenbrock":
+        r = light.rosenbrock
+        return rosenbrock_field(r.a, r.b, r.unit_mm, r.gain, arena)
+    return LightField(kind=light.field, arena_mm=arena)
 
 
 def _robot_uids(uids: np.ndarray | None, robots: int) -> np.ndarray:
@@ -177,7 +197,9 @@ class World:
         self.out_type = np.zeros((runs, n), np.uint8)
         self.moving = np.zeros((runs, n), np.int8)  # contact flags: bit 0 = moved this tick
         self.disp = np.zeros((runs, n), np.int8)
-        wp = np.zeros(pk.N_WP)
+        obstacles = pack_obstacles(c.arena.obstacles)
+        wp = np.zeros(pk.N_WP + obstacles.size)
+        wp[pk.N_WP :] = obstacles
         wp[pk.W_HALF_W] = c.arena.width_mm / 2
         wp[pk.W_HALF_H] = c.arena.height_mm / 2
         wp[pk.W_DIAMETER] = self.diameter
@@ -208,6 +230,7 @@ class World:
         ip[pk.I_DELIVERY] = pk.RULE_CODES[rules.delivery]
         ip[pk.I_MEASURED] = int(c.comms.comm_model == "measured")
         ip[pk.I_PAIR_PUSHES] = c.contacts.pair_pushes
+        ip[pk.I_OBSTACLES] = len(c.arena.obstacles)
         self.wp, self.ip = wp, ip
         self.image = np.ascontiguousarray(self.field.image, dtype=float)
 
@@ -274,16 +297,24 @@ class World:
             motors=self.motors.copy(),
         )
 
+    @property
+    def t_s(self) -> float:
+        """The world's time in seconds: the start of its next step."""
+        return self.steps * float(self.wp[pk.W_TICKS_PER_STEP]) / TICKS_PER_SECOND
+
     def true_light(self) -> np.ndarray:
-        """The real-valued field at every robot's centre (for metrics, not for controllers)."""
-        return self.field.values(self.x, self.y)
+        """The real-valued field at every robot's centre now (for metrics, not for
+        controllers)."""
+        return self.field.values(self.x, self.y, self.t_s)
 
     def _sensor_truth(self) -> np.ndarray:
         """The callable field at the sensors (only evaluated for a Python light field)."""
         if self.field.code != CALLABLE:
             return np.zeros((1, 1))
         off = self.config.light.sensor_offset_mm
-        return self.field.values(self.x + off * np.cos(self.th), self.y + off * np.sin(self.th))
+        return self.field.values(
+            self.x + off * np.cos(self.th), self.y + off * np.sin(self.th), self.t_s
+        )
 
     def step(self) -> None:
         """One step through the controller's Python ``step`` (or its C entry points)."""
