@@ -10,7 +10,14 @@ from sim_backend.controllers.pvm import ALGORITHMS, DEFAULT_WEIGHTS, Algorithm
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from sim_backend.world.rules import PresetName
 
-FIELD_DURATION_S = {"parabolic": 500.0, "rastrigin": 1500.0}
+FIELD_DURATION_S = {
+    "parabolic": 500.0,
+    "rastrigin": 1500.0,
+    "moving": 500.0,
+    "events": 500.0,
+    "rosenbrock": 1500.0,
+}
+STUDY_FIELDS = tuple(FIELD_DURATION_S)
 NEAR_MIN_MM = 66.0  # two body diameters
 
 
@@ -51,12 +58,14 @@ class StudyConfig(BaseModel):
         (), description="C programs (source files) run by the native runtime, as more entries"
     )
     conditions: tuple[Condition, ...] = HEADLINE_CONDITIONS
-    field: Literal["parabolic", "rastrigin"] = "parabolic"
+    field: Literal["parabolic", "rastrigin", "moving", "events", "rosenbrock"] = "parabolic"
     robots: int = Field(30, ge=1, le=10_000)
     runs: int = Field(100, ge=1)
     samples: int = Field(101, ge=2, description="samples per run, evenly spaced in ticks")
     duration_s: float | None = Field(
-        None, gt=0, description="default: 500 s parabolic, 1500 s Rastrigin"
+        None,
+        gt=0,
+        description="default: 500 s parabolic, moving, events; 1500 s Rastrigin, Rosenbrock",
     )
     seed: int = Field(0, ge=0, description="numpy takes no negative seeds")
     preset: PresetName | None = "thesis"

@@ -51,9 +51,12 @@ def sample_ticks(study: StudyConfig) -> np.ndarray:
     return np.unique(np.rint(np.linspace(0, total, study.samples)).astype(np.int64))
 
 
-def field_minima(field: str) -> np.ndarray:
-    """The field's minima (mm), global first."""
-    return rastrigin_minima() if field == "rastrigin" else np.zeros((1, 2))
+def field_minima(field: str, world: World | None = None) -> np.ndarray:
+    """The field's minima (mm) now, global first: Rastrigin's nine, else the world's field's
+    (a moving or changing field's active events where they are now; none if none is)."""
+    if field == "rastrigin":
+        return rastrigin_minima()
+    return np.zeros((1, 2)) if world is None else world.field.minima(world.t_s)
 
 
 @dataclass(frozen=True)
@@ -147,13 +150,16 @@ def _labels(frame: pd.DataFrame, algorithm: str, condition: Condition) -> pd.Dat
 
 
 def _final_rows(study, algorithm, condition, world, controller, first_run) -> pd.DataFrame:
-    """One row per run and robot: final pose, declared success and when, nearest minimum."""
+    """One row per run and robot: final pose, declared success and when, nearest minimum
+    (of a moving or changing field: the nearest event active at the end, where it is then)."""
     runs, n = world.runs, world.robots
     success, success_tick = _declared(controller, world)
-    minima = field_minima(study.field)
+    minima = field_minima(study.field, world)
     dx = world.x[..., None] - minima[:, 0]
     dy = world.y[..., None] - minima[:, 1]
     dist = np.hypot(dx, dy)
+    if not minima.size:  # no event active at the end: no robot is near one
+        dist = np.full((runs, n, 1), np.inf)
     nearest = dist.argmin(axis=-1)
     nearest_dist = np.take_along_axis(dist, nearest[..., None], axis=-1)[..., 0]
     frame = pd.DataFrame(
@@ -168,7 +174,7 @@ def _final_rows(study, algorithm, condition, world, controller, first_run) -> pd
             "success_t_s": np.where(success, success_tick / TICKS_PER_SECOND, np.nan).ravel(),
             "nearest_min": nearest.ravel(),
             "nearest_min_mm": nearest_dist.ravel(),
-            "global_min_mm": dist[..., 0].ravel(),
+            "global_min_mm": (nearest_dist if world.field.timed else dist[..., 0]).ravel(),
             "near_nearest_min": (nearest_dist <= NEAR_MIN_MM).ravel(),
         }
     )

@@ -37,6 +37,7 @@ from sim_backend.world.config import (
     DEFAULT_EVENTS,
     DEFAULT_MOVING,
     TICKS_PER_SECOND,
+    LightConfig,
     WorldConfig,
 )
 from sim_backend.world.errors import WorldRunError
@@ -92,7 +93,11 @@ def load_light_field(config: WorldConfig, function: Callable | None = None) -> L
                 f"light.image_path: cannot read an image from {config.light.image_path}"
             )
         return image_field(image, arena, config.light.image_scale)
-    light = config.light
+    return light_field_of(config.light, arena)
+
+
+def light_field_of(light: LightConfig, arena: tuple[float, float]) -> LightField:
+    """A built-in field of ``light`` over an arena of ``arena`` mm (not a light map)."""
     if light.field in ("moving", "events"):
         default = DEFAULT_MOVING if light.field == "moving" else DEFAULT_EVENTS
         return events_field(light.events or default, arena, light.field)

@@ -344,6 +344,27 @@ class TrialLogger:
             path, rr.Image(np.asarray(image, dtype=np.uint8), draw_order=-10.0), static=True
         )
 
+    def log_obstacles(self, obstacles) -> None:
+        """The arena's obstacles (x_min, y_min, x_max, y_max mm) as boxes, once."""
+        if not obstacles:
+            return
+        rects = np.asarray(obstacles, dtype=float).reshape(-1, 4)
+        mins = arena_view(rects[:, 0], rects[:, 3])  # the top-left corner in the view
+        sizes = np.column_stack([rects[:, 2] - rects[:, 0], rects[:, 3] - rects[:, 1]])
+        self.stream.log(
+            f"{self.root}/arena/obstacles",
+            rr.Boxes2D(mins=mins, sizes=sizes, colors=[(90, 60, 30)], draw_order=5.0),
+            static=True,
+        )
+
+    def log_events(self, centres_mm: np.ndarray) -> None:
+        """Where a moving or changing field's active events are at this sample (mm)."""
+        centres = np.asarray(centres_mm, dtype=float).reshape(-1, 2)
+        self.stream.log(
+            f"{self.root}/arena/events",
+            rr.Points2D(arena_view(centres[:, 0], centres[:, 1]), radii=8.0, colors=[(250, 60, 0)]),
+        )
+
     def log_sample(
         self,
         tick: int,

@@ -69,9 +69,10 @@ def register(subparsers) -> None:
     )
     run_parser.add_argument(
         "--field",
-        choices=["parabolic", "rastrigin", "image"],
+        choices=["parabolic", "rastrigin", "image", "moving", "events", "rosenbrock"],
         default=None,
-        help="default: parabolic (or the world file's)",
+        help="default: parabolic (or the world file's); moving, events, rosenbrock take the "
+        "world file's light.events or light.rosenbrock, else their defaults",
     )
     run_parser.add_argument(
         "--light-map", type=Path, default=None, help="grey-scale image for --field image"
@@ -150,13 +151,18 @@ def trial_spec(args: argparse.Namespace, config, duration: float, program=None):
     """The trial ``sim run`` asks for, as a spec: the world's robots (uids 0..n-1), field and
     disturbances, the program and its options, RUN at the start, a sample every N ticks, for
     the duration in whole ticks."""
-    from sim_backend.world.config import TICKS_PER_SECOND
+    from sim_backend.world.config import DEFAULT_EVENTS, DEFAULT_MOVING, TICKS_PER_SECOND
     from station.procedures.trials.spec import trial_spec_from_dict
 
     light = config.light
     field = {"kind": light.field, "image_scale": light.image_scale}
     if light.field == "image":
         field["image"] = light.image_path
+    if light.field in ("moving", "events"):
+        default = DEFAULT_MOVING if light.field == "moving" else DEFAULT_EVENTS
+        field["events"] = [event.model_dump() for event in light.events or default]
+    if light.field == "rosenbrock":
+        field["rosenbrock"] = light.rosenbrock.model_dump()
     formation = config.formation
     return trial_spec_from_dict(
         {

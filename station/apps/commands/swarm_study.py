@@ -68,7 +68,11 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument(
-        "--field", choices=["parabolic", "rastrigin"], default=None, help="default: parabolic"
+        "--field",
+        choices=["parabolic", "rastrigin", "moving", "events", "rosenbrock"],
+        default=None,
+        help="default: parabolic (moving, events, rosenbrock: the world file's light.events "
+        "or light.rosenbrock, else their defaults)",
     )
     parser.add_argument(
         "--algorithms",
@@ -289,10 +293,10 @@ def build_config(args: argparse.Namespace):
     field = args.field
     if field is None:
         field = world.light.field if has_file else "parabolic"
-        if field not in ("parabolic", "rastrigin"):
+        if field == "image":
             raise StudyOptionError(
                 f"{args.world or args.kilombo}: light.field {field!r}: the study runs on the "
-                "parabolic or the rastrigin field (choose with --field)"
+                "parabolic, rastrigin, moving, events or rosenbrock field (choose with --field)"
             )
     values = dict(
         algorithms=algorithms,

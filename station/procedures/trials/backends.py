@@ -40,7 +40,11 @@ def sim_world_config(spec: TrialSpec, base: WorldConfig | None = None) -> WorldC
         }
     light = data["light"]
     light.update(
-        field=spec.field.kind, image_path=spec.field.image, image_scale=spec.field.image_scale
+        field=spec.field.kind,
+        image_path=spec.field.image,
+        image_scale=spec.field.image_scale,
+        events=[event.model_dump() for event in spec.field.events],
+        rosenbrock=spec.field.rosenbrock.model_dump(),
     )
     light["noise_sd"] = spec.sim.light_noise_sd
     data["comms"].update(

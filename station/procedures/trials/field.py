@@ -1,6 +1,8 @@
 """The trial's light field as the station needs it: a background image and distances to its minimum.
 
-Built-in fields have their global minimum at the arena's centre. A light map's minimum is
+Built-in fields have their global minimum at the arena's centre (Rosenbrock's at (a, a^2)
+x unit); a moving or changing field's minima are its active events where they are at the
+time asked (no event active: every robot is infinitely far). A light map's minimum is
 every pixel of its lowest value; distances to that region are looked up in a distance map
 of square cells (``MAP_CELL_MM``), so each sample costs one array lookup per robot.
 """
@@ -13,8 +15,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from sim_backend.world.config import ArenaConfig
+from sim_backend.world.config import ArenaConfig, LightConfig
 from sim_backend.world.light import LightField, image_field
+from sim_backend.world.world import light_field_of
 from station.errors import StationError
 from station.procedures.trials.spec import FieldSpec
 
@@ -26,7 +29,8 @@ def light_field(spec: FieldSpec, arena: ArenaConfig) -> LightField:
     """The spec's light field over the arena (a light map is read as grey scale)."""
     size = (arena.width_mm, arena.height_mm)
     if spec.kind != "image":
-        return LightField(kind=spec.kind, arena_mm=size)
+        light = LightConfig(field=spec.kind, events=spec.events, rosenbrock=spec.rosenbrock)
+        return light_field_of(light, size)
     return image_field(read_light_map(spec.image), size, spec.image_scale)
 
 
@@ -56,11 +60,18 @@ class MinimumDistance:
     arena_mm: tuple[float, float]
     point_mm: tuple[float, float] | None  # a single minimum, or None: look up ``distance_map``
     distance_map: np.ndarray | None = None  # (rows, cols) mm, row 0 at the top edge
+    moving: LightField | None = None  # a moving or changing field: its events at the time
 
-    def __call__(self, x_mm: np.ndarray, y_mm: np.ndarray) -> np.ndarray:
-        """Distances (same shape as ``x_mm``); NaN where a position is NaN (a lost robot)."""
+    def __call__(self, x_mm: np.ndarray, y_mm: np.ndarray, t_s: float = 0.0) -> np.ndarray:
+        """Distances (same shape as ``x_mm``) at ``t_s`` s; NaN where a position is NaN (a lost
+        robot)."""
         x = np.asarray(x_mm, dtype=float)
         y = np.asarray(y_mm, dtype=float)
+        if self.moving is not None:
+            centres = self.moving.minima(t_s)
+            if not len(centres):
+                return np.where(np.isfinite(x) & np.isfinite(y), np.inf, np.nan)
+            return np.hypot(x[..., None] - centres[:, 0], y[..., None] - centres[:, 1]).min(-1)
         if self.point_mm is not None:
             return np.hypot(x - self.point_mm[0], y - self.point_mm[1])
         rows, cols = self.distance_map.shape
@@ -72,9 +83,11 @@ class MinimumDistance:
 
 
 def minimum_distance(field: LightField) -> MinimumDistance:
-    """How far any arena point is from ``field``'s global minimum."""
+    """How far any arena point is from ``field``'s global minimum (at a time, if it moves)."""
+    if field.timed:
+        return MinimumDistance(field.arena_mm, None, moving=field)
     if field.kind != "image" or field.function is not None:
-        return MinimumDistance(field.arena_mm, (0.0, 0.0))
+        return MinimumDistance(field.arena_mm, minimum_point(field))
     width, height = field.arena_mm
     cols, rows = int(np.ceil(width / MAP_CELL_MM)), int(np.ceil(height / MAP_CELL_MM))
     lowest = field.image == field.image.min()
@@ -90,9 +103,14 @@ def minimum_distance(field: LightField) -> MinimumDistance:
 
 def minimum_point(field: LightField) -> tuple[float, float]:
     """The field's global minimum as one point (mm): the arena's centre for the built-in
-    fields, the centroid of a light map's lowest pixels."""
+    fields (Rosenbrock's (a, a^2) x unit; a moving field's first event where it starts), the
+    centroid of a light map's lowest pixels."""
+    if field.timed:
+        centres, _ = field.event_positions(0.0)
+        return (float(centres[0, 0]), float(centres[0, 1]))
     if field.kind != "image" or field.function is not None:
-        return (0.0, 0.0)
+        x, y = field.minima()[0]
+        return (float(x), float(y))
     rows, cols = np.nonzero(field.image == field.image.min())
     height_px, width_px = field.image.shape
     width, height = field.arena_mm

@@ -35,6 +35,7 @@ from ohc_protocol.kilolib import TICKS_PER_SECOND
 from ohc_protocol.program import Program, load_hex
 from sim_backend.errors import SimError
 from sim_backend.programs import ProgramBundle, ProgramRegistry, load_registry
+from sim_backend.world.light import LightField
 from station.backend import (
     Backend,
     BackendError,
@@ -157,7 +158,7 @@ def run_trial(
         with open_recording(
             out / RECORDING_FILE, recording_id=recording_id, blueprint=trial_blueprint(root)
         ) as stream:
-            recorder = _Recorder(stream, root, field_background(field), spec, uids)
+            recorder = _Recorder(stream, root, field, spec, uids)
 
             def flushed() -> None:  # a segment is on the disk: the recording and summary too
                 flush_recording(stream, out / RECORDING_FILE)
@@ -424,13 +425,15 @@ def _only(batch: PoseBatch, uids: np.ndarray) -> PoseBatch:
 
 
 class _Recorder:
-    """The swarm into the recording: field, robots by state, trails, best light (sim)."""
+    """The swarm into the recording: field, obstacles, events where they are, robots by
+    state, trails, best light (sim)."""
 
-    def __init__(self, stream, root: str, background: np.ndarray, spec: TrialSpec, uids) -> None:
+    def __init__(self, stream, root: str, field: LightField, spec: TrialSpec, uids) -> None:
         self.stream = stream
         self.uids = np.asarray(uids, dtype=np.int64)
         self.root = root
-        self.background = background
+        self.field = field
+        self.background = field_background(field)
         self.arena = spec.arena
         self.logger: TrialLogger | None = None
 
@@ -442,6 +445,7 @@ class _Recorder:
             self.logger.log_field(
                 self.background, self.arena.width_mm, self.arena.height_mm, BACKGROUND_MM_PER_PX
             )
+            self.logger.log_obstacles(self.arena.obstacles)
         seen = np.isfinite(batch.x_mm) & np.isfinite(batch.y_mm)
         best = None
         if isinstance(batch, Observation) and batch.light is not None:
@@ -456,6 +460,8 @@ class _Recorder:
             batch_state(batch)[seen],
             best,
         )
+        if self.field.timed:  # after log_sample, which sets the sample's time
+            self.logger.log_events(self.field.minima(t_s))
 
 
 def _summary(backend, spec, program, uids, state, writer, success, status) -> dict[str, Any]:

@@ -47,7 +47,7 @@ from pydantic import ConfigDict, Field, ValidationError, field_validator, model_
 
 from ohc_protocol.files import describe_problems, load_toml_file, validate_file
 from ohc_protocol.strict import StrictModel
-from sim_backend.world.config import ArenaConfig
+from sim_backend.world.config import ArenaConfig, EventConfig, RosenbrockConfig
 from station.errors import StationError
 
 WHAT = "trial spec"
@@ -90,10 +90,13 @@ class RobotsSpec(StrictModel):
 
 
 class FieldSpec(StrictModel):
-    """The light field: a built-in kind, or a grey-scale light map stretched over the arena."""
+    """The light field: a built-in kind (moving and appearing wells, ``events``; Rosenbrock's
+    valley, ``rosenbrock``), or a grey-scale light map stretched over the arena."""
 
-    kind: Literal["parabolic", "rastrigin", "image"] = "parabolic"
+    kind: Literal["parabolic", "rastrigin", "image", "moving", "events", "rosenbrock"] = "parabolic"
     image: str | None = None
+    events: tuple[EventConfig, ...] = Field((), description="moving, events: the wells")
+    rosenbrock: RosenbrockConfig = RosenbrockConfig()
     image_scale: float = Field(1023.0 / 255.0, gt=0, description="light units per grey level")
 
     @model_validator(mode="after")

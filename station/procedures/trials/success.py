@@ -45,7 +45,7 @@ class CameraSuccess:
         self._t[slot] = t_s
         here = self._xy[slot]
         known = np.isfinite(here[:, 0])
-        self.last_distance_mm[known] = self.distance(here[known, 0], here[known, 1])
+        self.last_distance_mm[known] = self.distance(here[known, 0], here[known, 1], t_s)
         new = known & np.isnan(self.first_xy[:, 0])
         self.first_xy[new] = here[new]
         away = np.hypot(*(here[known] - self.first_xy[known]).T)
