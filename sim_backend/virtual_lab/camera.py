@@ -95,6 +95,9 @@ class ArenaScene(BaseModel):
     floor_level: int = Field(205, ge=0, le=255)
     outside_level: int = Field(60, ge=0, le=255)
     body_level: int = Field(45, ge=0, le=255)
+    # walls inside the arena (x_min, y_min, x_max, y_max mm), drawn flat at their own level
+    obstacles: tuple[tuple[float, float, float, float], ...] = ()
+    obstacle_level: int = Field(120, ge=0, le=255)
     # the LED on top of the body, in the robot's frame (mm forward, mm left of its centre):
     # beside the tag, toward the front edge
     led_offset_mm: tuple[float, float] = (14.5, 0.0)
@@ -310,12 +313,17 @@ class VirtualCamera:
         self._draw_tags(canvas, tag_ids, outlines_px[:, RIM_POINTS:].reshape(-1, 2, 4, 2))
 
     def _draw_arena(self, canvas: np.ndarray) -> None:
-        """Draw the floor and the corner tags on a canvas of the outside level."""
+        """Draw the floor, its obstacles and the corner tags on a canvas of the outside level."""
         sc = self.scene
         half = np.array([sc.width_mm, sc.height_mm]) / 2
         arena = polygon_edges(half, 32)
         arena_px = self._project_ideal(np.column_stack([arena, np.zeros(len(arena))]))
         fill_polygons(canvas, arena_px[None], sc.floor_level)
+        for x0, y0, x1, y1 in sc.obstacles:
+            centre = np.array([x0 + x1, y0 + y1]) / 2
+            edges = centre + polygon_edges(np.array([x1 - x0, y1 - y0]) / 2, 8)
+            edges_px = self._project_ideal(np.column_stack([edges, np.zeros(len(edges))]))
+            fill_polygons(canvas, edges_px[None], sc.obstacle_level)
         corners = sc.corner_tag_positions()
         quads = self._tag_outlines(
             np.array(list(corners.values())), np.zeros(4), sc.corner_tag_size_mm, 0.0

@@ -156,7 +156,9 @@ class VirtualLab:
                 profiles[0] = impaired(profiles[0], faulty, shares)
         self._ohc.attach(self.live)
         arena = config.world.arena
-        self.scene = ArenaScene(width_mm=arena.width_mm, height_mm=arena.height_mm)
+        self.scene = ArenaScene(
+            width_mm=arena.width_mm, height_mm=arena.height_mm, obstacles=arena.obstacles
+        )
         self.publisher = FramePublisher()
         if config.camera:
             camera = VirtualCamera(
@@ -326,6 +328,7 @@ class VirtualLab:
                     "ids": list(corners),
                     "centres_mm": list(corners.values()),
                 },
+                "obstacles": list(scene.obstacles),
             },
             roster=[{"tag": uid, "uid": uid} for uid in self.config.uid_list()],
             robot_tag_size_mm=scene.tag_size_mm,

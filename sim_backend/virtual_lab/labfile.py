@@ -40,11 +40,13 @@ class CornerTags(StrictModel):
 
 
 class ArenaFacts(StrictModel):
-    """The arena's size (mm, centred at the origin) and its corner tags."""
+    """The arena's size (mm, centred at the origin), its corner tags and its obstacles
+    (x_min_mm, y_min_mm, x_max_mm, y_max_mm each)."""
 
     width_mm: float = Field(gt=0)
     height_mm: float = Field(gt=0)
     corner_tags: CornerTags
+    obstacles: tuple[tuple[float, float, float, float], ...] = ()
 
 
 class RosterLine(StrictModel):
