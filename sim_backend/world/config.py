@@ -172,9 +172,9 @@ class RosenbrockConfig(StrictModel):
     u = x / unit_mm, v = y / unit_mm; its minimum is at (a, a^2) x unit_mm."""
 
     a: float = 1.0
-    b: float = Field(100.0, gt=0)
+    b: float = Field(10.0, gt=0)
     unit_mm: float = Field(200.0, gt=0)
-    gain: float = Field(10.0, gt=0)
+    gain: float = Field(1.0, gt=0)
 
 
 class LightConfig(StrictModel):

@@ -78,7 +78,9 @@ def test_the_robots_read_the_well_where_it_is_at_the_tick():
 
 
 def test_rosenbrock_values_and_minimum():
-    field = field_of(field="rosenbrock", rosenbrock=RosenbrockConfig(unit_mm=200.0, gain=10.0))
+    field = field_of(
+        field="rosenbrock", rosenbrock=RosenbrockConfig(b=100.0, unit_mm=200.0, gain=10.0)
+    )
     x = np.array([200.0, 0.0, 200.0, -200.0])
     y = np.array([200.0, 0.0, 0.0, 200.0])
     # gain 10 x ((1 - u)^2 + 100 (v - u^2)^2)
