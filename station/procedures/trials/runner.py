@@ -339,7 +339,7 @@ def _drive(backend, spec, program, uids, state, sinks, stop, watch, poses_at_run
         batch = _only(batch, wanted)
         state.t_s = batch.t_s - state.t0
         state.last = batch
-        success.update(state.t_s, batch.uid, batch.x_mm, batch.y_mm)
+        success.update(state.t_s, batch.uid, batch.x_mm, batch.y_mm, batch.t_s)
         recorder.log(state.t_s, batch)
         writer.add(state.t_s, batch)  # last: a flush takes the summary and recording with it
         watch(state.t_s, batch)
@@ -461,7 +461,7 @@ class _Recorder:
             best,
         )
         if self.field.timed:  # after log_sample, which sets the sample's time
-            self.logger.log_events(self.field.minima(t_s))
+            self.logger.log_events(self.field.minima(batch.t_s))  # at the world's time
 
 
 def _summary(backend, spec, program, uids, state, writer, success, status) -> dict[str, Any]:

@@ -32,8 +32,16 @@ class CameraSuccess:
         self.first_xy = np.full((len(self.uids), 2), np.nan)
         self.moved_mm = np.zeros(len(self.uids))  # farthest from where each was first seen
 
-    def update(self, t_s: float, uid: np.ndarray, x_mm: np.ndarray, y_mm: np.ndarray) -> None:
-        """Take one sample (robots missing from it count as unknown at ``t_s``)."""
+    def update(
+        self,
+        t_s: float,
+        uid: np.ndarray,
+        x_mm: np.ndarray,
+        y_mm: np.ndarray,
+        field_t_s: float | None = None,
+    ) -> None:
+        """Take one sample (robots missing from it count as unknown at ``t_s``); a moving
+        field's events are placed at ``field_t_s`` (default ``t_s``), the world's time."""
         slot = self._next % len(self._t)
         self._next += 1
         rows = np.searchsorted(self.uids, uid)
@@ -45,7 +53,8 @@ class CameraSuccess:
         self._t[slot] = t_s
         here = self._xy[slot]
         known = np.isfinite(here[:, 0])
-        self.last_distance_mm[known] = self.distance(here[known, 0], here[known, 1], t_s)
+        when = t_s if field_t_s is None else field_t_s
+        self.last_distance_mm[known] = self.distance(here[known, 0], here[known, 1], when)
         new = known & np.isnan(self.first_xy[:, 0])
         self.first_xy[new] = here[new]
         away = np.hypot(*(here[known] - self.first_xy[known]).T)
