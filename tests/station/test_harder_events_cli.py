@@ -8,9 +8,12 @@ import pytest
 from sim_backend.controllers.pvm import PVMConfig, PVMController
 from sim_backend.study.config import Condition, StudyConfig
 from sim_backend.study.runner import _final_rows, world_config
+from sim_backend.world.config import ArenaConfig
 from sim_backend.world.world import World
 from station.apps.cli import main
 from station.procedures.recording import read_entities
+from station.procedures.trials.field import light_field, minimum_distance
+from station.procedures.trials.spec import FieldSpec
 
 OBSTACLE = """
 [arena]
@@ -103,3 +106,21 @@ def test_bad_event_and_obstacle_parameters_are_one_line_exit_2(tmp_path, capsys,
         err = capsys.readouterr().err.strip()
         assert code == 2
         assert message in err and len(err.splitlines()) == 1, err
+
+
+def test_a_trial_measures_the_distance_to_the_events_active_at_the_time():
+    spec = FieldSpec.model_validate(
+        {
+            "kind": "events",
+            "events": [
+                {"path_mm": [[0.0, 0.0], [100.0, 0.0]], "speed_mm_s": 10.0, "die_s": 20.0},
+                {"path_mm": [[0.0, 300.0]], "appear_s": 5.0},
+            ],
+        }
+    )
+    distance = minimum_distance(light_field(spec, ArenaConfig()))
+    x, y = np.array([50.0, 0.0, np.nan]), np.array([0.0, 250.0, 0.0])
+    assert distance(x, y, 0.0)[:2] == pytest.approx([50.0, 250.0])  # only the first is there
+    assert distance(x, y, 5.0)[:2] == pytest.approx([0.0, 50.0])  # it is at 50 mm; both
+    assert distance(x, y, 30.0)[:2] == pytest.approx([np.hypot(50, 300), 50.0])  # first died
+    assert np.isnan(distance(x, y, 5.0)[2])  # a lost robot stays unknown
