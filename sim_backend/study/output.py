@@ -8,6 +8,7 @@ from sim_backend.study.config import FIELD_DURATION_S, StudyConfig
 from sim_backend.study.figures import convergence_figure, minima_figure
 from sim_backend.study.runner import StudyResult
 from sim_backend.study.summary import markdown_table, summarise
+from sim_backend.world.light import TIMED_KINDS
 
 
 def write_outputs(result: StudyResult, config: StudyConfig, out: Path) -> list[Path]:
@@ -29,9 +30,14 @@ def write_outputs(result: StudyResult, config: StudyConfig, out: Path) -> list[P
         else f"**Interrupted**: {result.runs_finished} of {result.runs_total} runs finished; "
         "the table counts only those.\n\n"
     )
+    near = (
+        "of an event active at the end, where it is then"
+        if config.field in TIMED_KINDS
+        else "of the global minimum"
+    )
     legend = (
         "Successes are robots that declared success by the end, out of robots x runs; "
-        "successes_near_min are those within 66 mm of the global minimum. Times are means over "
+        f"successes_near_min are those within 66 mm {near}. Times are means over "
         "the runs in which the first robot, and half the swarm, declared success.\n\n"
     )
     md_path.write_text(title + note + legend + markdown_table(summary))

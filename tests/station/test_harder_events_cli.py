@@ -68,7 +68,10 @@ def test_swarm_study_on_each_new_field_at_small_size(tmp_path):
         assert main([*args, *small, "--duration", "10"]) == 0
         summary = pd.read_csv(out / "summary.csv")
         assert summary["algorithm"].tolist() == ["cs-cpvm"] and summary["runs"].tolist() == [2]
-        assert f"# Swarm study: {field} field" in (out / "summary.md").read_text()
+        text = (out / "summary.md").read_text()
+        assert f"# Swarm study: {field} field" in text
+        near = "an event active at the end" if field != "rosenbrock" else "the global minimum"
+        assert f"successes_near_min are those within 66 mm of {near}" in text
 
 
 def test_a_moving_field_counts_robots_near_the_event_where_it_is_at_the_end():
