@@ -96,7 +96,9 @@ def timed_steps(step_fn, io, step0, steps, x, y, th, ct, st, image, wp, ip, rng,
         t0 = cycles()
         engine.grid_run(0, x, y, wp, ip, cell_of, start, order)
         t1 = cycles()
-        engine.light_run(0, step / 31.0, x, y, ct, st, dummy, image, wp, ip, rng, light)
+        engine.light_run(
+            0, step * wp[W_TICKS_PER_STEP] / 31.0, x, y, ct, st, dummy, image, wp, ip, rng, light
+        )
         t2 = cycles()
         engine.messages_run(0, msg_tick, x, y, wp, ip, rng, next_slot, offers, out_msg, out_type, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
         t3 = cycles()
