@@ -139,6 +139,7 @@ def upload(
     progress: Callable[[int], None] | None = None,
     cancel: Cancel | None = None,
     after_pass: Callable[[int], bool] | None = None,
+    pass_bound: Callable[[], int | None] | None = None,
 ) -> UploadReport:
     """Program the robots in range; STOP at the end.
 
@@ -149,7 +150,9 @@ def upload(
     one pass is refused (UploadTimeError) before anything is sent. STOP is sent on every way
     out, Ctrl-C included, at least 130 ms after the last packet. ``after_pass(n)`` is asked
     after each complete pass n: True ends the upload there (``ended_by`` "programmed": the
-    caller saw every robot leave its bootloader). If the port fails,
+    caller saw every robot leave its bootloader). ``pass_bound()``, when given, is asked
+    before each pass for the passes to send at most (a bound the caller measures as the
+    upload goes, e.g. from the part loss it saw; None: ``config.passes``). If the port fails,
     UploadInterruptedError says how far it got and what the robots are left doing.
     """
     config = config or UploadConfig()
@@ -172,7 +175,12 @@ def upload(
                 progress(1)
         # The time limit covers the pages: it starts once BOOT has been held.
         deadline = clock.now() + config.duration_s if config.duration_s is not None else None
-        while ended_by is None and (config.passes is None or passes_done < config.passes):
+
+        def bound() -> int | None:
+            asked = pass_bound() if pass_bound is not None else None
+            return config.passes if asked is None else asked
+
+        while ended_by is None and ((limit := bound()) is None or passes_done < limit):
             ended_by = _send_pass(link, packets, deadline, cancel, progress)
             passes_done += ended_by is None
             if ended_by is None and after_pass is not None and after_pass(passes_done):

@@ -224,6 +224,7 @@ def observed(tracked: TrackedFrame) -> PoseBatch:
         **{f.name: getattr(poses, f.name) for f in fields(PoseBatch)},
         led=leds.code,
         led_confidence=leds.confidence,
+        led_levels=leds.levels,
         tracked=True,
     )
 

@@ -102,8 +102,11 @@ class UploadResult:
     (simulator) which controller the robots now run, and per robot whether it is programmed.
 
     ``programmed``: uid -> True (left the bootloader for the new program), False (still in
-    it, or never entered it), None (not verifiable: not tracked, or no camera);
-    ``verified``: whether the camera (or the simulator) checked the robots at all.
+    it, or never entered it), None (not verifiable: not tracked, too few frames, no camera);
+    ``why``: uid -> what the camera saw that decided it;
+    ``verified``: whether the camera (or the simulator) checked the robots at all;
+    ``measured_ir_loss``: the IR part loss the robots' page flashes showed in the first pass
+    (None: not measured), from ``loss_pages`` robot-pages; ``max_passes``: the bound used.
     """
 
     program: str
@@ -114,6 +117,10 @@ class UploadResult:
     controller: str | None = None
     programmed: dict[int, bool | None] = field(default_factory=dict)
     verified: bool = False
+    why: dict[int, str] = field(default_factory=dict)
+    measured_ir_loss: float | None = None
+    loss_pages: int = 0
+    max_passes: int | None = None
 
     @property
     def unprogrammed(self) -> tuple[int, ...]:
@@ -129,6 +136,8 @@ class Observation(PoseBatch):
     ``led``: the colour shown, kilolib's RGB code r | g << 2 | b << 4 (each 0..3);
     ``led_confidence``: how sure the camera's reading of ``led`` is (0..1, NaN: not read;
     None: known without a camera, as the simulator knows it);
+    ``led_levels``: the camera's reading before rounding (robots, 3: r, g, b, each 0..3 real,
+    NaN: not read; None: no camera), where a flash shorter than the exposure shows faintly;
     ``program_state``: the program's own state code, named by ``program_states``;
     ``success_t_s``: when the program declared success (lab s of the clock; NaN: not yet);
     ``tracked``: whether the poses came through the camera and the tracker.
@@ -137,6 +146,7 @@ class Observation(PoseBatch):
     light: np.ndarray | None = None
     led: np.ndarray | None = None
     led_confidence: np.ndarray | None = None
+    led_levels: np.ndarray | None = None
     program_state: np.ndarray | None = None
     program_states: tuple[str, ...] = ()
     success_t_s: np.ndarray | None = None

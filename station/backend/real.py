@@ -41,7 +41,7 @@ from sim_backend.programs import ProgramRegistry, load_registry
 from sim_backend.programs.stand_in import is_stand_in
 from station.backend import Backend, BackendError, CameraView, PoseBatch, UploadResult
 from station.backend.camera import CameraFeed, arena_from_image
-from station.backend.upload_watch import PAGE_SHOWN_S, BootWatch
+from station.backend.upload_watch import FRAME_LAG_WALL_S, BootWatch
 from vision_tracker.arena import ArenaCalibration, ArenaLayout
 from vision_tracker.errors import ArenaCalibrationError, TrackerError
 from vision_tracker.frames import Frame
@@ -56,6 +56,7 @@ FIRST_FRAME_TIMEOUT_S = 30.0  # wall seconds to wait for the camera's first fram
 FRAME_TIMEOUT_S = 5.0  # wall seconds without a frame before the camera counts as dead
 LATE_FRAME_S = 2.0  # wall seconds an observation waits past its end for late frames
 POLL_S = 0.1
+MAX_MEASURED_LOSS = 0.5  # a measured part loss above this bounds the passes as this would
 
 
 class RealBackend(Backend):
@@ -181,33 +182,67 @@ class RealBackend(Backend):
                 "registered program, so no simulator controller matches it"
             )
         config = self._config_for(program, passes, duration_s, max_passes)
-        watch = BootWatch(self._feed, self._uids())
+        watch = BootWatch(
+            self._feed, self._uids(), self.clock.now, FRAME_LAG_WALL_S * self.clock.scale
+        )
         verifying = not self._explicit(passes, duration_s)
-
-        judged: list[tuple[set[int], set[int]]] = []
+        measuring = verifying and max_passes is None
+        steps = {"boot": config.bootload_s > 0, "packets": 0}
+        judged = {"start": None, "bound": config.passes}
+        pages_from = 1  # the first pass's packet 0 is the size packet, then the pages
 
         def seen(count: int) -> None:
-            """Read the LEDs as packets go; in the first pass, after every page."""
-            if judged:
-                watch.take()
+            """Read the LEDs as packets go; in the first pass, a frame after every page."""
+            if steps["boot"]:
+                steps["boot"] = False
             else:
-                watch.frame_after(self.clock.now() + PAGE_SHOWN_S)
+                steps["packets"] += count
+                packet = steps["packets"] - 1
+                if pages_from <= packet <= program.page_count:
+                    watch.page_shown(self.clock.now(), first=packet == pages_from)
+                else:
+                    watch.take()
             if progress is not None:
                 progress(count)
 
         def after_pass(done: int) -> bool:
-            """Whether every tracked robot was read out of its bootloader after this pass."""
-            judged[:] = [watch.still_in_boot(self.clock.now())]
-            booting, unread = judged[0]
-            return verifying and bool(watch.tracked) and not booting and not unread
+            """Whether every tracked robot was seen out of its bootloader after this pass
+            (or out of reach of any); after the first, the bound the measured loss sets."""
+            if not verifying:
+                watch.take()
+                return False
+            judged["end"] = self.clock.now()
+            judged["start"] = watch.settle(judged["end"], full=False)
+            if (
+                done == 1
+                and measuring
+                and (measured := watch.measured_loss(self.ir_loss)) is not None
+            ):
+                judged["bound"] = passes_needed(
+                    program.page_count,
+                    min(measured[0], MAX_MEASURED_LOSS),
+                    robots=max(len(watch.tracked), 1),
+                )
+                self.notify(
+                    f"part loss measured from {measured[1]} page flashes: {measured[0]:.1%}; "
+                    f"passing at most {judged['bound']} times"
+                )
+            return watch.all_left(judged["start"])
 
         with self._linked("uploading"):
             report = upload(
-                self._link, program, config, progress=seen, cancel=cancel, after_pass=after_pass
+                self._link,
+                program,
+                config,
+                progress=seen,
+                cancel=cancel,
+                after_pass=after_pass,
+                pass_bound=lambda: judged["bound"],
             )
-        if report.ended_by != "programmed" or not judged:
-            judged[:] = [watch.still_in_boot(self.clock.now())]
-        programmed = watch.programmed(*judged[0])
+        if report.ended_by != "programmed" or judged["start"] is None:
+            judged["start"] = watch.settle(judged.get("end", self.clock.now()), full=True)
+        verdicts = watch.verdicts(judged["start"])
+        measured = watch.measured_loss(self.ir_loss)
         return UploadResult(
             program=report.program,
             page_count=report.page_count,
@@ -215,8 +250,12 @@ class RealBackend(Backend):
             elapsed_s=report.elapsed_s,
             ended_by=report.ended_by,
             controller=None if bundle is None else f"{bundle.name} ({bundle.controller})",
-            programmed=programmed,
-            verified=any(v is not None for v in programmed.values()),
+            programmed={uid: v.programmed for uid, v in verdicts.items()},
+            verified=any(v.programmed is not None for v in verdicts.values()),
+            why={uid: v.why for uid, v in verdicts.items()},
+            measured_ir_loss=None if measured is None else measured[0],
+            loss_pages=0 if measured is None else measured[1],
+            max_passes=judged["bound"],
         )
 
     def _explicit(self, passes: int | None, duration_s: float | None) -> bool:

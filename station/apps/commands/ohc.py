@@ -190,7 +190,8 @@ def _register_upload(commands) -> None:
             "the lab's camera watches the robots: passes go on until every tracked robot has "
             "left its bootloader (at most --max-passes), and each robot is reported programmed "
             "or not (exit status 3 when one is not). Without a camera the passes are those the "
-            "--ir-loss needs for 99%% of robots, unverified."
+            "--ir-loss needs for 99%% of robots, unverified. --camera (with --port and --roster) "
+            "watches through a camera given explicitly, as --lab does."
         ),
     )
     _add_port(upload)
@@ -208,14 +209,16 @@ def _register_upload(commands) -> None:
         "--max-passes",
         type=passes_count,
         metavar="N",
-        help="with a camera, pass at most N times (default: what --ir-loss needs for every robot)",
+        help="with a camera, pass at most N times (default: what the part loss measured from "
+        "the robots' page flashes in the first pass needs for every robot)",
     )
     upload.add_argument(
         "--ir-loss",
         type=loss_share,
         default=DEFAULT_IR_LOSS,
         metavar="P",
-        help=f"chance an IR part is lost, 0..0.9 (default {DEFAULT_IR_LOSS:g})",
+        help=f"chance an IR part is lost, 0..0.9 (default {DEFAULT_IR_LOSS:g}): without a "
+        "camera the passes are what it needs; with one, the prior of the loss measured",
     )
     upload.add_argument(
         "--time",
@@ -237,6 +240,25 @@ def _register_upload(commands) -> None:
         default=3.0,
         metavar="S",
         help="seconds of BOOT first (default 3)",
+    )
+    upload.add_argument(
+        "--camera",
+        default=None,
+        help="watch the robots with this camera (device index or URL) through --port's OHC: "
+        "verified as with --lab (needs --roster; --calibration, else the arena is calibrated "
+        "from the first frame)",
+    )
+    upload.add_argument(
+        "--roster",
+        type=Path,
+        default=None,
+        help="with --camera: the roster file (which tag is on which robot)",
+    )
+    upload.add_argument(
+        "--calibration",
+        type=Path,
+        default=None,
+        help="with --camera: the arena calibration file (from calibrate arena)",
     )
     upload.add_argument(
         "--no-bootload",
@@ -395,8 +417,13 @@ def run_upload(args) -> int:
             "below the 130 ms a real OHC needs; pages will be lost",
             file=sys.stderr,
         )
-    if args.lab is not None:
+    if args.lab is not None or args.camera is not None:
         return _upload_watched(args, program, config)
+    for option, value in (("--roster", args.roster), ("--calibration", args.calibration)):
+        if value is not None:
+            from ohc_protocol.errors import OHCError
+
+            raise OHCError(f"{option} is for watching the upload: give --camera too")
     if args.passes is None and args.time is None:
         needed = passes_needed(program.page_count, args.ir_loss)
         config = config.model_copy(update={"passes": args.max_passes or needed})
@@ -411,7 +438,7 @@ def run_upload(args) -> int:
 
         return interrupted("ohc upload", "sent STOP")
     print(
-        f"could not verify (no camera: give --lab to watch the robots); {config.passes} passes "
+        f"could not verify (no camera: give --lab, or --camera with --roster, to watch the robots); {config.passes} passes "
         f"program 99% of robots at {args.ir_loss:g} part loss. Robots still blinking blue "
         f"missed a page: run `kilostation ohc upload --no-bootload {args.file}` for more passes"
     )
@@ -494,11 +521,21 @@ def _upload_watched(args, program, config) -> int:
     from station.apps.progress import interrupted
     from station.backend.opening import open_swarm, read_swarm
 
-    if args.port is not None:
+    if args.lab is not None:
         from ohc_protocol.errors import OHCError
 
-        raise OHCError("give --port or --lab, not both (the lab file names its port)")
-    request = read_swarm("virtual", lab=args.lab)
+        for option, value in (("--port", args.port), ("--camera", args.camera)):
+            if value is not None:
+                raise OHCError(f"give {option} or --lab, not both (the lab file names it)")
+        request = read_swarm("virtual", lab=args.lab)
+    else:
+        request = read_swarm(
+            "real",
+            port=args.port,
+            camera=args.camera,
+            roster=args.roster,
+            calibration=args.calibration,
+        )
     with open_swarm(request, upload_config=config, ir_loss=args.ir_loss) as swarm:
         limits = dict(passes=args.passes, duration_s=args.time)
         total = swarm.upload_steps(program, **limits)
@@ -517,9 +554,16 @@ def _upload_watched(args, program, config) -> int:
     )
     if result.ended_by == "cancel":
         return interrupted("ohc upload", "sent STOP")
-    words = {True: "programmed", False: "NOT programmed", None: "not verified (not seen)"}
+    if result.measured_ir_loss is not None:
+        print(
+            f"part loss measured from {result.loss_pages} page flashes: "
+            f"{result.measured_ir_loss:.1%} (--ir-loss {args.ir_loss:g} as the prior); "
+            f"at most {result.max_passes} passes"
+        )
+    words = {True: "programmed", False: "NOT programmed", None: "not verified"}
     for uid, ok in sorted(result.programmed.items()):
-        print(f"robot {uid}: {words[ok]}")
+        why = result.why.get(uid)
+        print(f"robot {uid}: {words[ok]}" + (f" ({why})" if why else ""))
     missing = result.unprogrammed
     if missing:
         print(
