@@ -77,7 +77,8 @@ def register_roster(group: argparse._SubParsersAction) -> None:
             "heading offset), then ask READUID bit by bit: robots whose bit is 1 turn left, "
             "and the camera reads every robot's uid at once. Writes LAB/roster.toml with "
             "every robot read completely and reports duplicate uids, robots never seen, "
-            "robots that never moved and unreadable bits."
+            "robots that never moved and unreadable bits. Run again with the same LAB, it "
+            "reads again only the tags that failed."
         ),
     )
     add_procedure_options(parser)

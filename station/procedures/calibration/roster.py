@@ -15,13 +15,14 @@ camera can tell the bodies apart before anyone knows which uid runs inside which
 ``roster.toml`` in the lab folder gets every robot read completely: a uid no other robot
 has and a measured heading offset. Duplicate uids, robots never seen, robots that never
 moved, robots whose uid reads 0 because they never turned and unreadable bits are
-reported. Every step is kept in ``roster.json``, so an interrupted reading resumes.
+reported. Every step is kept in ``roster.json``, so an interrupted reading resumes, and a
+reading run again with the same lab folder reads anew only the tags that failed.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -125,7 +126,11 @@ def read_roster(
         raise MeasurementError("no tags given: which robots should be read?")
     started = backend.clock.now()
     record = _resumed(session, ids, options)
-    _measure(backend, ids, session, options, record)
+    redo = _to_redo(ids, record, options)
+    if redo is None:
+        _measure(backend, ids, session, options, record, _saver(session, record))
+    else:
+        _redo(backend, redo, session, options, record)
     readings = _readings(ids, record, options)
     duplicates = _duplicates(readings)
     roster = _roster(readings, duplicates)
@@ -153,11 +158,58 @@ def _resumed(session: Session, ids: np.ndarray, options: RosterOptions) -> dict:
     return record
 
 
-def _measure(
-    backend: Backend, ids: np.ndarray, session: Session, options: RosterOptions, record: dict
+def _saver(session: Session, record: dict) -> Callable[[], object]:
+    """What saves ``record`` to the lab folder."""
+    return lambda: session.folder.save(RECORD, record)
+
+
+def _complete(record: dict, options: RosterOptions) -> bool:
+    """Whether every step of a reading is in ``record``."""
+    steps = "look" in record and "straight" in record
+    return steps and all(str(bit) in record["bits"] for bit in range(options.bits))
+
+
+def _to_redo(ids: np.ndarray, record: dict, options: RosterOptions) -> list[int] | None:
+    """The tags a run again reads anew: those a complete reading left out of the roster (or
+    those of a redo under way); None while the first reading is not complete."""
+    if "redo" in record:
+        return list(record["redo"]["tags"])
+    if not _complete(record, options):
+        return None
+    readings = _readings(ids, record, options)
+    written = set(_roster(readings, _duplicates(readings)).tags.tolist())
+    return [tag for tag in ids.tolist() if tag not in written]
+
+
+def _redo(
+    backend: Backend, tags: list[int], session: Session, options: RosterOptions, record: dict
 ) -> None:
-    """Run the steps not yet in ``record``, saving it after each."""
-    folder = session.folder
+    """Read again only ``tags`` (the others keep what was read), resumably: the redo's steps
+    are kept in ``record["redo"]`` and merged into the reading when complete."""
+    if not tags:
+        session.note("every tag was read already; nothing to redo (a new LAB reads anew)")
+        return
+    redo = record.setdefault("redo", {"tags": tags, "bits": {}})
+    session.note(f"redoing only the {len(tags)} tags that failed: {', '.join(map(str, tags))}")
+    save = _saver(session, record)
+    _measure(backend, np.array(tags, np.int64), session, options, redo, save)
+    for key in ("look", "straight"):
+        record[key].update(redo[key])
+    for bit, changes in redo["bits"].items():
+        record["bits"][bit].update(changes)
+    del record["redo"]
+    save()
+
+
+def _measure(
+    backend: Backend,
+    ids: np.ndarray,
+    session: Session,
+    options: RosterOptions,
+    record: dict,
+    save: Callable[[], object],
+) -> None:
+    """Run the steps not yet in ``record``, calling ``save()`` after each."""
     if "look" not in record:
         session.check_cancel()
         backend.pause(options.command_s)
@@ -166,7 +218,7 @@ def _measure(
         x, y = tr.column_median(look.x_mm), tr.column_median(look.y_mm)
         check_placement(backend, ids, x, y, options.spacing_mm, options.arena_mm)
         record["look"] = dict(zip(map(str, ids), look.seen_share.tolist(), strict=True))
-        folder.save(RECORD, record)
+        save()
     session.advance(options.look_s, "looking")
     if "straight" not in record:
         session.check_cancel()
@@ -184,7 +236,7 @@ def _measure(
                 strict=True,
             )
         }
-        folder.save(RECORD, record)
+        save()
     session.advance(options.command_s + options.straight_s, "straight drive")
     for bit in range(options.bits):
         if str(bit) not in record["bits"]:
@@ -198,7 +250,7 @@ def _measure(
             change -= np.fmin.reduce(turned, axis=0, initial=np.inf)
             change = np.where(window.measurable, change, np.nan)
             record["bits"][str(bit)] = dict(zip(map(str, ids), map(_num, change), strict=True))
-            folder.save(RECORD, record)
+            save()
         session.advance(options.command_s + options.bit_s, f"uid bit {bit}")
     backend.pause(options.command_s)
     backend.reset(options.command_s)  # every robot reloads its own motor values

@@ -68,6 +68,37 @@ def test_an_interrupted_reading_resumes_where_it_stopped(tmp_path):
     assert steps[0] == "looking" and steps[-1] == "reset"
 
 
+def test_a_reading_run_again_with_the_same_folder_redoes_only_the_tags_that_failed(tmp_path):
+    import json
+
+    from sim_backend.world.motion import OFF_L, OFF_R
+
+    uids, tags = [5, 9, 33], [11, 12, 13]
+    options = RosterOptions(bits=6)
+    record = tmp_path / "lab" / "roster.json"
+    with tag_backend(uids, tags) as backend:
+        motors = backend.live.world.profiles[0, 1, [OFF_L, OFF_R]].copy()
+        broken(backend, 1)
+        first = read_roster(backend, tags, quiet(tmp_path), options)
+        assert first.uid_of(12) is None and sorted(first.roster.tags.tolist()) == [11, 13]
+        kept = json.loads(record.read_text())
+        backend.live.world.profiles[0, 1, [OFF_L, OFF_R]] = motors  # mended
+        notes: list[str] = []
+        session = Session(tmp_path / "lab", notify=notes.append)
+        second = read_roster(backend, tags, session, options)
+        again = read_roster(backend, tags, Session(tmp_path / "lab", notify=notes.append), options)
+    assert [second.uid_of(t) for t in tags] == uids
+    assert "redoing only the 1 tags that failed: 12" in notes
+    redone = json.loads(record.read_text())
+    for tag in ("11", "13"):  # what was read of the others is kept, not read again
+        assert redone["straight"][tag] == kept["straight"][tag]
+        assert all(redone["bits"][b][tag] == kept["bits"][b][tag] for b in kept["bits"])
+    assert redone["straight"]["12"] != kept["straight"]["12"]
+    assert sorted(Roster.load(tmp_path / "lab" / ROSTER_FILE).tags.tolist()) == tags
+    # a third run has nothing left to redo and drives nobody
+    assert any("nothing to redo" in n for n in notes) and again.lab_s < 1.0
+
+
 def test_through_the_virtual_labs_pty_and_camera_stream(tmp_path):
     lab = {"robots": 5, "seed": 4, "time_scale": 5.0, "ir_loss": 0.05}
     lab["world"] = {"formation": {"kind": "grid", "spacing_mm": 150.0}}
