@@ -253,15 +253,18 @@ class SimBackend(Backend):
     def _upload(
         self, program: Program, *, passes, duration_s, max_passes, progress, cancel
     ) -> UploadResult:
-        """Every robot's flash gets the image (as a completed upload leaves it): robots IDLE."""
+        """Every robot in the OHC's reach gets the image in its flash (as a completed upload
+        leaves it): those robots IDLE; the others keep what they ran."""
         with self._lock:
             self._sync()
             swarm = self._live.swarm
             image = np.frombuffer(program.padded(), dtype=np.uint8)
-            swarm.flash[:, : image.size] = image
-            swarm.program_pages[:] = program.page_count
-            swarm.boot_completed[:] = True
-            swarm.start_program(self._everyone.copy())
+            reached = self._everyone.copy()
+            swarm.flash[reached, : image.size] = image
+            swarm.program_pages[reached] = program.page_count
+            swarm.boot_completed[reached] = True
+            swarm.start_program(reached)
+            heard = dict(zip(self._uid_array.tolist(), reached.tolist(), strict=True))
         bundle = self._registry.by_hash(program.sha256)
         if bundle is None:
             self._program_states = ()
@@ -278,8 +281,14 @@ class SimBackend(Backend):
             elapsed_s=0.0,
             ended_by="selected",
             controller=None if bundle is None else f"{bundle.name} ({bundle.controller})",
-            programmed={int(u): True for u in self._uids()},
+            programmed={int(u): heard.get(int(u), True) for u in self._uids()},
             verified=True,
+            why={
+                int(u): "in the OHC's reach"
+                if heard.get(int(u), True)
+                else "out of the OHC's reach"
+                for u in self._uids()
+            },
         )
 
     def _upload_steps(self, program: Program, passes, duration_s) -> int:

@@ -251,7 +251,11 @@ def register_distance(group: argparse._SubParsersAction) -> None:
             "the calibration program, and fits its message model (reception and the estimate's "
             "bias and spread against distance) into LAB/profiles/<uid>.json. Run it once per "
             "listener (wire each in turn); a listener surveyed before is fitted again from the "
-            "lab folder."
+            "lab folder. Before the survey it checks that the camera tracks enough frames (else "
+            "it names the time scale that works), that the listener's neighbours spread over "
+            "33 to 100 mm (else it names them), and that every robot runs the survey program "
+            "(uploading again to those that do not); it ends with a table of every robot and "
+            "exits 3 when one did not run the survey program."
         ),
     )
     add_procedure_options(parser, roster_help=ROSTER_HELP)
@@ -331,12 +335,34 @@ def run_distance(args: argparse.Namespace) -> int:
         )
         print(" ".join(cells))
     written = "written to its EEPROM" if result.written else "not written (--no-write)"
+    failed = _distance_table(args.listener, result, backend.uids, written)
     print(
         f"distance: robot {args.listener} heard {result.survey.sender.size} messages; tables "
-        f"{written}; estimates {result.rms_error_mm:.2f} mm RMS off the camera at 33..100 mm",
+        f"{written}; estimates {result.rms_error_mm:.2f} mm RMS off the camera at 33..100 mm"
+        + (f"; {len(failed)} robots did not run the survey program" if failed else ""),
         file=sys.stderr,
     )
-    return 0
+    return EXIT_UNCALIBRATED if failed else 0
+
+
+def _distance_table(listener: int, result, uids, written: str) -> list[int]:
+    """Print every robot's part in the survey: the listener's tables, what it heard from
+    each sender, the robots that did not run the survey program (returned)."""
+    import numpy as np
+
+    survey = result.survey
+    print(f"{'uid':>6} {'role':<8} {'heard':>6}  result")
+    for uid in sorted(int(u) for u in uids):
+        heard = int(np.count_nonzero(survey.sender == uid))
+        if uid == listener:
+            print(
+                f"{uid:>6} {'listener':<8} {survey.sender.size:>6}  calibrated (tables {written})"
+            )
+        elif uid in survey.not_running:
+            print(f"{uid:>6} {'sender':<8} {heard:>6}  FAILED: {survey.not_running[uid]}")
+        else:
+            print(f"{uid:>6} {'sender':<8} {heard:>6}  " + ("heard" if heard else "not heard"))
+    return sorted(survey.not_running)
 
 
 def _wire(backend, uid: int) -> str:

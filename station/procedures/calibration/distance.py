@@ -15,14 +15,22 @@ distances as the truth.
 4. From the same data the message model (``message_model``): reception probability against
    distance, and the bias and spread of the distance estimates the new tables give.
 
-The survey of each listener is kept in the lab folder (``distance-<uid>.json``), so a
-second run with the same listener fits again without surveying again.
+Before the survey the station checks the lab: the camera tracks enough frames for every
+``window_s`` of survey (else the time scale that would work is named), the listener's
+neighbours spread over the tables' 33..100 mm (else they are named), and every robot is seen
+programmed with the survey program (uploaded again to those that are not; the listener must
+be). After it, every window of the survey must hold enough tracked frames: no table is
+fitted from a survey the camera did not follow. The survey of each listener is kept in the
+lab folder (``distance-<uid>.json``), so a second run with the same listener fits again
+without surveying again, unless its fit failed or some robot did not run the survey program:
+then that listener is surveyed again.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -44,6 +52,11 @@ from ohc_protocol.survey_program import (
 )
 from station.backend import Backend
 from station.procedures.calibration import tracks as tr
+from station.procedures.calibration.preflight import (
+    check_frame_rate,
+    check_neighbours,
+    check_windows,
+)
 from station.procedures.calibration.session import Session
 
 COUNTER_PERIOD = 1 << 16
@@ -61,6 +74,10 @@ class DistanceOptions(BaseModel):
     every_s: float = Field(0.25, gt=0, description="lab seconds between camera samples")
     command_s: float = Field(0.2, gt=0, description="lab seconds each message is broadcast")
     write: bool = Field(True, description="write the fitted tables to the listener")
+    window_s: float = Field(
+        2.0, gt=0, description="lab seconds of survey each of which needs enough tracked frames"
+    )
+    upload_attempts: int = Field(3, ge=1, le=10, description="uploads until every robot runs")
 
     def plan_s(self) -> float:
         """Lab seconds one listener takes."""
@@ -82,6 +99,7 @@ class Survey:
     sent_distance_mm: np.ndarray
     sent_heard: np.ndarray
     dropped: int
+    not_running: dict[int, str] = field(default_factory=dict)  # uid -> why (survey program)
 
 
 @dataclass(frozen=True)
@@ -116,12 +134,16 @@ def calibrate_distance(
     started = backend.clock.now()
     survey = _surveyed(backend, listener, debug_port, uids, session, options, survey_program)
     heard = np.isfinite(survey.distance_mm)
-    tables = fit_tables(
-        survey.distance_mm[heard],
-        survey.low_gain[heard],
-        survey.high_gain[heard],
-        who=f"robot {listener}",
-    )
+    try:
+        tables = fit_tables(
+            survey.distance_mm[heard],
+            survey.low_gain[heard],
+            survey.high_gain[heard],
+            who=f"robot {listener}",
+        )
+    except MeasurementError as error:
+        _mark_failed(session, listener, str(error))  # a run again surveys anew
+        raise
     estimate = tables.estimate(survey.low_gain[heard], survey.high_gain[heard]).astype(float)
     model = fit_message_model(
         survey.sent_distance_mm, survey.sent_heard, survey.distance_mm[heard], estimate
@@ -149,22 +171,56 @@ def calibrate_distance(
 # ----- the survey --------------------------------------------------------------------------
 def _surveyed(backend, listener, port, uids, session, options, program) -> Survey:
     """The listener's survey: from the lab folder when it was made before, else run now."""
-    name = f"distance-{listener}.json"
+    name = _record_name(listener)
     record = session.folder.load(name)
     how = options.model_dump(include={"survey_s", "every_s", "command_s"})
-    if record is not None and record.get("options") == how:
+    redo = _why_survey_again(record)
+    if record is not None and record.get("options") == how and redo is None:
         session.note(f"{name}: surveyed before; fitting again from it")
         session.advance(options.survey_s, "surveyed before")
         return _survey_from(record)
+    if record is not None and redo is not None:
+        session.note(f"{name}: surveying again ({redo})")
     survey = _run_survey(backend, listener, port, uids, session, options, program)
     session.folder.save(name, {"options": how, **_survey_record(survey)})
     return survey
 
 
+def _running(backend, program, uids, session, options) -> dict[int, str]:
+    """Upload the survey program, verified by the camera, again while some robot is not seen
+    programmed (up to ``upload_attempts``); the robots left out and why."""
+    left: dict[int, str] = {}
+    for attempt in range(1, options.upload_attempts + 1):
+        session.check_cancel()
+        result = backend.upload(program)
+        left = {
+            int(u): result.why.get(int(u), "not verified")
+            for u in uids.tolist()
+            if result.programmed.get(int(u)) is not True
+        }
+        if not left:
+            return {}
+        again = "uploading again" if attempt < options.upload_attempts else "giving up on them"
+        session.note(
+            f"robots {', '.join(map(str, left))} do not run the survey program after upload "
+            f"{attempt} of {options.upload_attempts}: {again}"
+        )
+    return {
+        uid: f"not running the survey program after {options.upload_attempts} uploads ({why})"
+        for uid, why in left.items()
+    }
+
+
 def _run_survey(backend, listener, port, uids, session, options, program) -> Survey:
-    """Run the survey program with ``listener`` listening; the camera watches throughout."""
+    """Check the lab (frames, the listener's neighbours), get the survey program running on
+    every robot, and run it with ``listener`` listening; the camera watches throughout."""
     session.check_cancel()
-    backend.upload(program)
+    backend.pause(options.command_s)
+    check_frame_rate(backend, uids, options.window_s)
+    check_neighbours(backend, listener, uids)
+    not_running = _running(backend, program, uids, session, options)
+    if listener in not_running:
+        raise MeasurementError(f"listener {listener}: {not_running[listener]}; no survey")
     backend.run(options.command_s)
     lines: list[str] = []
     stop, ended = threading.Event(), threading.Event()
@@ -187,7 +243,9 @@ def _run_survey(backend, listener, port, uids, session, options, program) -> Sur
         finally:
             stop.set()
             thread.join(timeout=10.0)
-    return _assemble(listener, lines, start, end, tracks, session)
+    check_windows(backend, tracks, options.window_s, "survey")
+    survey = _assemble(listener, lines, start, end, tracks, session)
+    return dataclasses.replace(survey, not_running=not_running)
 
 
 def _mode(backend: Backend, listener: int, listen: bool, command_s: float) -> float:
@@ -320,6 +378,30 @@ def _write_tables(backend, listener, tables, program, session, options) -> None:
 
 
 # ----- keeping a survey in the lab folder --------------------------------------------------------
+def _record_name(listener: int) -> str:
+    return f"distance-{listener}.json"
+
+
+def _why_survey_again(record: dict | None) -> str | None:
+    """Why a kept survey is not fitted again but surveyed anew: its fit failed, or some
+    robot did not run the survey program; None to fit again from it."""
+    if record is None:
+        return None
+    if record.get("failed"):
+        return f"its fit failed: {record['failed']}"
+    if record.get("not_running"):
+        return f"robots {', '.join(record['not_running'])} did not run the survey program"
+    return None
+
+
+def _mark_failed(session: Session, listener: int, why: str) -> None:
+    """Keep in the survey's record that its fit failed."""
+    name = _record_name(listener)
+    record = session.folder.load(name)
+    if record is not None:
+        session.folder.save(name, {**record, "failed": why})
+
+
 def _survey_record(survey: Survey) -> dict:
     def floats(a):
         return np.where(np.isfinite(a), a, None).tolist()
@@ -334,6 +416,7 @@ def _survey_record(survey: Survey) -> dict:
         "sent_distance_mm": survey.sent_distance_mm.tolist(),
         "sent_heard": survey.sent_heard.tolist(),
         "dropped": survey.dropped,
+        "not_running": {str(u): why for u, why in survey.not_running.items()},
     }
 
 
@@ -348,4 +431,5 @@ def _survey_from(record: dict) -> Survey:
         sent_distance_mm=np.array(record["sent_distance_mm"], float),
         sent_heard=np.array(record["sent_heard"], bool),
         dropped=int(record["dropped"]),
+        not_running={int(u): why for u, why in record.get("not_running", {}).items()},
     )

@@ -196,3 +196,65 @@ def _pose(backend: Backend, ids: np.ndarray):
     """Each robot's median position and mean heading over half a lab second (NaN: unseen)."""
     look = tr.record(backend, 0.5, 0.1, ids)
     return column_median(look.x_mm), column_median(look.y_mm), tr.mean_heading(look)
+
+
+def check_windows(backend: Backend, tracks: tr.Tracks, window_s: float, name: str) -> None:
+    """Refuse (NotReady) a long recording any ``window_s`` stretch of which holds fewer than
+    WINDOW_FRAMES tracked frames, naming the stretch and the time scale that would work."""
+    if tracks.t_s.size == 0:
+        check_window(backend, tracks, window_s, name)
+        return
+    seen = tracks.seen.any(axis=1)
+    start = float(tracks.t_s[0])
+    edges = np.arange(start, float(tracks.t_s[-1]) - window_s / 2, window_s)
+    counts = np.histogram(tracks.t_s[seen], np.append(edges, edges[-1] + window_s))[0]
+    worst = int(np.argmin(counts))
+    if counts[worst] >= WINDOW_FRAMES:
+        return
+    problem = frame_rate_problem(counts[worst] / window_s, window_s, clock_scale(backend))
+    raise NotReady(
+        f"{name}: {counts[worst]} tracked frames in the {window_s:g} lab s from "
+        f"{edges[worst] - start:.0f} lab s in, {problem}"
+    )
+
+
+# ----- a listener's neighbours ------------------------------------------------------------
+TABLE_MM = (33.0, 100.0)  # the distances a listener's IR tables cover
+SWING_MM = 2 * ROBOT_RADIUS_MM  # how far the survey's pivots move a neighbour (a body's width)
+TABLE_STEP_MM = 5.0  # the tables' entries lie every this many mm from 33 on
+
+
+def neighbour_problem(
+    listener: int, uids: np.ndarray, x_mm: np.ndarray, y_mm: np.ndarray
+) -> str | None:
+    """One line when the listener's neighbours, as they stand, cannot spread over the
+    tables' 33..100 mm (every entry within SWING_MM of a neighbour's distance, two
+    neighbours at least); None when they can (or the listener is not seen)."""
+    me = np.flatnonzero(uids == listener)
+    if me.size == 0 or not (np.isfinite(x_mm[me[0]]) and np.isfinite(y_mm[me[0]])):
+        return None
+    others = (uids != listener) & np.isfinite(x_mm) & np.isfinite(y_mm)
+    d = np.hypot(x_mm[others] - x_mm[me[0]], y_mm[others] - y_mm[me[0]])
+    near = d <= TABLE_MM[1] + SWING_MM
+    entries = np.arange(TABLE_MM[0], TABLE_MM[1], TABLE_STEP_MM)
+    covered = (np.abs(entries[:, None] - d[near][None, :]) <= SWING_MM).any(axis=1)
+    if near.sum() >= 2 and covered.all():
+        return None
+    nearest = sorted(zip(uids[others].tolist(), d.tolist(), strict=True), key=lambda p: p[1])
+    where = ", ".join(f"robot {u} {v:.0f} mm" for u, v in nearest[:6])
+    lacking = entries[~covered]
+    gap = f"; none near {lacking.min():.0f}..{lacking.max():.0f} mm" if lacking.size else ""
+    return (
+        f"robot {listener}'s neighbours must spread over {TABLE_MM[0]:g} to {TABLE_MM[1]:g} mm "
+        f"(two at least, each table distance within {SWING_MM:g} mm of one): seen at "
+        f"{where or 'none'}{gap} (place robots around it; {PLACE_HINT})"
+    )
+
+
+def check_neighbours(backend: Backend, listener: int, uids: Iterable[int]) -> None:
+    """Refuse (NotReady) a survey whose listener's neighbours cannot spread over the tables."""
+    ids = np.array(sorted(uids), dtype=np.int64)
+    x, y, _ = _pose(backend, ids)
+    problem = neighbour_problem(listener, ids, x, y)
+    if problem is not None:
+        raise NotReady(problem)
