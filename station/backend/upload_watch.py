@@ -100,6 +100,7 @@ class BootWatch:
     _latest_t: float = -float("inf")
     _page_whole: int = 0
     _page_seen: int = 0
+    _silent: bool = False
 
     # ----- reading the camera ------------------------------------------------------------
     def take(self, timeout_s: float = 0.0) -> bool:
@@ -154,7 +155,9 @@ class BootWatch:
                 return
             if self.take(0.05):
                 silent_since = time.monotonic()
-            elif time.monotonic() - silent_since > SILENT_WALL_S:
+                self._silent = False
+            elif self._silent or time.monotonic() - silent_since > SILENT_WALL_S:
+                self._silent = True  # later waits give up at once until a frame comes
                 return
 
     # ----- the first pass: one frame after every page ---------------------------------------
