@@ -85,7 +85,7 @@ def cycles(typingctx):
 
 
 @numba.njit
-def timed_steps(step_fn, io, step0, steps, x, y, th, ct, st, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving, spent):  # fmt: skip
+def timed_steps(step_fn, io, step0, steps, x, y, th, ct, st, image, wp, ip, senses, curves, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving, spent):  # fmt: skip
     """engine.run_fused_c's steps of run 0 (a program without an after-motion hook), phase
     by phase through the engine's own kernels; each phase's cycles are added to ``spent``."""
     dummy = np.zeros((1, 1))
@@ -96,9 +96,9 @@ def timed_steps(step_fn, io, step0, steps, x, y, th, ct, st, image, wp, ip, rng,
         t0 = cycles()
         engine.grid_run(0, x, y, wp, ip, cell_of, start, order)
         t1 = cycles()
-        engine.light_run(0, x, y, ct, st, dummy, image, wp, ip, rng, light)
+        engine.light_run(0, x, y, ct, st, dummy, image, wp, ip, senses, rng, light)
         t2 = cycles()
-        engine.messages_run(0, msg_tick, x, y, wp, ip, rng, next_slot, offers, out_msg, out_type, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+        engine.messages_run(0, msg_tick, x, y, wp, ip, senses, curves, rng, next_slot, offers, out_msg, out_type, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
         t3 = cycles()
         call_c(step_fn, io, 0, tick)
         t4 = cycles()
@@ -126,7 +126,7 @@ def phase_times(make_controller, robots: int, ticks: int) -> tuple[np.ndarray, W
     begin = time.process_time()
     timed_steps(
         int(runner.step[0]), runner.io.ctypes.data, 0, ticks, w.x, w.y, w.th, w.ct, w.st,
-        w.image, w.wp, w.ip, w.rng, w.next_slot, w.offers, w.out_msg, w.out_type, w.light,
+        w.image, w.wp, w.ip, w.senses, w.curves, w.rng, w.next_slot, w.offers, w.out_msg, w.out_type, w.light,
         w.inbox_count, w.inbox_data, w.inbox_type, w.inbox_dist, w.inbox_crc, w.cell_of,
         w.start, w.order, w.motors, w.profiles, w.moving, spent,
     )  # fmt: skip

@@ -83,6 +83,31 @@ def profiled_swarm(
     return swarm, truths
 
 
+def message_curve(profile: RobotProfile | None) -> np.ndarray | None:
+    """The robot's measured message model as curves (4, points): true distance (mm), reception,
+    and the bias and spread (mm) of its distance estimate (the tables it holds, as measured),
+    at the bins with a reception figure, then nothing heard 10 mm past the last; a bin
+    without a bias or spread takes its nearest known one (0 where none is). None without a
+    model of at least two bins."""
+    model = None if profile is None or profile.distance is None else profile.distance.message_model
+    if model is None:
+        return None
+    known = np.array([p is not None for p in model.reception])
+    if known.sum() < 2:
+        return None
+    mm = np.asarray(model.distance_mm, float)[known]
+    p = np.array([v for v in model.reception if v is not None])
+    curves = [mm, p]
+    for values in (model.bias_mm, model.spread_mm):
+        figures = np.array([np.nan if v is None else v for v in values], float)[known]
+        ok = np.isfinite(figures)
+        curves.append(np.interp(mm, mm[ok], figures[ok]) if ok.any() else np.zeros(mm.size))
+    table = np.stack(curves)
+    end = table[:, -1:].copy()
+    end[0], end[1] = mm[-1] + 10.0, 0.0
+    return np.concatenate([table, end], axis=1)
+
+
 def motor_row(motors: MotorProfile | None) -> np.ndarray:
     """The world's motor profile columns (``motion.OFF_L`` ...) for one robot."""
     row = np.zeros(N_PROFILE)

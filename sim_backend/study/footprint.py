@@ -8,12 +8,13 @@ from sim_backend.executors.footprint import Footprint
 from sim_backend.study.config import StudyConfig
 from sim_backend.study.runner import world_config
 from sim_backend.world.motion import N_PROFILE
+from sim_backend.world.packing import N_SENSE
 from sim_backend.world.rules import resolve_rules
 
 # Per robot and run, besides the inbox: pose, cos/sin (5 float64), profile (N_PROFILE float64),
-# calibration (4 float64), phase, next slot, uid, cell, order (5 int64), light and inbox count
+# calibration (4 float64), senses (N_SENSE float64), phase, next slot, uid, cell, order (5 int64), light and inbox count
 # (int16), motors, offers, outgoing type, contact flags (6 bytes), the outgoing message.
-ROBOT_BYTES = 8 * (5 + N_PROFILE + 4 + 5) + 2 * 2 + 6 + DATA_BYTES
+ROBOT_BYTES = 8 * (5 + N_PROFILE + 4 + N_SENSE + 5) + 2 * 2 + 6 + DATA_BYTES
 CONTROLLER_BYTES = 128  # a controller's state per robot and run (PVM holds about 80)
 RUN_ROW_BYTES = 16 * 8  # a row of the runs table: 12 columns and the entry's labels
 SAMPLE_ROW_BYTES = 11 * 8  # a row of the samples table: 7 columns and the labels

@@ -10,6 +10,12 @@ alpha * (d - 34) + 34 plus noise, floored at 0 and cut to 8 bits. The measured m
 the linear estimate so that it saturates near 100 mm, as kilolib's distance tables do. Each
 message is the kilolib 12 bytes (9 data, type, CRC-16/MCRF4XX); with our delivery a receiver
 drops a message whose CRC does not match, as kilolib does; Kilombo checks none.
+
+Each receiver has its own message model (``senses``, ``packing.S_*``): its share of
+messages heard (``msg_success`` by default), its estimate's bias and noise (0 and
+``distance_noise_mm``), and optionally its own curve (a measured robot's: reception, bias and
+spread of its estimate against true distance, linear between points, nothing heard past the
+last), which then replaces the world's distance model for that robot.
 """
 
 from __future__ import annotations
@@ -24,15 +30,23 @@ from ohc_protocol.messages import DATA_BYTES
 from sim_backend.world.grid import row_span
 from sim_backend.world.jit import NO_REFCOUNT
 from sim_backend.world.packing import (
+    C_BIAS,
+    C_MM,
+    C_P,
+    C_SPREAD,
     I_DELIVERY,
     I_DISTANCE,
     I_MEASURED,
     I_PERIOD,
     KILOMBO,
+    S_CURVE,
+    S_DIST_BIAS,
+    S_DIST_NOISE,
+    S_P_SUCCESS,
     W_DIST_COEFF,
     W_DIST_NOISE,
-    W_P_SUCCESS,
     W_RADIUS,
+    W_REACH,
 )
 from sim_backend.world.rng import normal, uniform
 
@@ -82,14 +96,17 @@ def saturate(est):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def estimate_distance(d, r, rng, wp, ip):
-    """estimate_distance() of a reception at true distance d (mm), as the rules define it."""
+def estimate_distance(d, r, rng, wp, ip, bias=0.0, noise=-1.0):
+    """estimate_distance() of a reception at true distance d (mm), as the rules define it,
+    moved by the receiver's ``bias`` (mm), with its ``noise`` (sd; negative: the world's)."""
     kilombo = ip[I_DISTANCE] == KILOMBO
     contact = KILOMBO_CONTACT_MM if kilombo else MIN_DISTANCE_MM
     est = wp[W_DIST_COEFF] * (d - contact) + contact
     if ip[I_MEASURED] != 0:
         est = saturate(est)
-    noise = wp[W_DIST_NOISE]
+    est += bias
+    if noise < 0.0:
+        noise = wp[W_DIST_NOISE]
     if noise > 0.0:
         est += noise * normal(rng, r)
     if kilombo:
@@ -98,17 +115,61 @@ def estimate_distance(d, r, rng, wp, ip):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _receive(j, i, d, r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc):  # fmt: skip
-    """One reception of robot j's message by robot i at true distance d (mm)."""
-    p_success = wp[W_P_SUCCESS]
+def curve_at(curve, row, points, d):
+    """One row of a robot's curve (``curves[i]``) at true distance d: linear between its
+    ``points`` distances, held flat before the first and after the last."""
+    xs = curve[C_MM]
+    if d <= xs[0]:
+        return curve[row, 0]
+    for k in range(1, points):
+        if d <= xs[k]:
+            w = (d - xs[k - 1]) / (xs[k] - xs[k - 1])
+            return curve[row, k - 1] + w * (curve[row, k] - curve[row, k - 1])
+    return curve[row, points - 1]
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def heard_estimate(d, r, rng, wp, ip, sense, curve):
+    """The receiver's estimate of a message heard at true distance d, by its own model."""
+    points = int(sense[S_CURVE])
+    if points == 0:
+        return estimate_distance(d, r, rng, wp, ip, sense[S_DIST_BIAS], sense[S_DIST_NOISE])
+    est = d + sense[S_DIST_BIAS] + curve_at(curve, C_BIAS, points, d)
+    spread = curve_at(curve, C_SPREAD, points, d)
+    if spread > 0.0:
+        est += spread * normal(rng, r)
+    return int(est) if est > MIN_DISTANCE_MM else MIN_DISTANCE_MM
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def reception(d, wp, ip, sense, curve):
+    """The chance the receiver hears a message sent from true distance d (mm); -1 out of its
+    range (no draw is taken then)."""
+    p_success = sense[S_P_SUCCESS]
+    points = int(sense[S_CURVE])
+    if points > 0:
+        if d > curve[C_MM, points - 1]:
+            return -1.0
+        return p_success * curve_at(curve, C_P, points, d)
     if ip[I_MEASURED] != 0:
-        p_success *= measured_reception(d)
+        return p_success * measured_reception(d)
+    if d * d >= wp[W_RADIUS] * wp[W_RADIUS]:
+        return -1.0
+    return p_success
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _receive(j, i, d, r, rng, out_msg, out_type, crc, wp, ip, senses, curves, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc):  # fmt: skip
+    """One reception of robot j's message by robot i at true distance d (mm)."""
+    p_success = reception(d, wp, ip, senses[i], curves[i])
+    if p_success < 0.0:
+        return
     if p_success < 1.0 and uniform(rng, r) >= p_success:
         return
     k = inbox_count[i]
     if k >= inbox_dist.shape[1]:
         return
-    est_i = estimate_distance(d, r, rng, wp, ip)
+    est_i = heard_estimate(d, r, rng, wp, ip, senses[i], curves[i])
     for b in range(DATA_BYTES):
         inbox_data[i, k, b] = out_msg[j, b]
     inbox_type[i, k] = out_type[j]
@@ -120,11 +181,11 @@ def _receive(j, i, d, r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox
 
 
 @numba.njit(**NO_REFCOUNT)
-def deliver_messages(msg_tick, r, x, y, next_slot, offers, out_msg, out_type, wp, ip, rng, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, use_grid, cols, rows, cell_of, start, order):  # fmt: skip
+def deliver_messages(msg_tick, r, x, y, next_slot, offers, out_msg, out_type, wp, ip, senses, curves, rng, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, use_grid, cols, rows, cell_of, start, order):  # fmt: skip
     """Fill run r's inboxes with the messages of robots whose slot ``msg_tick`` reaches."""
     n = x.size
     inbox_count[:] = 0
-    radius = MEASURED_RANGE_MM if ip[I_MEASURED] != 0 else wp[W_RADIUS]
+    radius = wp[W_REACH]  # the farthest any robot hears (its own curve, or the world's model)
     r2 = radius * radius
     period = ip[I_PERIOD]
     check_crc = ip[I_DELIVERY] != KILOMBO
@@ -149,7 +210,7 @@ def deliver_messages(msg_tick, r, x, y, next_slot, offers, out_msg, out_type, wp
                     dy = y[i] - y[j]
                     d2 = dx * dx + dy * dy
                     if d2 < r2:
-                        _receive(j, i, math.sqrt(d2), r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc)  # fmt: skip
+                        _receive(j, i, math.sqrt(d2), r, rng, out_msg, out_type, crc, wp, ip, senses, curves, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc)  # fmt: skip
         else:
             for i in range(n):
                 if i == j:
@@ -158,7 +219,7 @@ def deliver_messages(msg_tick, r, x, y, next_slot, offers, out_msg, out_type, wp
                 dy = y[i] - y[j]
                 d2 = dx * dx + dy * dy
                 if d2 < r2:
-                    _receive(j, i, math.sqrt(d2), r, rng, out_msg, out_type, crc, wp, ip, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc)  # fmt: skip
+                    _receive(j, i, math.sqrt(d2), r, rng, out_msg, out_type, crc, wp, ip, senses, curves, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc)  # fmt: skip
 
 
 def message_bytes(data: np.ndarray, msg_type: int, crc: int) -> bytes:

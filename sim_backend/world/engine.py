@@ -47,12 +47,12 @@ from sim_backend.world.packing import (
     I_USE_GRID,
     I_WALLS,
     KILOMBO,
+    S_LIGHT_NOISE,
     W_CELL,
     W_COS_LEG,
     W_DIAMETER,
     W_HALF_H,
     W_HALF_W,
-    W_LIGHT_NOISE,
     W_PIVOT,
     W_PUSH,
     W_SENSOR_OFFSET,
@@ -88,14 +88,14 @@ def grid_run(r, x, y, wp, ip, cell_of, start, order):
 
 
 @numba.njit(**NO_REFCOUNT)
-def light_run(r, x, y, ct, st, light_true, image, wp, ip, rng, light):
-    """Every robot's light reading of run r (get_ambientlight()), noise included."""
+def light_run(r, x, y, ct, st, light_true, image, wp, ip, senses, rng, light):
+    """Every robot's light reading of run r (get_ambientlight()), its own noise included."""
     code = ip[I_FIELD]
     width = 2.0 * wp[W_HALF_W]
     height = 2.0 * wp[W_HALF_H]
     off = wp[W_SENSOR_OFFSET]
-    noise = wp[W_LIGHT_NOISE]
     for i in range(x.shape[1]):
+        noise = senses[r, i, S_LIGHT_NOISE]
         if code == CALLABLE:
             value = light_true[r, i]
         else:
@@ -108,21 +108,21 @@ def light_run(r, x, y, ct, st, light_true, image, wp, ip, rng, light):
 
 
 @numba.njit(**NO_REFCOUNT)
-def messages_run(r, msg_tick, x, y, wp, ip, rng, next_slot, offers, out_msg, out_type, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
+def messages_run(r, msg_tick, x, y, wp, ip, senses, curves, rng, next_slot, offers, out_msg, out_type, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
     """Run r's message deliveries of the step whose message tick is ``msg_tick``."""
     deliver_messages(
-        msg_tick, r, x[r], y[r], next_slot[r], offers[r], out_msg[r], out_type[r], wp, ip, rng,
-        inbox_count[r], inbox_data[r], inbox_type[r], inbox_dist[r], inbox_crc[r],
+        msg_tick, r, x[r], y[r], next_slot[r], offers[r], out_msg[r], out_type[r], wp, ip, senses[r],
+        curves, rng, inbox_count[r], inbox_data[r], inbox_type[r], inbox_dist[r], inbox_crc[r],
         ip[I_USE_GRID] != 0, ip[I_COLS], ip[I_ROWS], cell_of[r], start[r], order[r],
     )  # fmt: skip
 
 
 @numba.njit(**NO_REFCOUNT)
-def sense_run(r, msg_tick, x, y, th, ct, st, light_true, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
+def sense_run(r, msg_tick, x, y, th, ct, st, light_true, image, wp, ip, senses, curves, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
     """Run r at the start of a step: grid, light readings, message deliveries."""
     grid_run(r, x, y, wp, ip, cell_of, start, order)
-    light_run(r, x, y, ct, st, light_true, image, wp, ip, rng, light)
-    messages_run(r, msg_tick, x, y, wp, ip, rng, next_slot, offers, out_msg, out_type, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+    light_run(r, x, y, ct, st, light_true, image, wp, ip, senses, rng, light)
+    messages_run(r, msg_tick, x, y, wp, ip, senses, curves, rng, next_slot, offers, out_msg, out_type, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
 
 
 @numba.njit(**NO_REFCOUNT)
@@ -174,11 +174,11 @@ def act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, star
 
 
 @numba.njit(cache=True, error_model="numpy")
-def sense_all(step, x, y, th, ct, st, light_true, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
+def sense_all(step, x, y, th, ct, st, light_true, image, wp, ip, senses, curves, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order):  # fmt: skip
     """sense_run for every run, at the start of step ``step``."""
     msg_tick = message_tick(step, wp, ip)
     for r in range(x.shape[0]):
-        sense_run(r, msg_tick, x, y, th, ct, st, light_true, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+        sense_run(r, msg_tick, x, y, th, ct, st, light_true, image, wp, ip, senses, curves, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -191,7 +191,7 @@ def act_all(x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, 
 # Not cached: its ``kernel`` argument is a dispatcher, which numba's cache cannot match across
 # processes (each process added an entry, and re-saving the grown index could fail).
 @numba.njit(parallel=True, error_model="numpy")
-def run_fused(kernel, step0, steps, x, y, th, ct, st, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving, disp, uid, calibration, cstate, cparams):  # fmt: skip
+def run_fused(kernel, step0, steps, x, y, th, ct, st, image, wp, ip, senses, curves, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving, disp, uid, calibration, cstate, cparams):  # fmt: skip
     """``steps`` steps of every run with a compiled per-robot controller ``kernel``."""
     runs, n = x.shape
     dummy = np.zeros((1, 1))
@@ -201,7 +201,7 @@ def run_fused(kernel, step0, steps, x, y, th, ct, st, image, wp, ip, rng, next_s
         for step in range(step0, step0 + steps):
             tick = tick_of(step, per_step, timed)
             msg_tick = message_tick(step, wp, ip)
-            sense_run(r, msg_tick, x, y, th, ct, st, dummy, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+            sense_run(r, msg_tick, x, y, th, ct, st, dummy, image, wp, ip, senses, curves, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
             for i in range(n):
                 tx, state, mt = kernel(
                     tick, r, i, light, inbox_count, inbox_data, inbox_type, inbox_dist,
@@ -214,7 +214,7 @@ def run_fused(kernel, step0, steps, x, y, th, ct, st, image, wp, ip, rng, next_s
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def run_fused_c(step_fns, after_fns, io, copy_of_run, step0, steps, x, y, th, ct, st, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving):  # fmt: skip
+def run_fused_c(step_fns, after_fns, io, copy_of_run, step0, steps, x, y, th, ct, st, image, wp, ip, senses, curves, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order, motors, profiles, moving):  # fmt: skip
     """``steps`` steps of every run with a C program: one call per run per step (interface.CRunner)."""
     runs = x.shape[0]
     dummy = np.zeros((1, 1))
@@ -225,7 +225,7 @@ def run_fused_c(step_fns, after_fns, io, copy_of_run, step0, steps, x, y, th, ct
         for step in range(step0, step0 + steps):
             tick = tick_of(step, per_step, timed)
             msg_tick = message_tick(step, wp, ip)
-            sense_run(r, msg_tick, x, y, th, ct, st, dummy, image, wp, ip, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
+            sense_run(r, msg_tick, x, y, th, ct, st, dummy, image, wp, ip, senses, curves, rng, next_slot, offers, out_msg, out_type, light, inbox_count, inbox_data, inbox_type, inbox_dist, inbox_crc, cell_of, start, order)  # fmt: skip
             call_c(step_fns[c], io, r, tick)
             act_run(r, x, y, th, ct, st, motors, profiles, wp, ip, moving, cell_of, start, order)
             if after_fns[c] != 0:

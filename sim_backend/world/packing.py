@@ -1,4 +1,5 @@
-"""The layout of a world's parameters packed for the compiled kernels: floats (wp), ints (ip).
+"""The layout of a world's parameters packed for the compiled kernels: floats (wp), ints (ip),
+and each robot's senses (its message model and light noise).
 
 Rule codes (``STATION``, ``KILOMBO``) select ours or Kilombo's rule in a kernel, and
 ``tick_of`` gives the kilo_ticks of a step, the same way in Python and in the kernels.
@@ -26,8 +27,9 @@ import numba
     W_COS_LEG,
     W_SIN_LEG,
     W_TICKS_PER_STEP,
-) = range(15)
-N_WP = 15
+    W_REACH,
+) = range(16)
+N_WP = 16
 (
     I_PERIOD,
     I_PASSES,
@@ -45,6 +47,16 @@ N_WP = 15
     I_PAIR_PUSHES,
 ) = range(14)
 N_IP = 14
+# Each robot's own senses, per run (runs, robots, N_SENSE): its light sensor's noise (sd,
+# light units), the share of messages sent to it that it hears (times the distance model),
+# its distance estimate's bias and noise (mm), and how many points its own reception curve
+# has (0: none, the world's model; else ``curves`` (robots, CURVE_ROWS, CURVE_POINTS): true
+# distance, reception, estimate bias and spread at each point).
+S_LIGHT_NOISE, S_P_SUCCESS, S_DIST_BIAS, S_DIST_NOISE, S_CURVE = range(5)
+N_SENSE = 5
+C_MM, C_P, C_BIAS, C_SPREAD = range(4)
+CURVE_ROWS = 4
+CURVE_POINTS = 24
 STATION, KILOMBO = 0, 1
 RULE_CODES = {"station": STATION, "kilombo": KILOMBO}
 TICK_EPSILON = 1e-9  # so that k x 0.62 = 31.000... is tick 31, not 30

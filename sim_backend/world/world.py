@@ -158,13 +158,11 @@ class World:
         c, rules = self.config, self.rules
         runs, n, k = self.runs, self.robots, rules.inbox_size
         radius = MEASURED_RANGE_MM if c.comms.comm_model == "measured" else c.comms.radius_mm
-        reach = max(radius, self.diameter) + 2.0
-        shape = GridShape.for_arena(c.arena.width_mm, c.arena.height_mm, reach)
-        use_grid = n >= ALL_PAIRS_BELOW
-        cells = shape.cols * shape.rows if use_grid else 0
-        self.cell_of = np.zeros((runs, n), np.int64)
-        self.start = np.zeros((runs, start_entries(cells)), np.int64)
-        self.order = np.broadcast_to(np.arange(n, dtype=np.int64), (runs, n)).copy()
+        self.senses = np.zeros((runs, n, pk.N_SENSE))  # each robot's own message model
+        self.senses[..., pk.S_LIGHT_NOISE] = c.light.noise_sd
+        self.senses[..., pk.S_P_SUCCESS] = c.comms.msg_success
+        self.senses[..., pk.S_DIST_NOISE] = c.comms.distance_noise_mm
+        self.curves = np.zeros((n, pk.CURVE_ROWS, pk.CURVE_POINTS))
         self.light = np.full((runs, n), -1, np.int16)  # -1: nothing read yet (as kilolib)
         self.inbox_count = np.zeros((runs, n), np.int16)
         self.inbox_data = np.zeros((runs, n, k, DATA_BYTES), np.uint8)
@@ -188,17 +186,14 @@ class World:
         wp[pk.W_DIST_COEFF] = c.comms.distance_coefficient
         wp[pk.W_LIGHT_NOISE] = c.light.noise_sd
         wp[pk.W_SENSOR_OFFSET] = c.light.sensor_offset_mm
-        wp[pk.W_CELL] = shape.cell_mm
         wp[pk.W_PIVOT] = pivot_radius
         wp[pk.W_COS_LEG] = np.cos(leg_angle)
         wp[pk.W_SIN_LEG] = np.sin(leg_angle)
         wp[pk.W_TICKS_PER_STEP] = rules.ticks_per_step
+        wp[pk.W_REACH] = radius
         ip = np.zeros(pk.N_IP, np.int64)
         ip[pk.I_PERIOD] = rules.period_ticks
         ip[pk.I_PASSES] = c.contacts.iterations
-        ip[pk.I_USE_GRID] = int(use_grid)
-        ip[pk.I_COLS] = shape.cols
-        ip[pk.I_ROWS] = shape.rows
         ip[pk.I_FIELD] = self.field.code
         ip[pk.I_TIMED] = int(rules.time_step_s is not None)
         ip[pk.I_MOTORS] = pk.RULE_CODES[rules.motors]
@@ -209,7 +204,44 @@ class World:
         ip[pk.I_MEASURED] = int(c.comms.comm_model == "measured")
         ip[pk.I_PAIR_PUSHES] = c.contacts.pair_pushes
         self.wp, self.ip = wp, ip
+        self._layout_grid()
         self.image = np.ascontiguousarray(self.field.image, dtype=float)
+
+    def _layout_grid(self) -> None:
+        """The spatial grid's cells, as wide as the farthest any robot hears or touches."""
+        c, runs, n = self.config, self.runs, self.robots
+        reach = max(float(self.wp[pk.W_REACH]), self.diameter) + 2.0
+        shape = GridShape.for_arena(c.arena.width_mm, c.arena.height_mm, reach)
+        use_grid = n >= ALL_PAIRS_BELOW
+        cells = shape.cols * shape.rows if use_grid else 0
+        self.cell_of = np.zeros((runs, n), np.int64)
+        self.start = np.zeros((runs, start_entries(cells)), np.int64)
+        self.order = np.broadcast_to(np.arange(n, dtype=np.int64), (runs, n)).copy()
+        self.wp[pk.W_CELL] = shape.cell_mm
+        self.ip[pk.I_USE_GRID] = int(use_grid)
+        self.ip[pk.I_COLS] = shape.cols
+        self.ip[pk.I_ROWS] = shape.rows
+
+    def hear_by_curves(self, rows: np.ndarray, curves: list[np.ndarray]) -> None:
+        """Robots ``rows`` hear by their own measured curves, one (4, points) array each: true
+        distance (mm, rising), reception, and the bias and spread (mm) of their estimate;
+        nothing is heard past a curve's last point. Before the first step (the grid is laid
+        anew for the farthest reach)."""
+        for row, curve in zip(np.asarray(rows, dtype=np.int64), curves, strict=True):
+            curve = np.asarray(curve, float)
+            points = curve.shape[1]
+            if curve.shape[0] != pk.CURVE_ROWS or not 2 <= points <= pk.CURVE_POINTS:
+                raise WorldRunError(
+                    f"message curve of robot {row}: ({pk.CURVE_ROWS}, 2..{pk.CURVE_POINTS}) "
+                    f"values needed, got {curve.shape}"
+                )
+            if np.any(np.diff(curve[pk.C_MM]) <= 0):
+                raise WorldRunError(f"message curve of robot {row}: distances must rise")
+            self.curves[row, :, :points] = curve
+            self.curves[row, :, points:] = curve[:, -1:]
+            self.senses[:, row, pk.S_CURVE] = points
+            self.wp[pk.W_REACH] = max(float(self.wp[pk.W_REACH]), float(curve[pk.C_MM, -1]))
+        self._layout_grid()
 
     def attach(self, controller: Controller) -> None:
         """Reset ``controller`` for these robots; it drives every later tick."""
@@ -290,7 +322,7 @@ class World:
         controller = self._require_controller()
         engine.sense_all(
             self.steps, self.x, self.y, self.th, self.ct, self.st, self._sensor_truth(), self.image, self.wp, self.ip,
-            self.rng, self.next_slot, self.offers, self.out_msg, self.out_type, self.light,
+            self.senses, self.curves, self.rng, self.next_slot, self.offers, self.out_msg, self.out_type, self.light,
             self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
             self.cell_of, self.start, self.order,
         )  # fmt: skip
@@ -361,7 +393,7 @@ class World:
         kernel, cstate, cparams = runner
         engine.run_fused(
             kernel, self.steps, steps, self.x, self.y, self.th, self.ct, self.st, self.image, self.wp, self.ip,
-            self.rng, self.next_slot, self.offers, self.out_msg, self.out_type, self.light,
+            self.senses, self.curves, self.rng, self.next_slot, self.offers, self.out_msg, self.out_type, self.light,
             self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
             self.cell_of, self.start, self.order, self.motors, self.profiles, self.moving,
             self.disp, self.uid, self.calibration, cstate, cparams,
@@ -373,7 +405,7 @@ class World:
         engine.run_fused_c(
             runner.step, runner.after_motion, runner.io.ctypes.data, runner.copy_of_run,
             self.steps, steps, self.x, self.y, self.th, self.ct, self.st, self.image, self.wp, self.ip,
-            self.rng, self.next_slot, self.offers, self.out_msg, self.out_type, self.light,
+            self.senses, self.curves, self.rng, self.next_slot, self.offers, self.out_msg, self.out_type, self.light,
             self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
             self.cell_of, self.start, self.order, self.motors, self.profiles, self.moving,
         )  # fmt: skip

@@ -9,8 +9,10 @@ the spec's program. Each run starts from the tracked poses as the camera knows t
 by a draw of its error (``START_SD_MM``, ``START_SD_DEG``), so that the ensemble spreads
 as far as a real run's own start is uncertain (without it, a simulator without noise runs
 its copies in lock step and holds no real run). With a lab's robot ``profiles`` (by uid, from
-its calibration), the robots that have one move as measured (their motor curves, drift and
-calibrated values, the same in every run); the others as the spec's motion preset draws them.
+its calibration), the robots that have one move and hear as measured (their motor curves,
+drift and calibrated values; their message model's reception, distance bias and spread
+against distance, one message model per robot; the same in every run); the others as the
+spec's motion preset and disturbances draw them.
 ``run_ensemble`` runs it to the real run's last sample and returns the trajectory table (DESIGN's columns; ``state`` is the program's state). The simulated programs
 start at RUN (t = 0), as the real robots' do, from each robot's first tracked pose: a
 matched trial records the poses just before RUN, so they start where the real robots did
@@ -108,9 +110,11 @@ def ensemble_world(
 
 
 def measure_robots(world: World, profiles: Mapping[int, RobotProfile], seed: int) -> np.ndarray:
-    """Give the world's robots that have a profile their measured motors in every run (motor
-    table and the calibrated values in effect); returns the uids so made."""
-    from calibration.sim_profiles import profiled_swarm
+    """Give the world's robots that have a profile everything it measured, in every run: their
+    motors (motor table and the calibrated values in effect) and, where it holds a message
+    model, how they hear (reception, and their distance estimate's bias and spread, against
+    distance: one message model per robot); returns the uids so made."""
+    from calibration.sim_profiles import message_curve, profiled_swarm
 
     uids = world.uid[0]
     rows = np.flatnonzero(np.isin(uids, list(profiles)))
@@ -118,6 +122,9 @@ def measure_robots(world: World, profiles: Mapping[int, RobotProfile], seed: int
         swarm, truths = profiled_swarm(dict(profiles), uids[rows].tolist(), seed)
         world.profiles[:, rows] = truths.motor_table
         world.calibration[:, rows] = swarm.motor_values
+        curves = {int(r): message_curve(profiles[int(uids[r])]) for r in rows}
+        heard = [r for r, curve in curves.items() if curve is not None]
+        world.hear_by_curves(np.array(heard, dtype=np.int64), [curves[r] for r in heard])
     return uids[rows].astype(np.int64)
 
 
