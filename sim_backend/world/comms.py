@@ -15,7 +15,8 @@ Each receiver has its own message model (``senses``, ``packing.S_*``): its share
 messages heard (``msg_success`` by default), its estimate's bias and noise (0 and
 ``distance_noise_mm``), and optionally its own curve (a measured robot's: reception, bias and
 spread of its estimate against true distance, linear between points, nothing heard past the
-last), which then replaces the world's distance model for that robot.
+last), which then replaces the world's model for that robot (its share heard is then 1 and
+its estimate's noise the curve's spread).
 """
 
 from __future__ import annotations

@@ -225,7 +225,8 @@ class World:
     def hear_by_curves(self, rows: np.ndarray, curves: list[np.ndarray]) -> None:
         """Robots ``rows`` hear by their own measured curves, one (4, points) array each: true
         distance (mm, rising), reception, and the bias and spread (mm) of their estimate;
-        nothing is heard past a curve's last point. Before the first step (the grid is laid
+        nothing is heard past a curve's last point. The curve replaces the world's model
+        for them (its share heard and its distance noise). Before the first step (the grid is laid
         anew for the farthest reach)."""
         for row, curve in zip(np.asarray(rows, dtype=np.int64), curves, strict=True):
             curve = np.asarray(curve, float)
@@ -240,6 +241,7 @@ class World:
             self.curves[row, :, :points] = curve
             self.curves[row, :, points:] = curve[:, -1:]
             self.senses[:, row, pk.S_CURVE] = points
+            self.senses[:, row, pk.S_P_SUCCESS] = 1.0  # the curve is all of what it hears
             self.wp[pk.W_REACH] = max(float(self.wp[pk.W_REACH]), float(curve[pk.C_MM, -1]))
         self._layout_grid()
 

@@ -27,6 +27,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "station.apps.commands.sim",
     "station.apps.commands.trial",
     "station.apps.commands.trial_match",
+    "station.apps.commands.trial_fit",
     "station.apps.commands.programs",
     "station.apps.commands.ohc",
     "station.apps.commands.virtual_lab",
@@ -39,6 +40,7 @@ COMMAND_MODULES: tuple[str, ...] = (
 # Modules that add actions to a subcommand registered before them: module -> that subcommand.
 FAMILY_MODULES: dict[str, str] = {
     "station.apps.commands.trial_match": "trial",
+    "station.apps.commands.trial_fit": "trial",
     "station.apps.commands.calibrate_swarm": "calibrate",
 }
 

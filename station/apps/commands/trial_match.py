@@ -77,7 +77,7 @@ def register(actions) -> None:
         default=None,
         metavar="LAB",
         help="simulate the robots as a lab's calibration measured them (LAB/profiles/<uid>.json; "
-        "robots without one, and the default: the spec's motion preset)",
+        "default: the spec's sim.profiles; robots without one: the spec's motion preset)",
     )
     add_detector_option(parser)
     parser.set_defaults(handler=run)
@@ -93,10 +93,13 @@ def run(args: argparse.Namespace) -> int:
     registry = load_registry(args.programs)
     check_matched_trial(spec, registry)  # before any work
     profiles = None
-    if args.profiles is not None:
+    if args.profiles is not None or spec.sim.profiles is not None:
         from station.procedures.trials.profiles import load_lab_profiles
 
-        profiles = load_lab_profiles(args.profiles)
+        if args.profiles is not None:
+            profiles = load_lab_profiles(args.profiles)
+        else:  # a fitted spec names its lab (trial fit's FIT/trial.toml)
+            profiles = load_lab_profiles(Path(spec.sim.profiles), "sim.profiles")
     settings = MatchedSettings(runs=args.runs, offset_s=args.offset_s, profiles=profiles)
     if args.real_from is not None:
         return match_kept_run(args, spec, registry, settings)

@@ -42,6 +42,12 @@ def _rates(table: np.ndarray, cal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return speed, pivots
 
 
+def rates_of(table: np.ndarray, cal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Straight speeds (mm/s) and (left, right) pivot rates (deg/s) the world's motor profiles
+    (..., robots, N_PROFILE) give at calibration values (..., robots, 4)."""
+    return _rates(table, np.asarray(cal, dtype=float))
+
+
 def _by_uid(
     uid: np.ndarray, speed: np.ndarray, pivots: np.ndarray
 ) -> tuple[dict[int, float], dict[int, tuple[float, float]]]:

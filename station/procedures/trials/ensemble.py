@@ -12,7 +12,8 @@ its copies in lock step and holds no real run). With a lab's robot ``profiles`` 
 its calibration), the robots that have one move and hear as measured (their motor curves,
 drift and calibrated values; their message model's reception, distance bias and spread
 against distance, one message model per robot; the same in every run); the others as the
-spec's motion preset and disturbances draw them.
+spec's motion preset and disturbances draw them; the robots of the spec's ``sim.robot_motion``
+drive and pivot at the rates it gives (what ``trial fit`` measured of them).
 ``run_ensemble`` runs it to the real run's last sample and returns the trajectory table (DESIGN's columns; ``state`` is the program's state). The simulated programs
 start at RUN (t = 0), as the real robots' do, from each robot's first tracked pose: a
 matched trial records the poses just before RUN, so they start where the real robots did
@@ -41,7 +42,7 @@ from sim_backend.world.world import World
 from station.errors import StationError
 from station.procedures.trials.backends import sim_world_config
 from station.procedures.trials.runner import trial_program
-from station.procedures.trials.spec import TrialSpec
+from station.procedures.trials.spec import RobotMotionSpec, TrialSpec
 
 if TYPE_CHECKING:
     from calibration.profiles import RobotProfile
@@ -105,6 +106,7 @@ def ensemble_world(
     world = World(config, runs=runs, poses=poses, uids=start.uid)
     if profiles:
         measure_robots(world, profiles, spec.seed)
+    move_as_measured(world, spec.sim.robot_motion)
     world.attach(bundle.make_controller(**spec.sim.controller))
     return world
 
@@ -125,6 +127,28 @@ def measure_robots(world: World, profiles: Mapping[int, RobotProfile], seed: int
         curves = {int(r): message_curve(profiles[int(uids[r])]) for r in rows}
         heard = [r for r, curve in curves.items() if curve is not None]
         world.hear_by_curves(np.array(heard, dtype=np.int64), [curves[r] for r in heard])
+    return uids[rows].astype(np.int64)
+
+
+def move_as_measured(world: World, motion: Mapping[int, RobotMotionSpec]) -> np.ndarray:
+    """Scale the motors of the robots in ``motion`` (by uid) so that, in every run, they drive
+    and pivot at the rates given (the spec's ``sim.robot_motion``); returns the uids so made."""
+    from sim_backend.world import motion as columns
+    from station.procedures.matching.model import rates_of
+
+    uids = world.uid[0]
+    rows = np.flatnonzero(np.isin(uids, list(motion)))
+    if not rows.size:
+        return uids[rows].astype(np.int64)
+    speed, pivots = rates_of(world.profiles[:, rows], world.calibration[:, rows])
+    for column, assumed, key in (
+        (columns.SPEED, speed, "speed_mm_s"),
+        (columns.TURN_L, pivots[..., 0], "left_deg_s"),
+        (columns.TURN_R, pivots[..., 1], "right_deg_s"),
+    ):
+        wanted = np.array([getattr(motion[int(u)], key) or np.nan for u in uids[rows]], float)
+        factor = np.divide(wanted, assumed, out=np.full(assumed.shape, np.nan), where=assumed > 0)
+        world.profiles[:, rows, column] *= np.where(np.isfinite(factor), factor, 1.0)
     return uids[rows].astype(np.int64)
 
 

@@ -203,12 +203,71 @@ def match_context(spec: TrialSpec, world, offset_s: float, declared: int | None)
 def motion_model(spec: TrialSpec, start: StartPoses, profiles: LabProfiles | None) -> str:
     """How the simulated robots move, in a line: the preset, or which robots as measured."""
     preset = f"preset {spec.sim.motion_preset!r}"
+    tracked = sorted(set(start.uid.tolist()) & set(spec.sim.robot_motion))
+    fitted = (
+        f"; speeds and pivot rates of uids {tracked} as sim.robot_motion says" if tracked else ""
+    )
     if profiles is None:
-        return preset
+        return preset + fitted
     measured = sorted(set(start.uid.tolist()) & set(profiles.robots))
     others = sorted(set(start.uid.tolist()) - set(profiles.robots))
     text = f"profiles of lab {profiles.lab.as_posix()} (uids {measured})"
-    return text + (f", {preset} for uids {others}" if others else "")
+    return text + (f", {preset} for uids {others}" if others else "") + fitted
+
+
+@dataclass(frozen=True)
+class Simulated:
+    """A real run's ensemble and their comparison, nothing written yet."""
+
+    result: MatchResult
+    start: StartPoses
+    ensemble: pd.DataFrame
+    state_names: tuple[str, ...]
+    declared: int | None
+
+
+def simulate_and_compare(
+    spec: TrialSpec,
+    real: RealRun,
+    *,
+    runs: int,
+    registry: ProgramRegistry,
+    offset_s: float = 0.0,
+    settings: MatchSettings | None = None,
+    profiles: LabProfiles | None = None,
+    stop: Callable[[], bool] | None = None,
+    progress: Callable[[float], None] | None = None,
+    written: Callable[[pd.DataFrame, tuple[str, ...]], None] | None = None,
+) -> Simulated:
+    """Simulate ``runs`` runs of ``spec`` from the real run's start (robots with a profile in
+    ``profiles`` as the lab measured them) and compare; ``written(ensemble, state_names)``
+    is called once the ensemble is run (a safe point: a stop then raises KeyboardInterrupt)."""
+    start = start_poses(real.table, spec.arena)
+    world = ensemble_world(spec, start, runs, registry, profiles and profiles.robots)
+    end_t_s = float(real.table["t_s"].max())
+    if end_t_s - offset_s <= 0:
+        raise MatchTrialError(
+            f"the real run ends {end_t_s:.2f} s after RUN: nothing to simulate with an "
+            f"offset of {offset_s:g} s"
+        )
+    ensemble = run_ensemble(
+        world,
+        end_t_s - offset_s,
+        sample_ticks(spec, real.table["t_s"].to_numpy()),
+        stop=stop,
+        progress=progress,
+    )
+    state_names = tuple(getattr(world.controller, "state_names", ()))
+    if written is not None:
+        written(ensemble, state_names)
+    if stop is not None and stop():  # a safe point: the ensemble is kept, nothing compared
+        raise KeyboardInterrupt
+    table = compared_table(real)
+    table = table[table["uid"].isin(start.uid)]
+    declared = None if real.from_camera else success_state(state_names)
+    context = match_context(spec, world, offset_s, declared)
+    result = compare(table, ensemble, context, settings or MatchSettings())
+    return Simulated(result, start, ensemble, state_names, declared)
 
 
 def match_real_run(
@@ -228,30 +287,24 @@ def match_real_run(
     ``profiles`` as the lab measured them), compare, write everything into ``out``. ``stop``
     and ``progress`` are those of ``run_ensemble`` (KeyboardInterrupt when stopped, also once
     the ensemble is written; nothing of the comparison is written then)."""
-    start = start_poses(real.table, spec.arena)
-    world = ensemble_world(spec, start, runs, registry, profiles and profiles.robots)
-    end_t_s = float(real.table["t_s"].max())
-    if end_t_s - offset_s <= 0:
-        raise MatchTrialError(
-            f"the real run ends {end_t_s:.2f} s after RUN: nothing to simulate with an "
-            f"offset of {offset_s:g} s"
-        )
-    ensemble = run_ensemble(
-        world,
-        end_t_s - offset_s,
-        sample_ticks(spec, real.table["t_s"].to_numpy()),
+    ensemble_path = out / ENSEMBLE_DIR / TRAJECTORY_FILE
+
+    def write_ensemble(ensemble: pd.DataFrame, state_names: tuple[str, ...]) -> None:
+        write_table(ensemble, ensemble_path, state_names)
+
+    simulated = simulate_and_compare(
+        spec,
+        real,
+        runs=runs,
+        registry=registry,
+        offset_s=offset_s,
+        settings=settings,
+        profiles=profiles,
         stop=stop,
         progress=progress,
+        written=write_ensemble,
     )
-    state_names = tuple(getattr(world.controller, "state_names", ()))
-    ensemble_path = write_table(ensemble, out / ENSEMBLE_DIR / TRAJECTORY_FILE, state_names)
-    if stop is not None and stop():  # a safe point: the ensemble is kept, nothing compared
-        raise KeyboardInterrupt
-    table = compared_table(real)
-    table = table[table["uid"].isin(start.uid)]
-    declared = None if real.from_camera else success_state(state_names)
-    context = match_context(spec, world, offset_s, declared)
-    result = compare(table, ensemble, context, settings or MatchSettings())
+    start, result = simulated.start, simulated.result
     trial = {
         "program": spec.program,
         "seed": spec.seed,
@@ -264,7 +317,7 @@ def match_real_run(
         "start_poses_tracked_s": round(start.t_s, 6),
         "start_settled_mm": round(start.settled_mm, 3),
         "robots_never_tracked": list(start.missing),
-        "declared_successes_counted": declared is not None,
+        "declared_successes_counted": simulated.declared is not None,
     }
     files = write_outputs(
         result, out, recording_id=f"match-{spec.program}-seed{spec.seed}", trial=trial

@@ -123,13 +123,30 @@ class PlacementSpec(StrictModel):
         return self
 
 
+class RobotMotionSpec(StrictModel):
+    """One robot's motion as measured (``trial fit`` measures it from a real run's tracks):
+    straight speed and pivot rates at its calibrated values; unset: the motion model's."""
+
+    speed_mm_s: float | None = Field(None, gt=0, le=100, description="straight speed")
+    left_deg_s: float | None = Field(None, gt=0, le=360, description="left (CCW) pivot rate")
+    right_deg_s: float | None = Field(None, gt=0, le=360, description="right (CW) pivot rate")
+
+
 class SimSpec(StrictModel):
-    """The simulator's disturbances and the program's simulator options (the sim backend only)."""
+    """The simulator's disturbances and the program's simulator options (the sim backend only);
+    ``profiles``: a calibrated lab folder whose robots the matched trial simulates as measured
+    (as ``--profiles``); ``robot_motion``: per uid, a robot's measured speed and pivot rates."""
 
     distance_noise_mm: float = Field(0.0, ge=0, description="sd of estimate_distance()")
     msg_success: float = Field(1.0, ge=0, le=1, description="chance a robot hears a neighbour")
     light_noise_sd: float = Field(0.0, ge=0, description="light sensor noise, light units")
     motion_preset: Literal["thesis", "kilobot"] = "thesis"
+    profiles: str | None = Field(
+        None, description="a lab folder (LAB/profiles/<uid>.json): robots as it measured them"
+    )
+    robot_motion: dict[int, RobotMotionSpec] = Field(
+        default_factory=dict, description="uid -> its measured speed and pivot rates"
+    )
     controller: dict[str, Any] = Field(
         default_factory=dict, description="options for the program's simulator controller"
     )
@@ -232,7 +249,7 @@ def _relative_to(data: dict[str, Any], folder: Path) -> dict[str, Any]:
     hex_file = isinstance(program, str) and program.lower().endswith(".hex")
     if hex_file and not Path(program).is_absolute():
         data["program"] = str(folder / program)
-    for section, key in (("robots", "roster"), ("field", "image")):
+    for section, key in (("robots", "roster"), ("field", "image"), ("sim", "profiles")):
         table = data.get(section)
         if isinstance(table, dict) and isinstance(table.get(key), str):
             value = Path(table[key])
