@@ -4,6 +4,7 @@ import os
 
 import cv2
 import numpy as np
+import pandas as pd
 import pytest
 
 from station.outputs import OutputError, prepare_output_dir, prepare_output_file
@@ -22,6 +23,7 @@ WRITERS = {
     ("calibrate", "intrinsics"): ["--camera", "{frames}"],
     ("trial", "run"): ["{spec}", "--backend", "sim"],
     ("trial", "match"): ["{spec}", "--real", "virtual"],
+    ("trial", "fit"): ["{spec}", "--real-from", "{kept}"],
     ("panel",): ["--backend", "sim"],
 }
 # Outputs with another name than --out (each one file), with what else the command needs.
@@ -51,7 +53,13 @@ def inputs(tmp_path_factory):
     (root / "roster.toml").write_text("[[robot]]\ntag = 1\nuid = 1\n")
     (root / "trial.toml").write_text('program = "pvm"\nduration_s = 2\n')
     (root / "sweep.toml").write_text("[grid]\nrobots = [3, 4]\n")
+    (root / "kept").mkdir()
+    pose = {"run": [0, 0], "t_s": [0.0, 1.0], "uid": [1, 1], "x_mm": [0.0, 0.0]}
+    pd.DataFrame({**pose, "y_mm": [0.0, 0.0], "theta_rad": [0.0, 0.0]}).to_parquet(
+        root / "kept" / "trajectory.parquet"
+    )
     return {
+        "kept": root / "kept",
         "spec": root / "trial.toml",
         "sweep": root / "sweep.toml",
         "frames": root / "frames",

@@ -114,6 +114,9 @@ NUMERIC: dict[tuple[tuple[str, ...], str], Takes] = {
     (("trial", "match"), "--time-scale"): Takes(False, 0, 1000, low_open=True),
     (("trial", "match"), "--runs"): Takes(True, 2, BIG),
     (("trial", "match"), "--offset-s"): Takes(False, -1e7, 1e7),
+    (("trial", "fit"), "--budget"): Takes(True, 1, BIG),
+    (("trial", "fit"), "--seed"): COUNT,
+    (("trial", "fit"), "--runs"): Takes(True, 2, BIG),
     (("demo",), "--robots"): Takes(True, 2, 1000),
     (("demo",), "--duration"): POSITIVE_SECONDS,
     (("demo",), "--runs"): Takes(True, 2, BIG),
@@ -202,6 +205,8 @@ FILES = {
     (("trial", "match"), "--calibration"): "calibration",
     (("trial", "match"), "--roster"): "roster",
     (("trial", "match"), "--programs"): "program",
+    (("trial", "fit"), "spec"): "trial spec",
+    (("trial", "fit"), "--programs"): "program",
     (("programs", "list"), "--programs"): "program",
     (("programs", "show"), "--programs"): "program",
     **{(("calibrate", p), "--lab"): "lab" for p in ("roster", "motors", "distance")},
@@ -237,7 +242,9 @@ OHC_COMMANDS += [("ohc", c) for c in ("reset", "charge", "stop", "led", "send", 
 OHC_COMMANDS += [("ohc", "calib", c) for c in ("uid", "left", "right", "straight", "save")]
 FILES |= {(command, "--lab"): "lab" for command in OHC_COMMANDS}
 # Arguments that name a folder the command reads (each with its own test below).
-FOLDERS = {
+FOLDERS = {  # trial fit's: tests/station/test_trial_fit.py
+    (("trial", "fit"), "--real-from"),
+    (("trial", "fit"), "--profiles"),
     (("trial", "match"), "--real-from"),
     (("trial", "match"), "--profiles"),
     (("trial", "run"), "--profiles"),
@@ -307,6 +314,7 @@ REQUIRED = {
     ("ohc", "debug"): ["--port", "p"],
     ("trial", "run"): ["trial.toml", "--backend", "sim", "--out", "o"],
     ("trial", "match"): ["trial.toml", "--real", "virtual", "--out", "o"],
+    ("trial", "fit"): ["trial.toml", "--real-from", "r", "--out", "o"],
     ("calibrate", "roster"): ["lab", "--backend", "sim"],
     ("calibrate", "motors"): ["lab", "--backend", "sim"],
     ("calibrate", "distance"): ["lab", "--backend", "sim", "--listener", "1"],
@@ -642,11 +650,32 @@ def argv_for_calibrate(command, name: str, path: Path, root: Path, lab: str) -> 
     return argv
 
 
+def kept_run(root: Path) -> Path:
+    """A kept real run of one robot, two samples (what trial fit needs to get to --out)."""
+    kept = root / "fit-kept-run"
+    if not (kept / "trajectory.parquet").is_file():
+        import pandas as pd
+
+        kept.mkdir(exist_ok=True)
+        pose = {"run": [0, 0], "t_s": [0.0, 1.0], "uid": [1, 1], "x_mm": [0.0, 0.0]}
+        pd.DataFrame({**pose, "y_mm": [0.0, 0.0], "theta_rad": [0.0, 0.0]}).to_parquet(
+            kept / "trajectory.parquet"
+        )
+    return kept
+
+
 def argv_for_trial(action: str, name: str, path: Path, root: Path, out: str) -> list[str]:
     """``trial run`` or ``trial match`` reading ``path`` as ``name``; its output is in the
     way, so it stops there."""
     spec = str(path if name == "spec" else root / "trial.toml")
     argv = ["trial", action, spec, "--out", out]
+    if action == "fit":  # a kept run to fit: the output in the way stops it
+        return [
+            *argv,
+            "--real-from",
+            str(kept_run(root)),
+            *([name, str(path)] if name == "--programs" else []),
+        ]
     backend = "--backend" if action == "run" else "--real"
     if name in ("spec", "--programs"):
         first = "sim" if action == "run" else "virtual"
