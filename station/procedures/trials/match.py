@@ -10,7 +10,8 @@ A match folder holds::
 
 ``match_real_run(spec, real, out, runs, registry)`` does everything after the real run: the
 ensemble from the robots' first tracked poses (``station.procedures.trials.ensemble``), then
-``station.procedures.matching.compare`` and its outputs. Both runs are judged by the same success rule:
+``station.procedures.matching.compare`` and its outputs (``simulate_and_compare`` is the same
+without writing anything: ``trial fit``'s headlines). Both runs are judged by the same success rule:
 a camera cannot see a program's state, so a real run from a camera (its ``state`` the
 tracker's) is compared without declared successes, stillness near the minimum alone; a
 "real" run from the simulator keeps its program states and declarations.
