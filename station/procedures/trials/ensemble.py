@@ -9,8 +9,11 @@ the spec's program. Each run starts from the tracked poses as the camera knows t
 by a draw of its error (``START_SD_MM``, ``START_SD_DEG``), so that the ensemble spreads
 as far as a real run's own start is uncertain (without it, a simulator without noise runs
 its copies in lock step and holds no real run). With a lab's robot ``profiles`` (by uid, from
-its calibration), the robots that have one move as measured (their motor curves, drift and
-calibrated values, the same in every run); the others as the spec's motion preset draws them.
+its calibration), the robots that have one move and hear as measured (their motor curves,
+drift and calibrated values; their message model's reception, distance bias and spread
+against distance, one message model per robot; the same in every run); the others as the
+spec's motion preset and disturbances draw them; the robots of the spec's ``sim.robot_motion``
+drive and pivot at the rates it gives (what ``trial fit`` measured of them).
 ``run_ensemble`` runs it to the real run's last sample and returns the trajectory table (DESIGN's columns; ``state`` is the program's state). The simulated programs
 start at RUN (t = 0), as the real robots' do, from each robot's first tracked pose: a
 matched trial records the poses just before RUN, so they start where the real robots did
@@ -39,7 +42,7 @@ from sim_backend.world.world import World
 from station.errors import StationError
 from station.procedures.trials.backends import sim_world_config
 from station.procedures.trials.runner import trial_program
-from station.procedures.trials.spec import TrialSpec
+from station.procedures.trials.spec import RobotMotionSpec, TrialSpec
 
 if TYPE_CHECKING:
     from calibration.profiles import RobotProfile
@@ -103,14 +106,17 @@ def ensemble_world(
     world = World(config, runs=runs, poses=poses, uids=start.uid)
     if profiles:
         measure_robots(world, profiles, spec.seed)
+    move_as_measured(world, spec.sim.robot_motion)
     world.attach(bundle.make_controller(**spec.sim.controller))
     return world
 
 
 def measure_robots(world: World, profiles: Mapping[int, RobotProfile], seed: int) -> np.ndarray:
-    """Give the world's robots that have a profile their measured motors in every run (motor
-    table and the calibrated values in effect); returns the uids so made."""
-    from calibration.sim_profiles import profiled_swarm
+    """Give the world's robots that have a profile everything it measured, in every run: their
+    motors (motor table and the calibrated values in effect) and, where it holds a message
+    model, how they hear (reception, and their distance estimate's bias and spread, against
+    distance: one message model per robot); returns the uids so made."""
+    from calibration.sim_profiles import message_curve, profiled_swarm
 
     uids = world.uid[0]
     rows = np.flatnonzero(np.isin(uids, list(profiles)))
@@ -118,6 +124,31 @@ def measure_robots(world: World, profiles: Mapping[int, RobotProfile], seed: int
         swarm, truths = profiled_swarm(dict(profiles), uids[rows].tolist(), seed)
         world.profiles[:, rows] = truths.motor_table
         world.calibration[:, rows] = swarm.motor_values
+        curves = {int(r): message_curve(profiles[int(uids[r])]) for r in rows}
+        heard = [r for r, curve in curves.items() if curve is not None]
+        world.hear_by_curves(np.array(heard, dtype=np.int64), [curves[r] for r in heard])
+    return uids[rows].astype(np.int64)
+
+
+def move_as_measured(world: World, motion: Mapping[int, RobotMotionSpec]) -> np.ndarray:
+    """Scale the motors of the robots in ``motion`` (by uid) so that, in every run, they drive
+    and pivot at the rates given (the spec's ``sim.robot_motion``); returns the uids so made."""
+    from sim_backend.world import motion as columns
+    from station.procedures.matching.model import rates_of
+
+    uids = world.uid[0]
+    rows = np.flatnonzero(np.isin(uids, list(motion)))
+    if not rows.size:
+        return uids[rows].astype(np.int64)
+    speed, pivots = rates_of(world.profiles[:, rows], world.calibration[:, rows])
+    for column, assumed, key in (
+        (columns.SPEED, speed, "speed_mm_s"),
+        (columns.TURN_L, pivots[..., 0], "left_deg_s"),
+        (columns.TURN_R, pivots[..., 1], "right_deg_s"),
+    ):
+        wanted = np.array([getattr(motion[int(u)], key) or np.nan for u in uids[rows]], float)
+        factor = np.divide(wanted, assumed, out=np.full(assumed.shape, np.nan), where=assumed > 0)
+        world.profiles[:, rows, column] *= np.where(np.isfinite(factor), factor, 1.0)
     return uids[rows].astype(np.int64)
 
 
