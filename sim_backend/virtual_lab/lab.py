@@ -120,6 +120,7 @@ class VirtualLab:
         self._camera: LiveCamera | None = None
         self._server = None
         self._debug: DebugPty | None = None
+        self._listener_uid: int | None = None
         try:
             self._start(config)
         except BaseException:
@@ -219,6 +220,7 @@ class VirtualLab:
             if self._debug is not None:
                 self._debug.close()
             self._debug = wire(self.live, uid)
+            self._listener_uid = uid
         return self._debug.path
 
     @property
@@ -331,7 +333,14 @@ class VirtualLab:
             robot_tag_size_mm=scene.tag_size_mm,
             robot_tag_height_mm=scene.tag_height_mm,
             robot_led_position_mm=scene.led_offset_mm,
+            listener=self._listener(),
         )
+
+    def _listener(self) -> dict[str, Any] | None:
+        """The wired listener as the lab file records it (None: none wired)."""
+        if self._debug is None:
+            return None
+        return {"uid": self._listener_uid, "debug_port": self._debug.path}
 
     def write_description(self, path: str | Path) -> Path:
         """Write the lab file (JSON) to ``path``; returns the path."""

@@ -4,8 +4,10 @@ Written by ``kilostation virtual-lab --describe lab.json`` (``VirtualLab.write_d
 and read by the station in place of a port, a camera and an arena layout. Any lab, virtual or
 real, can be described so: the serial port, the camera URL, the time scale, the camera's
 height, the arena with its corner tags, the roster of tags stuck on the robots, and the size
-and height of the robots' tags, and
-where their LEDs sit. Hidden truths never appear here.
+and height of the robots' tags,
+where their LEDs sit, the robot wired to the PC for its debug output (``listener``: its uid
+and the debug serial port) and whether the robots are hardware. Hidden truths never appear
+here.
 """
 
 from __future__ import annotations
@@ -54,6 +56,14 @@ class RosterLine(StrictModel):
     uid: int = Field(ge=0, le=0xFFFF)
 
 
+class Listener(StrictModel):
+    """The robot wired to the PC (``calibrate distance``'s listener): its uid and the serial
+    port its debug output arrives on (38400 8N1; a pty on a virtual lab)."""
+
+    uid: int = Field(ge=0, le=0xFFFF)
+    debug_port: str = Field(min_length=1)
+
+
 class LabFile(StrictModel):
     """A lab's description; ``camera`` is None for a lab without a camera stream."""
 
@@ -67,6 +77,13 @@ class LabFile(StrictModel):
     robot_tag_height_mm: float = Field(ge=0)
     # where the LED sits on a robot: mm forward of its centre and mm to its left
     robot_led_position_mm: tuple[float, float] = (14.5, 0.0)
+    listener: Listener | None = None  # None: no robot's debug port is wired
+    hardware: bool = False  # real robots (the real backend); False: a virtual lab's
+
+    @property
+    def backend(self) -> str:
+        """The backend a lab file implies: ``real`` for hardware, else ``virtual``."""
+        return "real" if self.hardware else "virtual"
 
     @model_validator(mode="after")
     def _distinct_roster(self) -> LabFile:

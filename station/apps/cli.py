@@ -124,6 +124,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     name = args.command_prog
     try:
+        from station.apps.options import resolve_backend
+
+        resolve_backend(args)  # --lab implies --backend
         return int(args.handler(args) or 0)
     except KeyboardInterrupt:  # a second Ctrl-C (station.apps.interrupts): stopped at once
         print(f"{name}: interrupted", file=sys.stderr)

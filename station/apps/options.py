@@ -149,6 +149,7 @@ def number(
 positive_int = integer(1)
 non_negative_int = integer(0)
 seed = integer(0)  # numpy takes no negative seeds
+DEFAULT_SEED = 0  # every command's --seed default (the models' too), but the demo's scenario
 positive_float = number(0.0, low_open=True)
 non_negative_float = number(0.0)
 probability = number(0.0, 1.0)
@@ -177,12 +178,34 @@ def add_backend_option(
     parser: argparse.ArgumentParser, help: str, *, required: bool = True
 ) -> None:
     """Add ``--backend sim|virtual|real`` (the opener's names; a wrong one is refused by it,
-    saying which was meant)."""
+    saying which was meant). With ``--lab`` it may be left out: ``resolve_backend`` (the CLI
+    calls it after parsing) takes the one the lab file implies; without either a ``required``
+    backend is asked for."""
     from station.backend.names import BACKEND_NAMES  # the names only: nothing loaded
 
     parser.add_argument(
-        "--backend", required=required, default=None, metavar="|".join(BACKEND_NAMES), help=help
+        "--backend",
+        default=None,
+        metavar="|".join(BACKEND_NAMES),
+        help=f"{help} (default with --lab: virtual, or real for a lab file of hardware)",
     )
+    parser.set_defaults(backend_required=required)
+
+
+def resolve_backend(args: argparse.Namespace) -> None:
+    """Set ``args.backend`` from ``--lab`` when it was left out (``virtual``, or ``real`` for
+    a lab file with ``"hardware": true``); a missing backend where the command needs it is
+    one line (``read_swarm`` refuses the contradictions: ``sim`` with a lab file, ``virtual``
+    on a lab file of hardware). Commands without ``add_backend_option`` are left alone."""
+    if not hasattr(args, "backend_required"):
+        return
+    lab = getattr(args, "lab", None)
+    if lab is not None and args.backend is None:
+        from sim_backend.virtual_lab.labfile import load_lab_file
+
+        args.backend = load_lab_file(lab).backend  # virtual on hardware: read_swarm refuses
+    if args.backend is None and args.backend_required:
+        raise OptionError("choose a backend: --backend sim|virtual|real, or --lab FILE")
 
 
 ROSTER_HELP = "roster TOML: tag id -> robot uid (real; virtual: instead of the lab's)"

@@ -190,9 +190,14 @@ def read_swarm(
             raise BackendError("the real backend needs --camera (or --lab)")
         if roster is None and default_roster is None:
             raise BackendError(f"the real backend needs {roster_option} (or --lab)")
+    lab = _lab_file(lab)
+    if backend == "virtual" and lab is not None and lab.hardware:
+        raise BackendError(
+            "--backend virtual contradicts --lab, a lab file of hardware: leave --backend out"
+        )
     return SwarmRequest(
         backend=backend,
-        lab=_lab_file(lab),
+        lab=lab,
         port=port,
         camera=camera,
         calibration=_calibration(calibration),

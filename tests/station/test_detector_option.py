@@ -18,6 +18,7 @@ from tests.station.test_trial_run import write_spec
 from tests.vision_tracker.scenes import empty_state
 from vision_tracker.roster import Roster
 from vision_tracker.tag_detector import DETECTORS
+from vision_tracker.tracker import STATE_NAMES
 
 
 def test_every_command_that_finds_tags_takes_the_detector_option():
@@ -68,7 +69,7 @@ def test_track_follows_the_detector_it_is_given(small_tags, tmp_path):
     for kind in DETECTORS:
         assert track(root, tmp_path / "arena.json", tmp_path / kind, "--detector", kind) == 0
         table = pd.read_parquet(tmp_path / kind / "trajectory.parquet")
-        seen[kind] = set(table.uid[table.state == "seen"])
+        seen[kind] = set(table.uid[table.state == STATE_NAMES.index("seen")])
     assert len(seen["apriltag3"]) == robots
     assert seen["auto"] == seen["apriltag3"]
     assert seen["aruco"] < seen["apriltag3"]

@@ -8,12 +8,20 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 
 from sim_backend.virtual_lab.camera import Imaging, RobotPoses, VirtualCamera
 from station.apps.cli import main
 from station.procedures.recording import read_entities, recording_ids
+from station.procedures.trials.trajectory import (
+    TrajectoryWriter,
+    read_trajectory,
+    table_state_names,
+)
 from tests.vision_tracker.scenes import empty_state, grid_state
+from vision_tracker.tracker import STATE_NAMES, PoseBatch
 
 ROBOTS = 6
 
@@ -389,3 +397,22 @@ def test_another_tag_family_end_to_end(tmp_path, capsys):
         ]
     )
     assert status == 2 and "did you mean 'DICT_APRILTAG_25h9'" in capsys.readouterr().err
+
+
+def test_track_writes_the_state_column_as_a_trial_writes_it(lab, tmp_path):
+    calibration = tmp_path / "arena.json"
+    assert calibrate(lab, calibration) == 0
+    argv = ["track", "--camera", str(lab / "frames"), "--calibration", str(calibration)]
+    argv += ["--roster", str(lab / "roster.toml"), "--out", str(tmp_path / "run"), "--fps", "10"]
+    assert main([*argv, "--image-every", "0"]) == 0
+    tracked = pq.read_table(tmp_path / "run" / "trajectory.parquet")
+    # a trial on a camera's swarm writes the tracker's states through the trial's writer
+    writer = TrajectoryWriter(tmp_path / "trial" / "trajectory.parquet")
+    uids = np.arange(ROBOTS)
+    seen = np.full(ROBOTS, STATE_NAMES.index("seen"), np.int8)
+    writer.add(0.0, PoseBatch(0.0, 0, uids, uids * 1.0, uids * 1.0, uids * 0.0, seen))
+    writer.close()
+    trial = read_trajectory(tmp_path / "trial")
+    assert tracked.schema.field("state").type == trial.schema.field("state").type == pa.int8()
+    assert table_state_names(tracked) == table_state_names(trial) == STATE_NAMES
+    assert set(tracked.column("state").to_pylist()) == {STATE_NAMES.index("seen")}

@@ -68,6 +68,16 @@ def test_a_matched_trial_through_the_cli_prints_the_headline_and_where_the_files
     assert lines[-1] == f"open the recording: rerun {out / 'match.rrd'}"
 
 
+def test_the_match_counts_successes_by_the_rule_the_trial_counted_them(matched):
+    _, _, _, out = matched
+    rule = json.loads((out / "real" / "summary.json").read_text())["success_rule"]
+    counted = json.loads((out / "match.json").read_text())["successes"]
+    assert (counted["still_s"], counted["still_mm"]) == (rule["still_s"], rule["still_mm"])
+    assert (counted["still_s"], counted["radius_mm"]) == (10.0, rule["radius_mm"])
+    report = (out / "report.md").read_text()
+    assert f"{rule['still_s']:g} s, or declared" in report
+
+
 def test_the_real_run_is_kept_with_the_poses_at_run(matched):
     _, _, _, out = matched
     real = out / "real"

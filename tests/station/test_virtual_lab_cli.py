@@ -99,8 +99,10 @@ def test_describe_writes_the_lab_file_then_serves(tmp_path):
         assert [(r.tag, r.uid) for r in lab.roster] == [(1, 1), (2, 2), (3, 3)]
         assert set(json.loads(lab_json.read_text())) == {
             "port", "camera", "time_scale", "camera_height_mm", "arena", "roster",
-            "robot_tag_size_mm", "robot_tag_height_mm", "robot_led_position_mm",
+            "robot_tag_size_mm", "robot_tag_height_mm", "robot_led_position_mm", "listener",
+            "hardware",
         }  # fmt: skip
+        assert lab.listener is None and lab.hardware is False
         assert lab.arena.corner_tags.ids == (583, 584, 585, 586)
         with open_port(port) as serial_port:  # the lab it describes is serving
             serial_port.write(command(0x88))  # RUN

@@ -47,7 +47,10 @@ def add_procedure_options(
         help="sim, or a virtual lab started here (10)",
     )
     parser.add_argument(
-        "--seed", type=options.seed, default=1, help="sim, or a virtual lab started here"
+        "--seed",
+        type=options.seed,
+        default=options.DEFAULT_SEED,
+        help=f"sim, or a virtual lab started here ({options.DEFAULT_SEED})",
     )
     parser.add_argument(
         "--spacing-mm",
@@ -181,6 +184,7 @@ def run_motors(args: argparse.Namespace) -> int:
 
     from calibration.profiles import Provenance, now_iso
     from sim_backend.programs import load_registry
+    from station.procedures.calibration.motor_plan import CALIBRATED_TEXT
     from station.procedures.calibration.motors import MotorOptions, calibrate_motors
 
     registry = load_registry(args.programs)
@@ -229,7 +233,7 @@ def run_motors(args: argparse.Namespace) -> int:
     failed = result.failed
     print(
         f"motors: {len(result.uids) - len(failed) + len(result.before)} of "
-        f"{len(result.uids) + len(result.before)} robots calibrated (within 5% and 1 deg/10 cm) "
+        f"{len(result.uids) + len(result.before)} robots calibrated ({CALIBRATED_TEXT}) "
         f"in {result.lab_s:.0f} lab s; profiles in {Path(args.lab_folder) / 'profiles'}"
         + (f"; run again with this LAB to redo the {len(failed)} that failed" if failed else ""),
         file=sys.stderr,
@@ -257,14 +261,15 @@ def register_distance(group: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--listener",
         type=options.integer(0, 0xFFFE),
-        required=True,
+        default=None,
         metavar="UID",
-        help="the wired robot",
+        help="the wired robot (default: the listener the --lab file records)",
     )
     parser.add_argument(
         "--debug-port",
         default=None,
-        help="the listener's debug serial port (real, or a lab file's lab: virtual-lab --listener)",
+        help="the listener's debug serial port (default: the one the --lab file records; a "
+        "virtual lab started here wires it itself)",
     )
     parser.add_argument(
         "--survey-s",
@@ -289,10 +294,11 @@ def run_distance(args: argparse.Namespace) -> int:
         "calibration_program": registry.get("calibration").program,
     }
     swarm = _read_inputs(args, roster=_roster_path(args))
+    args.listener, recorded = _listener(args, swarm.lab)
     settings = DistanceOptions(survey_s=args.survey_s, write=not args.no_write)
     backend = _open(args, swarm)
     with progress_session(args, settings.plan_s(), "distance") as session, backend:
-        port = args.debug_port or _wire(backend, args.listener)
+        port = args.debug_port or recorded or _wire(backend, args.listener)
         provenance = Provenance(
             measured_at=now_iso(),
             camera=str(getattr(backend, "camera", "the simulator's virtual camera")),
@@ -336,6 +342,27 @@ def run_distance(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return 0
+
+
+def _listener(args: argparse.Namespace, lab) -> tuple[int, str | None]:
+    """The listener's uid (--listener, or the lab file's) and the debug port the lab file
+    records for it (None: not recorded); a listener the lab did not wire is refused."""
+    wired = None if lab is None else lab.listener
+    if args.listener is None:
+        if wired is None:
+            raise StationError(
+                "--listener UID is needed (no lab file records a listener: virtual-lab "
+                "--listener UID records one)"
+            )
+        return wired.uid, wired.debug_port
+    if wired is None or wired.uid == args.listener:
+        return args.listener, None if wired is None else wired.debug_port
+    if args.debug_port is None:
+        raise StationError(
+            f"--listener {args.listener}: the lab file's listener is robot {wired.uid} (on "
+            f"{wired.debug_port}); give --debug-port for robot {args.listener}"
+        )
+    return args.listener, None
 
 
 def _wire(backend, uid: int) -> str:

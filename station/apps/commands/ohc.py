@@ -143,9 +143,18 @@ def register(subparsers) -> None:
     debug = commands.add_parser(
         "debug",
         help="print a robot's debug serial output with timestamps",
-        description="Read text lines from a robot's debug serial port (38400 8N1).",
+        description=(
+            "Read text lines from a robot's debug serial port (38400 8N1): --port, or the "
+            "listener's port a lab file records."
+        ),
     )
-    _add_port(debug, required=True, lab=False)
+    _add_port(debug, lab=False)
+    debug.add_argument(
+        "--lab",
+        type=Path,
+        default=None,
+        help="lab file (from virtual-lab --describe --listener UID): its listener's debug port",
+    )
     debug.add_argument("--time", type=positive_seconds, metavar="S", help="stop after S seconds")
     debug.set_defaults(handler=run_debug)
 
@@ -531,10 +540,31 @@ def _upload_watched(args, program, config) -> int:
     return 0
 
 
+def _debug_port(args) -> str:
+    """The debug port asked for: --port, or the listener's port --lab's lab file records."""
+    from ohc_protocol.errors import OHCError
+
+    if args.lab is None:
+        if args.port is None:
+            raise OHCError("give --port (the robot's debug serial port) or --lab")
+        return args.port
+    if args.port is not None:
+        raise OHCError("give --port or --lab, not both (the lab file names the debug port)")
+    from sim_backend.virtual_lab.labfile import load_lab_file
+
+    listener = load_lab_file(args.lab).listener
+    if listener is None:
+        raise OHCError(
+            f"--lab {args.lab}: the lab file records no listener's debug port (start the lab "
+            "with virtual-lab --listener UID, or give --port)"
+        )
+    return listener.debug_port
+
+
 def run_debug(args) -> int:
     from ohc_protocol.debug_serial import DebugSerialReader
 
-    with DebugSerialReader(args.port) as reader:
+    with DebugSerialReader(_debug_port(args)) as reader:
         for line in reader.lines(duration_s=args.time):
             print(f"{line.t_s:10.3f}  {line.text}", flush=True)
     return 0

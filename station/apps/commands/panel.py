@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from station.apps.options import (
+    DEFAULT_SEED,
     MAX_TIME_SCALE,
     add_backend_option,
     add_detector_option,
@@ -52,7 +53,12 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--robots", type=panel_robots, default=10, help="robots (sim, virtual; default 10)"
     )
-    parser.add_argument("--seed", type=seed, default=0, help="seed (sim, virtual; default 0)")
+    parser.add_argument(
+        "--seed",
+        type=seed,
+        default=DEFAULT_SEED,
+        help=f"seed (sim, virtual; default {DEFAULT_SEED})",
+    )
     add_programs_option(parser)
     parser.add_argument(
         "--spec",

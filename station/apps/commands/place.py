@@ -49,7 +49,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="sim, or a virtual lab started here: robots at random places (10)",
     )
     parser.add_argument(
-        "--seed", type=options.seed, default=1, help="sim, or a virtual lab started here (1)"
+        "--seed",
+        type=options.seed,
+        default=options.DEFAULT_SEED,
+        help=f"sim, or a virtual lab started here ({options.DEFAULT_SEED})",
     )
     parser.add_argument(
         "--spacing-mm",

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from station.apps.executors import add_executor_options
 from station.apps.options import (
+    DEFAULT_SEED,
     MAX_WORLD_ROBOTS,
     integer,
     non_negative_float,
@@ -106,7 +107,9 @@ def register(subparsers) -> None:
         default=None,
         help="seconds (500 / 1500, or the file's)",
     )
-    parser.add_argument("--seed", type=seed, default=None, help="default 0 (or the file's)")
+    parser.add_argument(
+        "--seed", type=seed, default=None, help=f"default {DEFAULT_SEED} (or the file's)"
+    )
     parser.add_argument(
         "--preset",
         choices=["thesis", "kilobot", "kilombo"],
@@ -302,7 +305,7 @@ def build_config(args: argparse.Namespace):
         robots=args.robots if args.robots is not None else world.robots if has_file else 30,
         runs=runs,
         duration_s=duration,
-        seed=args.seed if args.seed is not None else world.seed if has_file else 0,
+        seed=args.seed if args.seed is not None else world.seed if has_file else DEFAULT_SEED,
         preset=None,
         world=world,
         transmitters=args.transmitters,

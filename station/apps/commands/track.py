@@ -96,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
     from station.apps.options import build_model
     from station.outputs import prepare_output_dir
     from station.procedures.recording import Trails
+    from station.procedures.trials.trajectory import write_tracked_table
     from vision_tracker.arena import ArenaCalibration
     from vision_tracker.pipeline import TrackingPipeline, TrajectoryTable
     from vision_tracker.roster import Roster
@@ -120,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             stopped = _track(args, source, pipeline, table, trails, rrd_path, len(roster))
         finally:  # an error or a second Ctrl-C mid-run still leaves every tracked frame on disk
-            table.write_parquet(parquet_path)
+            write_tracked_table(table.to_frame(), parquet_path)  # as trials write theirs
             _report(pipeline, len(table), parquet_path, rrd_path)
     if stopped:
         return interrupted("track", "kept the frames tracked so far")

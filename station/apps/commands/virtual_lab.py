@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from station.apps.options import (
+    DEFAULT_SEED,
     MAX_CAMERA_FPS,
     MAX_LAB_ROBOTS,
     MAX_TIME_SCALE,
@@ -64,7 +65,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=0.05,
         help="chance that a robot misses an IR message from the OHC, 0..1 (default 0.05)",
     )
-    parser.add_argument("--seed", type=seed, default=1, help="random seed (default 1)")
+    parser.add_argument(
+        "--seed", type=seed, default=DEFAULT_SEED, help=f"random seed (default {DEFAULT_SEED})"
+    )
     parser.add_argument(
         "--wake-interval",
         type=positive_seconds,
@@ -122,8 +125,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=integer(0, 0xFFFF),
         default=None,
         metavar="UID",
-        help="wire robot UID's debug serial port to a pty and print its path "
-        "(for calibrate distance --debug-port)",
+        help="wire robot UID's debug serial port to a pty and print its path; the lab file "
+        "records both (listener), for ohc debug and calibrate distance",
     )
     parser.add_argument(
         "--refresh",
@@ -263,11 +266,11 @@ def run(args: argparse.Namespace) -> int:
         ) as stop:
             print(f"virtual OHC with {args.robots} robots on {lab.port}", flush=True)
             print(f"camera: {lab.camera_url or 'off'}; time scale {lab.clock.scale:g}", flush=True)
-            if args.describe is not None:
-                print(f"wrote lab file {lab.write_description(args.describe)}", flush=True)
-            if args.listener is not None:
+            if args.listener is not None:  # before the lab file, which records its port
                 port = lab.wire_listener(args.listener)
                 print(f"debug serial of robot {args.listener} on {port}", flush=True)
+            if args.describe is not None:
+                print(f"wrote lab file {lab.write_description(args.describe)}", flush=True)
             print("press Ctrl-C to stop", flush=True)
             meter = _RateMeter()
             while not stop.requested:

@@ -37,6 +37,15 @@ HOMING_PLAN_S = 40.0  # lab seconds a homing takes, about (for the progress bar)
 WORKING_MARGIN = 2.0  # units a straight value may lie outside the values a motor pivoted at
 
 
+# When a robot counts as calibrated (the verification's figures): its pivot rates and speed
+# within this share of the targets and its drift within this many degrees per 10 cm. The
+# command's summary and the README quote these; the refining rounds stop at the tighter
+# ``MotorOptions`` tolerances.
+CALIBRATED_SHARE = 0.05
+CALIBRATED_DRIFT_DEG_10CM = 1.0
+CALIBRATED_TEXT = f"within {100 * CALIBRATED_SHARE:g}% and {CALIBRATED_DRIFT_DEG_10CM:g} deg/10 cm"
+
+
 class MotorOptions(BaseModel):
     """Targets, the sweep, the windows (lab s) and when a robot counts as calibrated."""
 

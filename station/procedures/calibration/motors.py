@@ -47,7 +47,13 @@ from ohc_protocol.calibration_program import EVERY_ROBOT
 from ohc_protocol.program import Program
 from station.backend import Backend
 from station.procedures.calibration.motor_choice import judge
-from station.procedures.calibration.motor_plan import MOTIONS, MotorOptions, MotorResult
+from station.procedures.calibration.motor_plan import (
+    CALIBRATED_DRIFT_DEG_10CM,
+    CALIBRATED_SHARE,
+    MOTIONS,
+    MotorOptions,
+    MotorResult,
+)
 from station.procedures.calibration.motor_record import MotorRecord
 from station.procedures.calibration.motor_steps import MotorSteps
 from station.procedures.calibration.session import Session
@@ -116,9 +122,9 @@ def motor_outcomes(
     result: MotorResult, running: set[int], seen: set[int], options: MotorOptions
 ) -> dict[int, str | None]:
     """Every robot's outcome: None when it was seen, ran the program, was verified and is
-    within 5% of the targets and 1 deg/10 cm of drift; else why not (its problems, or how
+    within ``CALIBRATED_SHARE`` of the targets and ``CALIBRATED_DRIFT_DEG_10CM``; else why not (its problems, or how
     far off)."""
-    within = result.within(0.05, 1.0)
+    within = result.within(CALIBRATED_SHARE, CALIBRATED_DRIFT_DEG_10CM)
     outcomes: dict[int, str | None] = {}
     for row, uid in enumerate(result.uids.tolist()):
         own = [p.split(": ", 1)[1] for p in result.problems if p.startswith(f"robot {uid}: ")]

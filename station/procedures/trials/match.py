@@ -200,6 +200,15 @@ def match_context(spec: TrialSpec, world, offset_s: float, declared: int | None)
     )
 
 
+def success_settings(spec: TrialSpec, settings: MatchSettings | None) -> MatchSettings:
+    """The comparison's settings with success as the trial counted it (``success.still_s``
+    and ``still_mm`` of the spec, as in ``summary.json``) unless ``settings`` set them."""
+    settings = settings or MatchSettings()
+    rule = {"still_s": spec.success.still_s, "still_mm": spec.success.still_mm}
+    unset = {key: value for key, value in rule.items() if key not in settings.model_fields_set}
+    return settings.model_copy(update=unset)
+
+
 def motion_model(spec: TrialSpec, start: StartPoses, profiles: LabProfiles | None) -> str:
     """How the simulated robots move, in a line: the preset, or which robots as measured."""
     preset = f"preset {spec.sim.motion_preset!r}"
@@ -251,7 +260,7 @@ def match_real_run(
     table = table[table["uid"].isin(start.uid)]
     declared = None if real.from_camera else success_state(state_names)
     context = match_context(spec, world, offset_s, declared)
-    result = compare(table, ensemble, context, settings or MatchSettings())
+    result = compare(table, ensemble, context, success_settings(spec, settings))
     trial = {
         "program": spec.program,
         "seed": spec.seed,

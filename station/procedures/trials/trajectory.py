@@ -204,6 +204,22 @@ class TrajectoryWriter:
         return pa.schema([(c, _TYPES[c]) for c in self.columns], metadata=meta)
 
 
+def write_tracked_table(frame, path: str | Path) -> Path:
+    """A tracker's table (``TrajectoryTable.to_frame``: ``state`` by name) written as a trial
+    writes its trajectory: the same column types, ``state`` the tracker's int8 code, the
+    metadata naming the codes; ``kilostation track`` writes its file so."""
+    import pandas as pd
+
+    codes = pd.Categorical(frame["state"], categories=TRACK_STATES).codes.astype(np.int8)
+    columns = {c: codes if c == "state" else frame[c].to_numpy() for c in frame.columns}
+    meta = {STATE_NAMES_KEY: json.dumps(list(TRACK_STATES))}
+    schema = pa.schema([(c, _TYPES[c]) for c in frame.columns], metadata=meta)
+    table = pa.table({c: pa.array(v, _TYPES[c]) for c, v in columns.items()}, schema=schema)
+    path = Path(path)
+    write_durably(path, lambda file: pq.write_table(table, file))
+    return path
+
+
 def segment_files(segments: Path) -> list[Path]:
     """The finished segment files of a segments folder, in the order they were written."""
     return sorted(segments.glob(SEGMENT_GLOB)) if segments.is_dir() else []

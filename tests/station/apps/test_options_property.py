@@ -236,6 +236,7 @@ OHC_COMMANDS = [("ohc", c) for c in ("bootload", "run", "pause", "wakeup", "slee
 OHC_COMMANDS += [("ohc", c) for c in ("reset", "charge", "stop", "led", "send", "upload")]
 OHC_COMMANDS += [("ohc", "calib", c) for c in ("uid", "left", "right", "straight", "save")]
 FILES |= {(command, "--lab"): "lab" for command in OHC_COMMANDS}
+FILES[(("ohc", "debug"), "--lab")] = "lab"  # its listener's debug port
 # Arguments that name a folder the command reads (each with its own test below).
 FOLDERS = {
     (("trial", "match"), "--real-from"),
