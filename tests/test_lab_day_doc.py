@@ -7,11 +7,13 @@ import contextlib
 import io
 import re
 import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-from station.apps.cli import build_parser, main
+from station.apps.cli import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "lab-day.md"
@@ -19,15 +21,21 @@ TEXT = DOC.read_text()
 BLOCK = re.compile(r"(<!-- runnable -->\n)?```(\w+)\n(.*?)```", re.S)
 
 
-def blocks() -> list[tuple[bool, str, str]]:
-    """Every fenced block: (marked runnable, language, code)."""
-    return [(bool(mark), lang, code) for mark, lang, code in BLOCK.findall(TEXT)]
+def blocks() -> list[tuple[bool, str, str, bool]]:
+    """Every fenced block: (marked runnable, language, code, right after the block before)."""
+    found, end = [], None
+    for match in BLOCK.finditer(TEXT):
+        mark, lang, code = match.groups()
+        adjacent = end is not None and not TEXT[end : match.start()].strip()
+        found.append((bool(mark), lang, code, adjacent))
+        end = match.end()
+    return found
 
 
 def command_lines() -> list[list[str]]:
     """The arguments of every ``kilostation`` line of the page's sh blocks."""
     lines = []
-    for _, lang, code in blocks():
+    for _, lang, code, _ in blocks():
         if lang == "sh":
             for line in code.replace("\\\n", " ").splitlines():
                 words = shlex.split(line)
@@ -58,8 +66,8 @@ def day(tmp_path_factory) -> Path:
     spec = root / "trial.toml"
     spec.write_text('program = "s-cpvm"\nduration_s = 3\nsample_hz = 5\n[robots]\ncount = 3\n')
     out = root / "day" / "trial"
-    with contextlib.redirect_stdout(io.StringIO()):
-        assert main(["trial", "run", str(spec), "--backend", "sim", "--out", str(out)]) == 0
+    argv = ["trial", "run", str(spec), "--backend", "sim", "--out", str(out)]
+    subprocess.run([sys.executable, "-m", "station.apps.cli", *argv], check=True, cwd=ROOT)
     return root
 
 
@@ -67,13 +75,12 @@ def runnable() -> list[tuple[str, str | None]]:
     """The runnable Python blocks, each with the text block right after it (its output) or None."""
     found = []
     everything = blocks()
-    for k, (mark, lang, code) in enumerate(everything):
+    for k, (mark, lang, code, _) in enumerate(everything):
         if mark:
             assert lang == "python", "only Python blocks are marked runnable"
             after = everything[k + 1] if k + 1 < len(everything) else None
-            found.append(
-                (code, after[2] if after and after[1] == "text" and not after[0] else None)
-            )
+            printed = after is not None and after[1] == "text" and after[3]
+            found.append((code, after[2] if printed else None))
     return found
 
 

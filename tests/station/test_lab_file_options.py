@@ -179,7 +179,7 @@ def test_the_readme_quotes_the_motor_targets_the_command_checks():
     figures = re.findall(
         r"(\d+(?:\.\d+)?)% (?:of (?:them|the targets) )?and (\d+(?:\.\d+)?) "
         r"(?:deg/10 cm|degrees? per 10 cm)",
-        " ".join(README.split()),
+        " ".join((README + (ROOT / "docs" / "lab-day.md").read_text()).split()),
     )
     assert figures, "the README names no motor targets"
     for share, drift in figures:
