@@ -7,7 +7,13 @@ case the script prints one JSON line: frames/s of the tracking pipeline (detecti
 region search, mapping, tracking), the frames/s of whole-frame detection alone for
 comparison, and the RMS position (mm) and heading (degrees) errors of the seen robots
 against the truth.
+The pipeline tracks colour frames, every robot showing a random kilolib code (new each
+frame), and reads the LEDs as it tracks (``pipeline_led_right``: share of seen robot-frames
+read right); AprilTag 3 alone (pupil-apriltags, whole frame, one thread) on the grey of the
+same frames in the same run is the peer its rate is read against (``apriltag3_fps``).
 Goals: >= 30 frames/s with 30 robots; RMS <= 1 mm / 2 deg clean, <= 2 mm / 4 deg degraded.
+Issue 25's goals at 1920x1080 with 30 robots, the whole arena in view: 250 frames/s clean
+and 100 degraded (the last line: ``pipeline_fps_clean``, ``pipeline_fps_degraded``).
 
 LED reading follows on colour renders of the same frames with every robot showing a random
 kilolib code (all 64 equally likely, new each frame): the share of seen robot-frames whose
@@ -25,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import cv2
@@ -38,6 +45,7 @@ from sim_backend.virtual_lab.camera import (
     VirtualCamera,
 )
 from sim_backend.virtual_lab.stream import DEFAULT_QUALITY
+from vision_tracker.apriltag3 import AprilTag3Tags
 from vision_tracker.arena import ArenaLayout, Intrinsics, calibrate_arena
 from vision_tracker.led_reader import LedConfig, LedReader, code_levels
 from vision_tracker.pipeline import TrackingPipeline
@@ -118,24 +126,24 @@ def run_case(robots: int, degraded: bool, band: bool, frames: int) -> dict:
     camera, layout, half_height = setup(degraded, band)
     camera.seed = robots
     states = trajectory(start_state(robots, robots, half_height), frames)
-    images = [camera.render(state, k) for k, (_, state) in enumerate(states)]
+    codes = np.random.default_rng(robots).integers(0, 64, (frames, robots))
+    colour = colour_camera(camera)
+    images = [colour.render(lit(state, codes[k]), k) for k, (_, state) in enumerate(states)]
+    grey = [cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) for image in images]
     calibration = calibrate(camera, layout, with_intrinsics=degraded)
-    pipeline = TrackingPipeline(calibration, Roster.from_tags(list(range(robots))))
-    results = []
-    began = time.perf_counter()
-    for image, (t_s, _) in zip(images, states, strict=True):
-        results.append(pipeline.process_image(image, t_s))
-    tracking_s = time.perf_counter() - began
-    detector = TagDetector()  # the pipeline's: auto, told which tags to expect as a full scan is
+    px_per_mm = camera.camera_matrix[0, 0] / (camera.camera.height_mm - camera.scene.tag_height_mm)
+    led = LedConfig(blur_mm=camera.imaging.blur_sigma_px / px_per_mm)
     roster = np.arange(robots)
-    began = time.perf_counter()
-    for image in images:
-        detector.detect(image, expected=roster)
-    whole_s = time.perf_counter() - began
-    error_mm, error_rad, seen = [], [], 0
-    for result, (_, state) in zip(results, states, strict=True):
+    tracking_s, results = best_of(REPEATS, lambda: track(calibration, robots, led, images, states))
+    detector = TagDetector()  # the pipeline's: auto, told which tags to expect as a full scan is
+    whole_s, _ = best_of(1, lambda: [detector.detect(image, expected=roster) for image in grey])
+    apriltag3 = AprilTag3Tags(DetectorConfig(detector="apriltag3"))
+    apriltag3_s, _ = best_of(REPEATS, lambda: [apriltag3.detect(image) for image in grey])
+    error_mm, error_rad, seen, led_right = [], [], 0, 0
+    for k, (result, (_, state)) in enumerate(zip(results, states, strict=True)):
         mask = result.poses.state == 1
         uid = result.poses.uid[mask]
+        led_right += int(np.sum(result.leds.code[mask] == codes[k][uid]))
         error_mm.append(
             np.hypot(
                 result.poses.x_mm[mask] - state.x_mm[uid], result.poses.y_mm[mask] - state.y_mm[uid]
@@ -151,6 +159,8 @@ def run_case(robots: int, degraded: bool, band: bool, frames: int) -> dict:
         "robots": robots,
         "degraded": degraded,
         "fps": round(frames / tracking_s, 1),
+        "apriltag3_fps": round(frames / apriltag3_s, 1),
+        "pipeline_led_right": round(led_right / max(seen, 1), 4),
         "rms_mm": round(float(np.sqrt(np.mean(mm**2))), 3),
         "rms_deg": round(float(np.degrees(np.sqrt(np.mean(rad**2)))), 3),
         "whole_frame_detect_fps": round(frames / whole_s, 1),
@@ -162,15 +172,48 @@ def run_case(robots: int, degraded: bool, band: bool, frames: int) -> dict:
     }
 
 
-def led_accuracy(camera: VirtualCamera, calibration, states) -> dict:
-    """Share of robot-frames whose LED code is read right from colour renders with known
-    random codes (at the true poses), and the reader's cost per frame."""
-    colour = VirtualCamera(
+REPEATS = 3  # timed runs of the pipeline and of AprilTag 3; the best counts
+
+
+def best_of(repeats: int, work):
+    """The shortest wall time of ``repeats`` runs of ``work()`` and the last run's result."""
+    best, result = float("inf"), None
+    for _ in range(repeats):
+        began = time.perf_counter()
+        result = work()
+        best = min(best, time.perf_counter() - began)
+    return best, result
+
+
+def track(calibration, robots: int, led: LedConfig, images, states) -> list:
+    """A fresh pipeline over colour images, reading LEDs as it tracks."""
+    pipeline = TrackingPipeline(calibration, Roster.from_tags(list(range(robots))), led=led)
+    return [
+        pipeline.process_image(image, t_s) for image, (t_s, _) in zip(images, states, strict=True)
+    ]
+
+
+def colour_camera(camera: VirtualCamera) -> VirtualCamera:
+    """The same camera filming in colour."""
+    return VirtualCamera(
         camera.camera,
         scene=camera.scene,
         imaging=camera.imaging.model_copy(update={"colour": True}),
         seed=camera.seed,
     )
+
+
+def lit(state: RobotPoses, codes: np.ndarray) -> RobotPoses:
+    """The robots of ``state`` showing kilolib codes ``codes``."""
+    return RobotPoses(
+        state.x_mm, state.y_mm, state.theta_rad, state.tag_ids, led=code_levels(codes)
+    )
+
+
+def led_accuracy(camera: VirtualCamera, calibration, states) -> dict:
+    """Share of robot-frames whose LED code is read right from colour renders with known
+    random codes (at the true poses), and the reader's cost per frame."""
+    colour = colour_camera(camera)
     px_per_mm = camera.camera_matrix[0, 0] / (camera.camera.height_mm - camera.scene.tag_height_mm)
     reader = LedReader(LedConfig(blur_mm=camera.imaging.blur_sigma_px / px_per_mm))
     rng = np.random.default_rng(camera.seed)
@@ -178,10 +221,7 @@ def led_accuracy(camera: VirtualCamera, calibration, states) -> dict:
     reading_s = 0.0
     for k, (_, state) in enumerate(states):
         codes = rng.integers(0, 64, len(state.tag_ids))
-        lit = RobotPoses(
-            state.x_mm, state.y_mm, state.theta_rad, state.tag_ids, led=code_levels(codes)
-        )
-        image = colour.render(lit, k)
+        image = colour.render(lit(state, codes), k)
         poses = np.column_stack([state.x_mm, state.y_mm, state.theta_rad])
         began = time.perf_counter()
         reading = reader.read(image, calibration.to_pixels, poses)
@@ -239,10 +279,27 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=None, help="frames per case (default 60)")
     args = parser.parse_args()
     frames = args.frames or (6 if args.quick else 60)
+    goals = {}
     for band in (False, True):
         for robots in (30, 100):
             for degraded in (False, True):
-                print(json.dumps(run_case(robots, degraded, band, frames)), flush=True)
+                case = run_case(robots, degraded, band, frames)
+                print(json.dumps(case), flush=True)
+                if robots == 30 and not band:
+                    goals["degraded" if degraded else "clean"] = case
+    clean, degraded = goals["clean"], goals["degraded"]
+    summary = {
+        "bench": "tracker_goals",
+        "robots": 30,
+        "pipeline_fps_clean": clean["fps"],
+        "pipeline_fps_degraded": degraded["fps"],
+        "apriltag3_fps_clean": clean["apriltag3_fps"],
+        "apriltag3_fps_degraded": degraded["apriltag3_fps"],
+        "ratio_clean": round(clean["fps"] / clean["apriltag3_fps"], 2),
+        "ratio_degraded": round(degraded["fps"] / degraded["apriltag3_fps"], 2),
+        "load_average": round(os.getloadavg()[0], 2),
+    }
+    print(json.dumps(summary), flush=True)
 
 
 if __name__ == "__main__":

@@ -8,11 +8,17 @@ of the rising intensity there, a line is fitted through those places, and each c
 where two neighbouring lines meet. A side whose edge is not seen (a neighbour's body over
 it, a highlight) keeps its line from the detector's corners.
 
+The fit is one compiled loop over tags (numba, cached on disk): the numpy form of the same
+arithmetic spent most of a tracked frame in small-array overhead.
+
 Pixels: centres at whole coordinates; quads (N, 4, 2) in the tag's order TL, TR, BR, BL.
 """
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 CELLS_36H11 = 8  # cells across a 36h11 tag's black square (6 data + the border)
@@ -28,82 +34,119 @@ MAX_SHIFT_CELLS = 1.0  # a corner that moves farther than this keeps its detecte
 def refine_edges(gray: np.ndarray, quads_px: np.ndarray, cells: int = CELLS_36H11) -> np.ndarray:
     """Corners (N, 4, 2) px of tags in a grey-scale image, refined from their edges;
     ``cells`` across a tag's black square (its family's bits a side plus 2)."""
-    quads = np.asarray(quads_px, dtype=np.float64).reshape(-1, 4, 2)
+    quads = np.ascontiguousarray(np.asarray(quads_px, dtype=np.float64).reshape(-1, 4, 2))
     if len(quads) == 0:
         return quads.copy()
-    image = np.asarray(gray)
-    refined = quads
-    for _ in range(PASSES):
-        previous, refined = refined, _one_pass(image, refined, quads, cells)
-        if np.abs(refined - previous).max() < SETTLED_PX:
-            break
+    image = np.ascontiguousarray(gray, dtype=np.uint8)
+    refined = quads.copy()
+    _refine_all(image, quads, float(cells), ALONG, OFFSETS, refined)
     return refined
 
 
-def _one_pass(image: np.ndarray, quads: np.ndarray, detected: np.ndarray, cells: int):
-    """One refinement: sample across every side of ``quads``, fit lines, meet them."""
-    start, end = quads, np.roll(quads, -1, axis=1)  # side i runs from corner i to corner i+1
-    length = np.linalg.norm(end - start, axis=-1, keepdims=True)
-    along = (end - start) / np.maximum(length, 1e-9)
-    normal = np.stack([along[..., 1], -along[..., 0]], axis=-1) * _outward_sign(quads)
-    cell = length[:, :, 0].mean(axis=1) / cells  # (N,) px
-    offsets = np.linspace(-ACROSS_CELLS, ACROSS_CELLS, ACROSS_STEPS)  # in cells
-    base = start[:, :, None, :] + ALONG[None, None, :, None] * (end - start)[:, :, None, :]
-    reach = offsets[None, :] * cell[:, None]  # (N, K) px
-    points = base[:, :, :, None, :] + normal[:, :, None, None, :] * reach[:, None, None, :, None]
-    profile = _sample(image, points)
-    rise = np.maximum(np.diff(profile, axis=-1), 0.0)  # dark inside -> light outside
-    middle = (offsets[1:] + offsets[:-1]) / 2
-    weight = rise.sum(axis=-1)
-    where = (rise * middle).sum(axis=-1) / np.maximum(weight, 1e-9)  # cells along the normal
-    edge = base + normal[:, :, None, :] * (where * cell[:, None, None])[..., None]
-    side_weight = weight.sum(axis=-1)  # (N, 4)
-    seen = side_weight >= WEAK_SIDE * side_weight.max(axis=1, keepdims=True)
-    centre, direction = _fit_lines(edge, weight)
-    centre = np.where(seen[..., None], centre, (start + end) / 2)
-    direction = np.where(seen[..., None], direction, along)
-    corners = _meet(np.roll(centre, 1, axis=1), np.roll(direction, 1, axis=1), centre, direction)
-    moved = np.linalg.norm(corners - detected, axis=-1) > MAX_SHIFT_CELLS * cell[:, None]
-    return np.where((moved | ~np.isfinite(corners).all(-1))[..., None], detected, corners)
+OFFSETS = np.linspace(-ACROSS_CELLS, ACROSS_CELLS, ACROSS_STEPS)  # across the edge, in cells
 
 
-def _outward_sign(quads: np.ndarray) -> np.ndarray:
-    """+1 for quads wound clockwise on screen (TL, TR, BR, BL), -1 for mirrored ones; (N, 1, 1)."""
-    x, y = quads[..., 0], quads[..., 1]
-    area = (x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y).sum(axis=1)
-    return np.where(area >= 0, 1.0, -1.0)[:, None, None]
+@numba.njit(cache=True, error_model="numpy")
+def _refine_all(image, quads, cells, along_at, offsets, out):
+    """Every tag's passes (``out`` starts as the detected corners): each pass samples across
+    the sides of the last corners, fits their lines and meets them; a tag stops once its
+    corners move less than SETTLED_PX."""
+    previous = np.empty((4, 2))
+    for t in range(quads.shape[0]):
+        for _ in range(PASSES):
+            previous[:] = out[t]
+            _one_pass(image, previous, quads[t], cells, along_at, offsets, out[t])
+            if np.abs(out[t] - previous).max() < SETTLED_PX:
+                break
 
 
-def _sample(image: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Bilinear grey levels (float32) at points (..., 2) of a uint8 image, clamped to it."""
+@numba.njit(cache=True, error_model="numpy")
+def _one_pass(image, quad, detected, cells, along_at, offsets, out):
+    """One refinement of one tag: sample across its four sides, fit lines, meet them."""
+    steps, samples = offsets.size, along_at.size
+    side = np.empty((4, 2))
+    length = np.empty(4)
+    for s in range(4):
+        side[s] = quad[(s + 1) % 4] - quad[s]
+        length[s] = math.hypot(side[s, 0], side[s, 1])
+    area = 0.0
+    for s in range(4):
+        area += quad[s, 0] * quad[(s + 1) % 4, 1] - quad[(s + 1) % 4, 0] * quad[s, 1]
+    sign = 1.0 if area >= 0 else -1.0  # clockwise on screen (TL, TR, BR, BL), or mirrored
+    cell = length.mean() / cells
+    centre = np.empty((4, 2))
+    direction = np.empty((4, 2))
+    edge = np.empty((samples, 2))
+    weight = np.empty(samples)
+    profile = np.empty(steps)
+    side_weight = np.zeros(4)
+    for s in range(4):
+        ax = side[s, 0] / max(length[s], 1e-9)
+        ay = side[s, 1] / max(length[s], 1e-9)
+        nx, ny = ay * sign * cell, -ax * sign * cell  # one cell outwards
+        for j in range(samples):
+            bx = quad[s, 0] + along_at[j] * side[s, 0]
+            by = quad[s, 1] + along_at[j] * side[s, 1]
+            for k in range(steps):
+                profile[k] = _bilinear(image, bx + offsets[k] * nx, by + offsets[k] * ny)
+            total = moment = 0.0
+            for k in range(steps - 1):
+                rise = max(profile[k + 1] - profile[k], 0.0)  # dark inside -> light outside
+                total += rise
+                moment += rise * (offsets[k] + offsets[k + 1]) / 2
+            where = moment / max(total, 1e-9)  # cells along the normal
+            edge[j, 0], edge[j, 1] = bx + nx * where, by + ny * where
+            weight[j] = total
+            side_weight[s] += total
+        _fit_line(edge, weight, centre[s], direction[s])
+    strongest = side_weight.max()
+    for s in range(4):
+        if side_weight[s] < WEAK_SIDE * strongest:  # not seen: the detector's line
+            centre[s, 0] = quad[s, 0] + side[s, 0] / 2
+            centre[s, 1] = quad[s, 1] + side[s, 1] / 2
+            direction[s, 0] = side[s, 0] / max(length[s], 1e-9)
+            direction[s, 1] = side[s, 1] / max(length[s], 1e-9)
+    for s in range(4):
+        p = (s + 3) % 4  # the side before corner s
+        cross = direction[p, 0] * direction[s, 1] - direction[p, 1] * direction[s, 0]
+        gx, gy = centre[s, 0] - centre[p, 0], centre[s, 1] - centre[p, 1]
+        t = (gx * direction[s, 1] - gy * direction[s, 0]) / cross if abs(cross) >= 1e-9 else np.nan
+        x, y = centre[p, 0] + t * direction[p, 0], centre[p, 1] + t * direction[p, 1]
+        far = math.hypot(x - detected[s, 0], y - detected[s, 1]) > MAX_SHIFT_CELLS * cell
+        if far or not (np.isfinite(x) and np.isfinite(y)):
+            x, y = detected[s, 0], detected[s, 1]
+        out[s, 0], out[s, 1] = x, y
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _bilinear(image, x, y):
+    """The bilinear grey level at (x, y) px of a uint8 image, clamped to it."""
     h, w = image.shape
-    x = np.clip(points[..., 0], 0, w - 1.001).astype(np.float32)
-    y = np.clip(points[..., 1], 0, h - 1.001).astype(np.float32)
-    x0, y0 = x.astype(np.intp), y.astype(np.intp)
+    x = min(max(x, 0.0), w - 1.001)
+    y = min(max(y, 0.0), h - 1.001)
+    x0, y0 = int(x), int(y)
     fx, fy = x - x0, y - y0
     top = image[y0, x0] * (1 - fx) + image[y0, x0 + 1] * fx
     bottom = image[y0 + 1, x0] * (1 - fx) + image[y0 + 1, x0 + 1] * fx
     return top * (1 - fy) + bottom * fy
 
 
-def _fit_lines(points: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted total-least-squares lines through points (N, 4, S, 2): centres and unit
-    directions (N, 4, 2)."""
-    w = weight / np.maximum(weight.sum(axis=-1, keepdims=True), 1e-9)
-    centre = (w[..., None] * points).sum(axis=-2)
-    d = points - centre[..., None, :]
-    cxx = (w * d[..., 0] ** 2).sum(-1)
-    cyy = (w * d[..., 1] ** 2).sum(-1)
-    cxy = (w * d[..., 0] * d[..., 1]).sum(-1)
-    angle = 0.5 * np.arctan2(2 * cxy, cxx - cyy)
-    return centre, np.stack([np.cos(angle), np.sin(angle)], axis=-1)
-
-
-def _meet(p1: np.ndarray, d1: np.ndarray, p2: np.ndarray, d2: np.ndarray) -> np.ndarray:
-    """Where lines p1 + t d1 and p2 + s d2 cross (..., 2); NaN for parallel lines."""
-    cross = d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]
-    gap = p2 - p1
-    t = (gap[..., 0] * d2[..., 1] - gap[..., 1] * d2[..., 0]) / np.where(
-        np.abs(cross) < 1e-9, np.nan, cross
-    )
-    return p1 + t[..., None] * d1
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _fit_line(points, weight, centre, direction):
+    """The weighted total-least-squares line through points (S, 2): its centre and unit
+    direction, written into ``centre`` and ``direction`` (2,)."""
+    total = max(weight.sum(), 1e-9)
+    cx = cy = 0.0
+    for j in range(points.shape[0]):
+        cx += weight[j] / total * points[j, 0]
+        cy += weight[j] / total * points[j, 1]
+    cxx = cyy = cxy = 0.0
+    for j in range(points.shape[0]):
+        w = weight[j] / total
+        dx, dy = points[j, 0] - cx, points[j, 1] - cy
+        cxx += w * dx * dx
+        cyy += w * dy * dy
+        cxy += w * dx * dy
+    angle = 0.5 * math.atan2(2 * cxy, cxx - cyy)
+    centre[0], centre[1] = cx, cy
+    direction[0], direction[1] = math.cos(angle), math.sin(angle)

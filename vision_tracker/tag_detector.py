@@ -246,11 +246,15 @@ GUTTER_PX = 8  # white space between the regions of a mosaic
 
 
 def _cut_regions(gray: np.ndarray, points: np.ndarray, side: int):
-    """Square patches (M, side, side) centred on points, kept inside the frame, and their origins."""
+    """Square patches (M, side, side) centred on points, kept inside the frame, and their origins
+    (one gather of whole windows when the frame holds a region, else of pixels)."""
     h, w = gray.shape
     origin = np.round(points - side / 2).astype(np.int64)
     origin[:, 0] = np.clip(origin[:, 0], 0, max(w - side, 0))
     origin[:, 1] = np.clip(origin[:, 1], 0, max(h - side, 0))
+    if h >= side and w >= side:
+        windows = np.lib.stride_tricks.sliding_window_view(gray, (side, side))
+        return windows[origin[:, 1], origin[:, 0]], origin
     steps = np.arange(side)
     rows = np.clip(origin[:, 1, None] + steps, 0, h - 1)
     cols = np.clip(origin[:, 0, None] + steps, 0, w - 1)
