@@ -6,7 +6,10 @@ calibration (``calibrate arena`` and a backend that calibrates itself at start b
 frames through a ``TrackingPipeline`` in another, so both work at once; pose batches,
 stamped in lab seconds of the station's clock, go to one reader through a bounded queue.
 When tracking falls behind the camera, the oldest waiting frame is skipped (the newest is
-what matters), and when the reader falls behind, the oldest batch.
+what matters), and when the reader falls behind, the oldest batch. The frames the camera
+numbered (a lab stream's X-Frame-Index) but the station did not track, skipped here or lost
+on the way, are counted (``frames_untracked``) and, with a ``notify``, told in one line:
+after the first LAG_FIRST_REPORT_S lab seconds, then at most every LAG_REPORT_EVERY_S.
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ QUEUE_BATCHES = 256
 FRAME_BACKLOG = 2  # frames waiting for the tracker; older ones are skipped
 CORNER_TAG_MAX_PX = 600  # corner tags are larger than robots' and may be seen close up
 CALIBRATION_FRAMES = 10  # frames tried for the corner tags before calibration counts as failed
+LAG_FIRST_REPORT_S = 10.0  # lab s of frames before the first line about untracked frames
+LAG_REPORT_EVERY_S = 60.0  # lab s between two such lines at most
 
 
 def arena_from_image(
@@ -90,12 +95,17 @@ class CameraFeed:
         *,
         description: str = "camera",
         on_close: Callable[[], None] | None = None,
+        notify: Callable[[str], None] | None = None,
     ) -> None:
         self.description = description
         self.clock = clock
         self.pipeline: TrackingPipeline | None = None
         self.frames_seen = 0
         self.frames_skipped = 0
+        self.frames_untracked = 0  # numbered by the camera, not tracked (skipped or lost)
+        self._notify = notify
+        self._last_index: int | None = None
+        self._lag = _LagWindow()
         self.batches_dropped = 0
         self.failure: FeedFailure | None = None
         self.latest: TrackedFrame | None = None  # the newest frame tracked (lab-s stamped)
@@ -166,6 +176,7 @@ class CameraFeed:
                 tracked = self.pipeline.process(replace(frame, t_s=t_lab))
                 self.latest = tracked
                 self.frames_seen += 1
+                self._count_untracked(frame.index, t_lab)
                 self._put(observed(tracked))
             if not self._stop.is_set():
                 self.failure = FeedFailure(
@@ -182,6 +193,16 @@ class CameraFeed:
                 self.failure = FeedFailure(f"{self.description} failed: {error}")
         finally:
             self._started.set()
+
+    def _count_untracked(self, index: int, t_lab: float) -> None:
+        """Count the frames the camera numbered between the last tracked one and this one;
+        say how many went untracked once a report is due."""
+        gap = 0 if self._last_index is None else max(index - self._last_index - 1, 0)
+        self._last_index = index
+        self.frames_untracked += gap
+        line = self._lag.add(t_lab, gap)
+        if line is not None and self._notify is not None:
+            self._notify(f"{self.description}: {line}")
 
     def _put(self, batch: PoseBatch) -> None:
         """Queue a batch; when the reader has fallen behind, drop the oldest."""
@@ -213,6 +234,41 @@ class CameraFeed:
     def alive(self) -> bool:
         """Whether the thread still reads frames."""
         return self._thread.is_alive()
+
+
+@dataclass
+class _LagWindow:
+    """Frames tracked and untracked since the last report, and when the next is due."""
+
+    tracked: int = 0
+    untracked: int = 0
+    start_s: float | None = None
+    due_s: float | None = None
+
+    def add(self, t_s: float, untracked: int) -> str | None:
+        """One tracked frame at ``t_s`` lab s after ``untracked`` untracked ones; the line to
+        tell when a report is due and some frames went untracked (None otherwise)."""
+        if self.start_s is None:
+            self.start_s, self.due_s = t_s, t_s + LAG_FIRST_REPORT_S
+        self.tracked += 1
+        self.untracked += untracked
+        if t_s < self.due_s:
+            return None
+        line = None
+        if self.untracked:
+            sent = self.tracked + self.untracked
+            line = (
+                f"tracked {self.tracked} of the {sent} frames the camera sent in the last "
+                f"{t_s - self.start_s:.0f} lab s ({self.untracked} untracked: the station "
+                "falls behind the camera or frames were lost on the way; a lower time scale "
+                "or camera rate tracks them all)"
+            )
+            self.due_s = t_s + LAG_REPORT_EVERY_S
+        else:
+            self.due_s = t_s + LAG_FIRST_REPORT_S
+        self.tracked = self.untracked = 0
+        self.start_s = t_s
+        return line
 
 
 def observed(tracked: TrackedFrame) -> PoseBatch:

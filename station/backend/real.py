@@ -145,6 +145,7 @@ class RealBackend(Backend):
             self.clock,
             description=self.camera,
             on_close=source.close,
+            notify=self._notify,  # not a bound method: the feed keeps no backend alive
         )
         if not feed.wait_started(timeout_s):
             failure = feed.failure.message if feed.failure else f"no frame in {timeout_s:g} s"

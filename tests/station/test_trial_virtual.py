@@ -4,6 +4,7 @@ that drops frames. The lab runs many times faster than real time."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import time
@@ -53,9 +54,15 @@ def test_frames_blank_or_dropped_by_the_camera_are_predicted_and_still_written(t
         options = lab_connection(lab.lab_file())
         options["camera"] = glitching(lab.frames())
         # real_robots=False: the lab's robots run the stand-in images a real swarm must not get
-        with RealBackend(**options, real_robots=False, notify=lambda text: None) as backend:
+        told: list[str] = []
+        with RealBackend(**options, real_robots=False, notify=told.append) as backend:
             result = run_trial(backend, spec, tmp_path / "out")
     assert not result.interrupted
+    # the station says, while the trial runs, that it tracks fewer frames than the camera sent
+    lag = [line for line in told if "frames the camera sent" in line]
+    assert len(lag) == 1, told
+    tracked, sent, _, untracked = (int(n) for n in re.findall(r"\b(\d+)\b", lag[0])[:4])
+    assert tracked + untracked == sent and untracked >= sent // 5  # one frame in four dropped
     trajectory = pd.read_parquet(tmp_path / "out" / "trajectory.parquet")
     per_sample = trajectory.groupby("t_s").size()
     assert per_sample.eq(ROBOTS).all() and len(per_sample) == result.samples > 10
