@@ -20,6 +20,13 @@ kernels, from the robots' start poses, sampled at 10 per lab second) against the
 trial's wall time at that scale (500 lab s at 8x: 62.5 s). Each part ends with one JSON
 record; ``--ensemble-only`` measures the ensemble alone.
 
+The ``virtual_trial`` record also holds ``speedup`` (lab seconds per wall second),
+``tracked_share`` (the frames the station tracked, of those the lab's camera rendered) and
+``cpu_ms_per_frame``: the thread CPU of each stage per frame, from cheap counters around
+its calls: ``render`` (the lab's camera), ``jpeg`` (its encoding), ``stream`` (writing the
+parts to the socket), ``receive`` (the station reading them), ``decode``, ``track``
+and ``recording`` (the Rerun log and the trajectory, per frame tracked).
+
 Usage: python benchmarks/bench_lab.py [--time-scale 8] [--lab-s 500] [--robots 30] [--runs 50]
        [--quick] [--ensemble-only]
 """
@@ -62,14 +69,31 @@ def wrap(owner, name: str, part: str) -> None:
 
 
 def instrument() -> None:
-    """Time the station's stages: decoding, tracking, recording, writing the trajectory."""
+    """Time the station's stages: receiving, decoding, tracking, recording, writing the
+    trajectory."""
     from station.procedures.trials import runner, trajectory
     from vision_tracker import pipeline, sources
 
+    wrap(sources.MjpegStreamSource, "_next_part", "receive")
     wrap(sources.MjpegStreamSource, "_frame", "decoding")
     wrap(pipeline.TrackingPipeline, "process", "tracking")
     wrap(runner._Recorder, "log", "recording")
     wrap(trajectory.TrajectoryWriter, "add", "trajectory")
+
+
+def instrument_lab() -> None:
+    """Time the lab's stages: rendering, JPEG encoding, writing the parts to the socket (the
+    HTTP server's unbuffered writer)."""
+    import socketserver
+
+    from sim_backend.virtual_lab import camera, stream
+
+    wrap(camera.VirtualCamera, "render", "render")
+    wrap(stream.MjpegServer, "_encoded", "jpeg")
+    wrap(socketserver._SocketWriter, "write", "stream")
+
+
+LAB_COUNTERS = "lab_cpu.json"  # the lab process's counters, written as it ends
 
 
 def lab_config(robots: int, scale: float):
@@ -93,11 +117,17 @@ def serve_lab(folder: Path, robots: int, scale: float) -> None:
     from sim_backend.virtual_lab.lab import VirtualLab
 
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
-    with VirtualLab(lab_config(robots, scale)) as lab:
-        lab.write_description(folder / "lab.json.part")
-        (folder / "lab.json.part").rename(folder / "lab.json")
-        while True:
-            time.sleep(1.0)
+    instrument_lab()
+    try:
+        with VirtualLab(lab_config(robots, scale)) as lab:
+            lab.write_description(folder / "lab.json.part")
+            (folder / "lab.json.part").rename(folder / "lab.json")
+            while True:
+                time.sleep(1.0)
+    finally:
+        with LOCK:
+            counters = {"cpu": dict(CPU), "calls": dict(CALLS)}
+        (folder / LAB_COUNTERS).write_text(json.dumps(counters))
 
 
 def start_lab(folder: Path, robots: int, scale: float) -> subprocess.Popen:
@@ -129,6 +159,7 @@ def measure(scale: float, lab_s: float, robots: int, in_process: bool) -> dict:
     spec = trial_spec_from_dict(
         {"program": "s-cpvm", "duration_s": lab_s, "sample_hz": 10, "robots": {"count": robots}}
     )
+    lab_counters = {"cpu": CPU, "calls": CALLS}  # in process: the same counters
     with tempfile.TemporaryDirectory() as folder:
         lab = None if in_process else start_lab(Path(folder), robots, scale)
         try:
@@ -149,7 +180,12 @@ def measure(scale: float, lab_s: float, robots: int, in_process: bool) -> dict:
             if lab is not None:
                 lab.terminate()
                 lab.wait(30)
+                counters = Path(folder) / LAB_COUNTERS
+                if counters.exists():
+                    lab_counters = json.loads(counters.read_text())
     tracked, received = CALLS["tracking"], CALLS["decoding"]
+    split = frame_split(lab_counters, tracked)
+    rendered = lab_counters["calls"].get("render", 0)
     station_ms_per_frame = {
         "decoding": 1e3 * CPU["decoding"] / max(CALLS["decoding"], 1),
         "tracking": 1e3 * CPU["tracking"] / max(tracked, 1),
@@ -169,6 +205,10 @@ def measure(scale: float, lab_s: float, robots: int, in_process: bool) -> dict:
         "lab_s": round(elapsed, 1),
         "wall_s": round(wall, 1),
         "speedup": round(elapsed / wall, 2),
+        "tracked_share": round(tracked / max(rendered, 1), 3),
+        "frames_rendered": rendered,
+        "frames_tracked": tracked,
+        "cpu_ms_per_frame": split,
         "time_scale": scale,
         "lab": "in-process" if in_process else "own process",
         "frames_received_per_lab_s": round(received / elapsed, 2),
@@ -185,6 +225,26 @@ def measure(scale: float, lab_s: float, robots: int, in_process: bool) -> dict:
         "full_rate_scale_on_2_idle_cores": None
         if lab is None
         else round(CORES / per_lab_s_full, 2),
+    }
+
+
+def frame_split(lab: dict, tracked: int) -> dict[str, float]:
+    """Thread CPU ms per frame of each stage, lab side (per frame it rendered, encoded,
+    sent) and station side (per frame it received, decoded, tracked)."""
+    cpu, calls = lab["cpu"], lab["calls"]
+
+    def per(part: str) -> float:
+        return round(1e3 * cpu.get(part, 0.0) / max(calls.get(part, 0), 1), 2)
+
+    recording_s = CPU["recording"] + CPU["trajectory"]
+    return {
+        "render": per("render"),
+        "jpeg": per("jpeg"),
+        "stream": per("stream"),
+        "receive": round(1e3 * CPU["receive"] / max(CALLS["receive"], 1), 2),
+        "decode": round(1e3 * CPU["decoding"] / max(CALLS["decoding"], 1), 2),
+        "track": round(1e3 * CPU["tracking"] / max(tracked, 1), 2),
+        "recording": round(1e3 * recording_s / max(tracked, 1), 2),
     }
 
 
@@ -264,6 +324,8 @@ def main() -> None:
 def trial(args: argparse.Namespace) -> None:
     """The trial on the virtual backend: its line and its JSON record."""
     instrument()
+    if args.in_process:
+        instrument_lab()
     r = measure(args.time_scale, args.lab_s, args.robots, args.in_process)
     print(
         f"x{args.time_scale:g} ({r['lab']}): {r['speedup']} lab s per wall s over {r['lab_s']} "
@@ -274,6 +336,12 @@ def trial(args: argparse.Namespace) -> None:
         f"lab process CPU s per lab s {r['lab_process_cpu_s_per_lab_s']} "
         f"({r['lab_cpu_ms_per_frame_received']} ms per frame received); every frame tracked, two idle "
         f"cores would carry x{r['full_rate_scale_on_2_idle_cores']}",
+        flush=True,
+    )
+    print(
+        f"speedup {r['speedup']}, tracked_share {r['tracked_share']} ({r['frames_tracked']} of "
+        f"{r['frames_rendered']} frames rendered); CPU ms per frame {r['cpu_ms_per_frame']}; "
+        f"load average {os.getloadavg()[0]:.1f}",
         flush=True,
     )
     print(json.dumps(r))
