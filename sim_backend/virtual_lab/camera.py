@@ -344,53 +344,70 @@ class VirtualCamera:
         exposed = quantise(self.sensor.expose(empty, self.sensor.frame_box))
         return empty, empty.copy(), exposed
 
+    @cached_property
+    def _colour_backdrop(self) -> np.ndarray:
+        """The empty arena's colour frame (BGR, white-balanced, noiseless), made once."""
+        return _balanced(self._backdrop[2], self.imaging.white_balance[::-1])
+
     def render(self, state: RobotPoses, frame_index: int = 0) -> np.ndarray:
         """One frame of the world state: grey (H x W uint8), or with ``imaging.colour`` colour
         (H x W x 3 BGR) with the LEDs' glow; noise seeded by (seed, index).
 
         Only the patches around the robots are drawn and exposed; the rest is the empty
-        arena's frame, made once.
+        arena's frame (grey or colour), made once.
         """
-        image = self._render_grey(state)
         if self.imaging.colour:
-            return self._colour(image, state, frame_index)
+            return self._render_colour(state, frame_index)
+        image = self._render_grey(state)
         self.sensor.add_noise(image, self.seed, frame_index)
         return image
 
     def _render_grey(self, state: RobotPoses) -> np.ndarray:
         """The noiseless grey frame of a world state (the fast path of ``render``)."""
-        _check_state(state, len(self._dictionary.bytesList), self.scene.family)
-        empty, work, image = self._backdrop
-        image = image.copy()
-        if len(state.tag_ids):
-            outlines = self._robot_outlines(state)
-            ideal_px = self._project_ideal(outlines)
-            lens = self.sensor.lens_map is not None  # else sensor and ideal pixels coincide
-            sensor_px = self.project(outlines).reshape(ideal_px.shape) if lens else ideal_px
-            drawn = polygon_boxes(ideal_px, work.shape, 2).tolist()
-            margin = DIRTY_MARGIN_PX + self.sensor.blur_radius
-            changed = polygon_boxes(sensor_px, image.shape, margin).tolist()
-            try:
-                self._draw_robots(work, state.tag_ids, ideal_px)
-                for box in changed:
-                    x0, y0, x1, y1 = box
-                    if x0 < x1 and y0 < y1:
-                        image[y0:y1, x0:x1] = quantise(self.sensor.expose(work, box))
-            finally:
-                for x0, y0, x1, y1 in drawn:
-                    work[y0:y1, x0:x1] = empty[y0:y1, x0:x1]
+        image = self._backdrop[2].copy()
+        for (x0, y0, x1, y1), patch in self._robot_patches(state):
+            image[y0:y1, x0:x1] = patch
         return image
 
-    def _colour(self, grey: np.ndarray, state: RobotPoses, frame_index: int) -> np.ndarray:
-        """The colour frame (BGR) of a noiseless grey one: white balance, the LEDs' glow, then
-        each channel's own noise."""
+    def _robot_patches(self, state: RobotPoses) -> list[tuple[list[int], np.ndarray]]:
+        """The exposed grey patches (box x0, y0, x1, y1 and its pixels) around the robots, to
+        be pasted over the empty arena's frame in order."""
+        _check_state(state, len(self._dictionary.bytesList), self.scene.family)
+        if not len(state.tag_ids):
+            return []
+        empty, work, image = self._backdrop
+        outlines = self._robot_outlines(state)
+        ideal_px = self._project_ideal(outlines)
+        lens = self.sensor.lens_map is not None  # else sensor and ideal pixels coincide
+        sensor_px = self.project(outlines).reshape(ideal_px.shape) if lens else ideal_px
+        drawn = polygon_boxes(ideal_px, work.shape, 2).tolist()
+        margin = DIRTY_MARGIN_PX + self.sensor.blur_radius
+        changed = polygon_boxes(sensor_px, image.shape, margin).tolist()
+        patches = []
+        try:
+            self._draw_robots(work, state.tag_ids, ideal_px)
+            for box in changed:
+                x0, y0, x1, y1 = box
+                if x0 < x1 and y0 < y1:
+                    patches.append((box, quantise(self.sensor.expose(work, box))))
+        finally:
+            for x0, y0, x1, y1 in drawn:
+                work[y0:y1, x0:x1] = empty[y0:y1, x0:x1]
+        return patches
+
+    def _render_colour(self, state: RobotPoses, frame_index: int) -> np.ndarray:
+        """The colour frame (BGR): the white-balanced grey frame, the LEDs' glow, then each
+        channel's own noise; the robots' patches balanced alone over the colour backdrop."""
         balance = self.imaging.white_balance[::-1]  # r, g, b -> b, g, r
-        channels = [
-            grey.copy() if gain == 1 else cv2.convertScaleAbs(grey, alpha=gain) for gain in balance
-        ]
+        image = self._colour_backdrop.copy()
+        for (x0, y0, x1, y1), patch in self._robot_patches(state):
+            image[y0:y1, x0:x1] = _balanced(patch, balance)
         if state.led is not None and len(state.tag_ids):
             centres, sigma, energy = self.led_glows(state)
-            add_glows(channels, centres, sigma, energy * np.asarray(balance)[None, :])
+            add_glows(image, centres, sigma, energy * np.asarray(balance)[None, :])
+        if self.imaging.noise_sigma == 0:
+            return image
+        channels = list(cv2.split(image))
         for c, channel in enumerate(channels):
             self.sensor.add_noise(channel, self.seed, 3 * frame_index + c)
         return cv2.merge(channels)
@@ -453,6 +470,12 @@ class VirtualCamera:
         """Render a stream of (t_s, state) pairs as frames, lazily, one per state."""
         for index, (t_s, state) in enumerate(states, start=start_index):
             yield CameraFrame(self.render(state, index), float(t_s), index)
+
+
+def _balanced(grey: np.ndarray, balance) -> np.ndarray:
+    """A grey uint8 image as B, G, R channels (H x W x 3), each scaled by its gain."""
+    channels = [grey if gain == 1 else cv2.convertScaleAbs(grey, alpha=gain) for gain in balance]
+    return cv2.merge(channels)
 
 
 def _tag_sides(state: RobotPoses, scene: ArenaScene):

@@ -14,15 +14,15 @@ SPOT_REACH = 3.5  # a spot is drawn out to this many standard deviations
 
 
 def add_glows(
-    channels: list[np.ndarray], centres_px: np.ndarray, sigma_px: np.ndarray, energy: np.ndarray
+    image: np.ndarray, centres_px: np.ndarray, sigma_px: np.ndarray, energy: np.ndarray
 ) -> None:
-    """Add spots to uint8 channels (H x W each, in place): centres (N, 2) px, sigmas (N,) px,
-    energy (N, channels) grey levels x px^2; no loop over robots."""
+    """Add spots to a uint8 colour image (H x W x C, in place): centres (N, 2) px, sigmas
+    (N,) px, energy (N, C) grey levels x px^2; no loop over robots."""
     lit = np.flatnonzero(energy.max(axis=1) > 0)
     if len(lit) == 0:
         return
     centres, sigma, energy = centres_px[lit], sigma_px[lit], energy[lit]
-    h, w = channels[0].shape
+    h, w, depth = image.shape
     reach = int(np.ceil(SPOT_REACH * sigma.max()))
     steps = np.arange(-reach, reach + 1)
     xs = np.rint(centres[:, 0])[:, None, None] + steps[None, None, :]
@@ -35,8 +35,8 @@ def add_glows(
     flat = (ys * w + xs).astype(np.int64)
     flat = np.broadcast_to(flat, spot.shape)[inside]
     pixels, where = np.unique(flat, return_inverse=True)
-    for c, channel in enumerate(channels):
+    view = image.reshape(-1, depth)
+    for c in range(depth):
         values = (spot * energy[:, c, None, None])[inside]
         added = np.bincount(where, weights=values, minlength=len(pixels))
-        view = channel.reshape(-1)
-        view[pixels] = np.clip(np.rint(view[pixels] + added), 0, 255).astype(np.uint8)
+        view[pixels, c] = np.clip(np.rint(view[pixels, c] + added), 0, 255).astype(np.uint8)
