@@ -58,7 +58,13 @@ def time_headline(runs: int, duration_s: float) -> tuple[float, float]:
     start = time.perf_counter()
     run_study(study)
     seconds = time.perf_counter() - start
-    total = 4 * len(HEADLINE_CONDITIONS) * runs * THESIS_ROBOTS * round(duration_s * 31)
+    total = (
+        len(study.entries)
+        * len(HEADLINE_CONDITIONS)
+        * runs
+        * THESIS_ROBOTS
+        * round(duration_s * 31)
+    )
     return seconds, total / seconds
 
 

@@ -6,7 +6,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
-from sim_backend.controllers.pvm import ALGORITHMS, DEFAULT_WEIGHTS, Algorithm
+from sim_backend.controllers.pvm import DEFAULT_WEIGHTS, THESIS_ALGORITHMS, Algorithm
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from sim_backend.world.rules import PresetName
 
@@ -37,7 +37,8 @@ HEADLINE_CONDITIONS = (
 
 
 class StudyConfig(BaseModel):
-    """The thesis's robot-level study (defaults: 5 algorithms x 4 conditions x 100 runs).
+    """The thesis's robot-level study (defaults: its 4 algorithms x 4 conditions x 100 runs;
+    RW-PVM when ``algorithms`` names it, as ``swarm-study --algorithms`` does).
 
     Each condition's world is ``world`` (e.g. a TOML or kilombo.json file's) under
     ``preset`` (None: the world's own rules and figures) with the study's robots, seed and
@@ -46,7 +47,7 @@ class StudyConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
-    algorithms: tuple[Algorithm, ...] = ALGORITHMS  # type: ignore[assignment]
+    algorithms: tuple[Algorithm, ...] = THESIS_ALGORITHMS  # type: ignore[assignment]
     programs: tuple[str, ...] = Field(
         (), description="C programs (source files) run by the native runtime, as more entries"
     )
