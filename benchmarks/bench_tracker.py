@@ -24,7 +24,7 @@ and of the whole-frame reference render, and the grey JPEG encode and decode tim
 and size (kB) at the stream's default quality. These are CPU seconds with OpenCV on one
 thread, so they hold on a busy machine: the frame budget of one core.
 
-    python benchmarks/bench_tracker.py [--quick] [--frames N]
+    python benchmarks/bench_tracker.py [--quick] [--frames N] [--goals]
 """
 
 from __future__ import annotations
@@ -277,11 +277,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run: few frames")
     parser.add_argument("--frames", type=int, default=None, help="frames per case (default 60)")
+    parser.add_argument(
+        "--goals", action="store_true", help="only the two cases of the goals (30 robots, arena)"
+    )
     args = parser.parse_args()
     frames = args.frames or (6 if args.quick else 60)
     goals = {}
-    for band in (False, True):
-        for robots in (30, 100):
+    for band in (False,) if args.goals else (False, True):
+        for robots in (30,) if args.goals else (30, 100):
             for degraded in (False, True):
                 case = run_case(robots, degraded, band, frames)
                 print(json.dumps(case), flush=True)
