@@ -193,6 +193,8 @@ FILES = {
     (("calibrate", "arena"), "--layout"): "layout",
     (("calibrate", "arena"), "--intrinsics"): "intrinsics",
     (("ohc", "upload"), "FILE"): "hex",
+    (("ohc", "upload"), "--calibration"): "calibration",
+    (("ohc", "upload"), "--roster"): "roster",
     (("virtual-lab",), "--programs"): "program",
     (("trial", "run"), "spec"): "trial spec",
     (("sweep",), "SPEC.toml"): "sweep",
@@ -601,6 +603,12 @@ def argv_for_file(command, name, path: Path, root: Path) -> tuple[list[str], str
         return [*command, "--no-camera", "--describe", str(root / FOLDER), name, str(path)], (
             "--describe"
         )
+    if command == ("ohc", "upload") and name in ("--roster", "--calibration"):
+        others = {"--calibration": root / "calibration.json", "--roster": root / "roster.toml"}
+        others.pop(name)
+        given = [str(x) for item in others.items() for x in item]
+        camera = ["--camera", "0", "--port", str(root / "no-such-port")]  # read before the port
+        return ["ohc", "upload", "cs-cpvm", *camera, *given, name, str(path)], "no-such-port"
     if command[0] == "ohc":  # the lab file names a port that does not exist
         return [*command, *OHC_POSITIONALS.get(command, []), name, str(path)], "no-such-port"
     out = str(root / FILE)
