@@ -45,7 +45,11 @@ def compare(
         aligned, settings.coverage, settings.envelope_floor_mm, settings.most_divergent
     )
     motion = compare_motion(
-        aligned, context.assumed_speeds(aligned.uid), context.assumed_pivots(aligned.uid), settings
+        aligned,
+        context.assumed_speeds(aligned.uid),
+        context.assumed_pivots(aligned.uid),
+        settings,
+        context.arena_mm,
     )
     swarm = compare_swarm(aligned, context, settings)
     return MatchResult(

@@ -106,6 +106,17 @@ class MatchSettings(BaseModel):
     straight_max_deg_s: float = Field(6.0, gt=0, description="fastest turn counted as straight")
     pivot_min_deg_s: float = Field(8.0, gt=0, description="slowest turn counted as a pivot")
     min_segment_s: float = Field(1.0, gt=0, description="shortest segment measured")
+    contact_mm: float = Field(
+        40.0,
+        ge=0,
+        description="centre distance below which two robots may touch (33 mm bodies, the "
+        "camera's error and a margin): their motion is not measured",
+    )
+    wall_mm: float = Field(
+        20.0,
+        ge=0,
+        description="centre distance to the arena's wall below which a robot may touch it",
+    )
     motion_sim_runs: int = Field(
         10, ge=1, description="simulated runs measured like the real one (the method's bias)"
     )

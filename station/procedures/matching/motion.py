@@ -4,7 +4,10 @@ Each trajectory is cut into segments from its speed and heading rate, both estim
 centred window of ``rate_window_s``: a sample is *straight* when the robot moves at least
 ``straight_min_mm_s`` while turning at most ``straight_max_deg_s``, a *left* or *right pivot*
 when it turns at least ``pivot_min_deg_s`` counter-clockwise or clockwise (a Kilobot pivots
-about a rear leg, so its centre moves too), and *other* otherwise (still, pushed, unknown).
+about a rear leg, so its centre moves too), and *other* otherwise (still, unknown). Only free
+motion is measured: a sample where the robot's centre is within ``contact_mm`` of another
+known robot's or within ``wall_mm`` of the arena's wall is *other* too (a pushed or blocked
+robot moves unlike its motors).
 A segment is a run of equal labels; it is trimmed by half a window at both ends (where the
 window mixed two motions) and measured only if at least ``min_segment_s`` remain: its speed
 is the net displacement over its duration (mm/s), its pivot rate the net heading change
@@ -63,6 +66,7 @@ class RobotMotion:
     sim_segments: np.ndarray  # segments measured per simulated run (all kinds), median
     moved_mm: np.ndarray  # the real robot's farthest distance from where it was first seen
     sim_moved_mm: np.ndarray  # the same of its simulated copies (median over runs)
+    sim_least_moved_mm: np.ndarray  # the least of its copies' in every simulated run
 
     @property
     def segments(self) -> np.ndarray:
@@ -106,12 +110,54 @@ def labels(speed: np.ndarray, turn: np.ndarray, settings: MatchSettings) -> np.n
     return out
 
 
-def segments(t_s: np.ndarray, track: Track, settings: MatchSettings, step_s: float) -> Segments:
-    """Every measured straight and pivot segment of every run and robot."""
+def nearest_neighbour_mm(track: Track) -> np.ndarray:
+    """Each robot's centre distance to the nearest other known robot (mm), (runs, samples,
+    robots); inf when no other robot is known. Computed in chunks of (run, sample) rows."""
+    x = track.x_mm.reshape(-1, track.x_mm.shape[-1])
+    y = track.y_mm.reshape(x.shape)
+    robots = x.shape[1]
+    out = np.full(x.shape, np.inf)
+    chunk = max(1, NEIGHBOUR_CHUNK // max(1, robots * robots))
+    for begin in range(0, len(x), chunk):  # chunks of rows, each vectorised over all robots
+        rows = slice(begin, begin + chunk)
+        d = np.hypot(x[rows, :, None] - x[rows, None, :], y[rows, :, None] - y[rows, None, :])
+        d[:, np.arange(robots), np.arange(robots)] = np.inf
+        out[rows] = np.fmin.reduce(d, axis=2)
+    return np.where(np.isnan(out), np.inf, out).reshape(track.x_mm.shape)
+
+
+NEIGHBOUR_CHUNK = 4_000_000
+"""Pair distances computed at once by ``nearest_neighbour_mm``."""
+
+
+def in_contact(
+    track: Track, settings: MatchSettings, arena_mm: tuple[float, float] | None
+) -> np.ndarray:
+    """Where a robot may touch another robot or the wall of an arena centred at the origin
+    (``arena_mm``: width, height; None: no wall), (runs, samples, robots)."""
+    touching = nearest_neighbour_mm(track) < settings.contact_mm
+    if arena_mm is not None:
+        width, height = arena_mm
+        margin = np.fmin(0.5 * width - np.abs(track.x_mm), 0.5 * height - np.abs(track.y_mm))
+        touching |= margin < settings.wall_mm  # NaN (unknown) compares False
+    return touching
+
+
+def segments(
+    t_s: np.ndarray,
+    track: Track,
+    settings: MatchSettings,
+    step_s: float,
+    arena_mm: tuple[float, float] | None = None,
+) -> Segments:
+    """Every measured straight and pivot segment of every run and robot, in free motion only
+    (away from other robots and from the wall of ``arena_mm``, when given)."""
     half = half_window(step_s, settings.rate_window_s)
     speed, turn = rates(t_s, track, half)
     runs, samples, robots = speed.shape
-    flat = np.moveaxis(labels(speed, turn, settings), 1, -1).reshape(-1)  # run, robot, sample
+    found = labels(speed, turn, settings)
+    found[in_contact(track, settings, arena_mm)] = OTHER
+    flat = np.moveaxis(found, 1, -1).reshape(-1)  # run, robot, sample
     starts_flag = np.ones(flat.size, dtype=bool)
     starts_flag[1:] = flat[1:] != flat[:-1]
     starts_flag[::samples] = True
@@ -175,15 +221,17 @@ def compare_motion(
     assumed_speed: np.ndarray,
     assumed_pivots: np.ndarray,
     settings: MatchSettings,
+    arena_mm: tuple[float, float] | None = None,
 ) -> RobotMotion:
     """The real robots' measured straight speeds (against ``assumed_speed``, mm/s) and left and
     right pivot rates (against ``assumed_pivots`` (robots, 2), deg/s), and the first
-    ``settings.motion_sim_runs`` simulated runs measured the same way."""
+    ``settings.motion_sim_runs`` simulated runs measured the same way; free motion only
+    (``arena_mm``: the arena's width and height, centred at the origin; None: no wall)."""
     robots = len(aligned.uid)
     step = aligned.step_s
-    real = segments(aligned.t_s, aligned.real, settings, step)
+    real = segments(aligned.t_s, aligned.real, settings, step, arena_mm)
     measured = aligned.sim.first_runs(settings.motion_sim_runs)
-    sim = segments(aligned.t_s, measured, settings, step)
+    sim = segments(aligned.t_s, measured, settings, step, arena_mm)
     assumed = {STRAIGHT: assumed_speed, LEFT: assumed_pivots[:, 0], RIGHT: assumed_pivots[:, 1]}
     out = {}
     for kind in KINDS:
@@ -196,6 +244,7 @@ def compare_motion(
             sim_rate=robot_rates(sim, robots, kind)[0],
         )
     per_run = segments_per_run(sim, measured.x_mm.shape[0], robots)
+    far = farthest_from_start(aligned.sim)
     return RobotMotion(
         uid=aligned.uid,
         straight=out[STRAIGHT],
@@ -203,5 +252,6 @@ def compare_motion(
         right=out[RIGHT],
         sim_segments=np.median(per_run, axis=0),
         moved_mm=farthest_from_start(aligned.real)[0],
-        sim_moved_mm=np.median(farthest_from_start(measured), axis=0),
+        sim_moved_mm=np.median(far[: settings.motion_sim_runs], axis=0),
+        sim_least_moved_mm=far.min(axis=0),
     )
