@@ -4,7 +4,7 @@
 (``_s`` seconds from RUN, ``_mm``, ``_mm_s``, ``_deg_s``); shares are 0..1, percentiles
 0..100; a number that does not exist (never reached, no segment) is null.
 
-- ``schema``: "kilostation.match/1"; ``headline``: "agree" or "disagree";
+- ``schema``: "kilostation.match/2"; ``headline``: "agree" or "disagree";
   ``checks``: [{name, value, threshold, fails, text}] (station.procedures.matching.verdict);
   ``summary``: the text summary.
 - ``alignment``: offset_s, step_s, start_s, end_s, samples, robots, uids, ensemble_runs,
@@ -17,12 +17,18 @@
   member_shares (runs x robots), series: {t_s, robots_inside, median_distance_mm,
   median_spread_mm} (the swarm's median over robots).
 - ``motion``: robots: [{uid, sim_segments, moved_mm and sim_moved_mm (farthest from the
-  first known position: the real robot, its copies' median), and for each of ``straight``
+  first known position: the real robot, its copies' median), sim_least_moved_mm (the least
+  of its copies in every simulated run), and for each of ``straight``
   (mm/s), ``left`` and ``right`` (pivots, deg/s): <kind>_rate, <kind>_segments,
   <kind>_assumed, <kind>_error, <kind>_sim_rate}], median_error: {straight, left, right}.
 - ``successes``: radius_mm, still_s, still_mm, real: {count, first_s, half_s,
   robot_times_s: {uid: s or null}}, ensemble: {count, first_s, half_s} (lists, one per run),
-  percentiles: {count, first_s, half_s}.
+  percentiles: {count, first_s, half_s}, curve_test: {distance (the real success curve's
+  mean absolute difference to the simulated ones, robots), baseline (each simulated curve's
+  to the other curves of the pool), baseline_median, p_value}.
+- ``swarm_test``: final_positions_p, successes_p (the two rank tests' p-values) and p_value
+  (the two joined: each run's least p-value ranked among the pool's; the swarm's checks
+  fail on it).
 - ``convergence``: share_best_in_band, share_mean_in_band, best_rmse, mean_rmse,
   series: {t_s, real_best, real_mean, sim_best_mean, sim_best_p10, sim_best_p90,
   sim_mean_mean, sim_mean_p10, sim_mean_p90}.
@@ -51,7 +57,7 @@ from station.procedures.matching.figures import write_figures
 from station.procedures.matching.motion import RobotMotion
 from station.procedures.matching.recording import write_recording
 
-SCHEMA = "kilostation.match/1"
+SCHEMA = "kilostation.match/2"
 MOTION_KINDS = ("straight", "left", "right")
 
 
@@ -150,6 +156,7 @@ def result_dict(
                 sim_segments=mot.sim_segments,
                 moved_mm=mot.moved_mm,
                 sim_moved_mm=mot.sim_moved_mm,
+                sim_least_moved_mm=mot.sim_least_moved_mm,
                 **_motion_columns(mot),
             ),
             "median_error": {name: _nanmedian(getattr(mot, name).error) for name in MOTION_KINDS},
@@ -174,6 +181,17 @@ def result_dict(
                 "first_s": succ.percentile_first,
                 "half_s": succ.percentile_half,
             },
+            "curve_test": {
+                "distance": succ.test.real,
+                "baseline": succ.test.baseline,
+                "baseline_median": _nanmedian(succ.test.baseline),
+                "p_value": succ.test.p_value,
+            },
+        },
+        "swarm_test": {
+            "final_positions_p": sw.test.final_p,
+            "successes_p": sw.test.successes_p,
+            "p_value": sw.test.p_value,
         },
         "convergence": {
             "share_best_in_band": conv.share_best_in_band,
@@ -303,13 +321,16 @@ def report_markdown(
         f"ensemble median {np.median(succ.sim.count):g} "
         f"(percentile {_num(succ.percentile_count, 0)}); time to first success "
         f"{_num(succ.real.first_s[0])} s (percentile {_num(succ.percentile_first, 0)}), "
-        f"to half {_num(succ.real.half_s[0])} s (percentile {_num(succ.percentile_half, 0)}).",
+        f"to half {_num(succ.real.half_s[0])} s (percentile {_num(succ.percentile_half, 0)}); "
+        f"success-curve rank test p-value {succ.test.p_value:.3f}.",
         f"- Convergence: the real swarm's best value stayed inside the ensemble's 10-90% band "
         f"{_pct(sw.convergence.share_best_in_band)} of the time, its mean "
         f"{_pct(sw.convergence.share_mean_in_band)}.",
         f"- Final positions: Wasserstein {sw.final.test.real_mm:.1f} mm to the simulated runs "
         f"against {np.median(sw.final.test.baseline_mm):.1f} mm between them; "
         f"p-value {sw.final.test.p_value:.3f}.",
+        f"- The two rank tests joined (the least p-value of each run, ranked among the "
+        f"runs'): p-value {sw.test.p_value:.3f}.",
         "",
     ]
     titles = {

@@ -60,3 +60,39 @@ def group_medians(groups: np.ndarray, values: np.ndarray, n_groups: int) -> np.n
     out = np.full(n_groups, np.nan)
     out[safe] = 0.5 * (values[low[safe]] + values[high[safe]])
     return out
+
+
+def pool_p_values(stats: np.ndarray) -> np.ndarray:
+    """Each pool member's rank p-value (M,) from a statistic per member (M,), larger meaning
+    farther from the rest: the share of the pool at least as large (itself included), so an
+    exchangeable member's p-value is uniform on {1, ..., M} / M (ties make it larger)."""
+    stats = np.asarray(stats, dtype=float)
+    tolerance = 1e-12 * np.maximum(1.0, np.abs(stats))
+    at_least = stats[None, :] >= stats[:, None] - tolerance[:, None]
+    return at_least.sum(axis=1) / len(stats)
+
+
+def least_p_test(*stats: np.ndarray) -> tuple[np.ndarray, float]:
+    """Several statistics of one pool (each (M,), member 0 the real one) as one rank test:
+    each member's least p-value over the statistics, and the share of the pool whose least
+    p-value is at most member 0's (Tippett's combination, ranked again, so the test's size
+    is that of one rank test whatever the number of statistics). Returns member 0's p-value
+    per statistic and the combined p-value."""
+    p = np.stack([pool_p_values(s) for s in stats])  # (statistics, M)
+    least = p.min(axis=0)
+    return p[:, 0], float(np.mean(least <= least[0] * (1 + 1e-12)))
+
+
+def sum_abs_differences(values: np.ndarray) -> np.ndarray:
+    """For every row i along axis 0: sum_j |values[i] - values[j]| (same shape as ``values``),
+    by sorting along axis 0 (no pairwise array)."""
+    order = np.argsort(values, axis=0, kind="stable")
+    ordered = np.take_along_axis(values, order, axis=0)
+    m = len(values)
+    rank = np.arange(m).reshape((m,) + (1,) * (values.ndim - 1))
+    before = np.cumsum(ordered, axis=0) - ordered  # sum of the smaller values
+    after = ordered.sum(axis=0) - before - ordered  # sum of the larger values
+    total = rank * ordered - before + after - (m - 1 - rank) * ordered
+    out = np.empty_like(total)
+    np.put_along_axis(out, order, total, axis=0)
+    return out

@@ -7,6 +7,13 @@ success radius of the field's minimum for ``still_s`` while moving at most ``sti
 path (unknown poses break the stay). Times to first and half success are the first and the
 ceil(robots / 2)-th smallest success time (inf when not reached). Real figures are placed in
 the ensemble's distribution as a mid-rank percentile.
+
+The successes are tested as a whole by their curve, the number of robots succeeded at each
+grid time: the real curve is pooled with the N simulated ones, each curve's statistic is its
+mean (over time) absolute difference to the other N curves (robots), and the p-value is the
+share of the N + 1 statistics at least as large as the real one's (a rank test, as the final
+positions' Wasserstein test). A swarm with no success where the simulated ones succeed, or
+one that succeeds much later or sooner, lies far from every simulated curve.
 """
 
 from __future__ import annotations
@@ -18,7 +25,13 @@ import numpy as np
 
 from station.procedures.matching.align import Aligned, Track
 from station.procedures.matching.context import FieldFunction, MatchContext, MatchSettings
-from station.procedures.matching.stats import nan_quantiles, percentile_of
+from station.procedures.matching.stats import (
+    least_p_test,
+    nan_quantiles,
+    percentile_of,
+    pool_p_values,
+    sum_abs_differences,
+)
 from station.procedures.matching.wasserstein import WassersteinTest, rank_test
 
 BAND = (0.1, 0.9)
@@ -34,6 +47,16 @@ class SuccessFigures:
 
 
 @dataclass(frozen=True)
+class CurveTest:
+    """The success curves' rank test (module docstring): the real curve's mean distance to the
+    N simulated ones and each simulated curve's to the other N of the pool (robots)."""
+
+    real: float
+    baseline: np.ndarray  # (N,)
+    p_value: float
+
+
+@dataclass(frozen=True)
 class Successes:
     """Successes of the real run against the ensemble (percentiles 0..100)."""
 
@@ -43,6 +66,7 @@ class Successes:
     percentile_count: float
     percentile_first: float
     percentile_half: float
+    test: CurveTest
 
 
 @dataclass(frozen=True)
@@ -72,12 +96,24 @@ class FinalPositions:
 
 
 @dataclass(frozen=True)
+class SwarmTest:
+    """The final positions' and the successes' rank tests as one (``stats.least_p_test``):
+    the real run's least p-value of the two, ranked among the pool's; the swarm disagrees on
+    this one p-value, so two statistics cost no more false alarms than one."""
+
+    final_p: float
+    successes_p: float
+    p_value: float
+
+
+@dataclass(frozen=True)
 class SwarmResult:
-    """Successes, convergence and final positions."""
+    """Successes, convergence, final positions and their joint test."""
 
     successes: Successes
     convergence: Convergence
     final: FinalPositions
+    test: SwarmTest
 
 
 def _window_sum(values: np.ndarray, window: int) -> np.ndarray:
@@ -117,14 +153,31 @@ def success_figures(times: np.ndarray) -> SuccessFigures:
     )
 
 
+def success_curves(times: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+    """Robots succeeded by each grid time, (runs, samples), from success times (runs, robots)."""
+    ordered = np.sort(times, axis=1)
+    return np.stack([np.searchsorted(row, t_s, side="right") for row in ordered])
+
+
+def curve_test(real_times: np.ndarray, sim_times: np.ndarray, t_s: np.ndarray) -> CurveTest:
+    """The rank test of the real success curve (times (1, robots)) against the simulated ones
+    (times (N, robots)) (module docstring)."""
+    curves = success_curves(np.concatenate([real_times, sim_times]), t_s).astype(float)
+    others = max(len(curves) - 1, 1)
+    stats = sum_abs_differences(curves).mean(axis=1) / others
+    p = float(pool_p_values(stats)[0])
+    return CurveTest(real=float(stats[0]), baseline=stats[1:], p_value=p)
+
+
 def compare_successes(
     aligned: Aligned, context: MatchContext, settings: MatchSettings
 ) -> Successes:
-    """Real successes and times against the ensemble's distribution."""
+    """Real successes and times against the ensemble's distribution, and their curve's test."""
     step = aligned.step_s
     real_times = success_times(aligned.t_s, aligned.real, context, settings, step)
+    sim_times = success_times(aligned.t_s, aligned.sim, context, settings, step)
     real = success_figures(real_times)
-    sim = success_figures(success_times(aligned.t_s, aligned.sim, context, settings, step))
+    sim = success_figures(sim_times)
     return Successes(
         real=real,
         sim=sim,
@@ -132,6 +185,7 @@ def compare_successes(
         percentile_count=percentile_of(float(real.count[0]), sim.count),
         percentile_first=percentile_of(float(real.first_s[0]), sim.first_s),
         percentile_half=percentile_of(float(real.half_s[0]), sim.half_s),
+        test=curve_test(real_times, sim_times, aligned.t_s),
     )
 
 
@@ -218,8 +272,20 @@ def compare_final(aligned: Aligned) -> FinalPositions:
 
 def compare_swarm(aligned: Aligned, context: MatchContext, settings: MatchSettings) -> SwarmResult:
     """Successes, convergence and final positions of the real run against the ensemble."""
+    successes = compare_successes(aligned, context, settings)
+    final = compare_final(aligned)
     return SwarmResult(
-        successes=compare_successes(aligned, context, settings),
+        successes=successes,
         convergence=compare_convergence(aligned, context.field),
-        final=compare_final(aligned),
+        final=final,
+        test=swarm_test(final.test, successes.test),
     )
+
+
+def swarm_test(final: WassersteinTest, successes: CurveTest) -> SwarmTest:
+    """The final positions' and the success curves' statistics as one rank test."""
+    (final_p, successes_p), p = least_p_test(
+        np.concatenate([[final.real_mm], final.baseline_mm]),
+        np.concatenate([[successes.real], successes.baseline]),
+    )
+    return SwarmTest(final_p=float(final_p), successes_p=float(successes_p), p_value=p)

@@ -18,8 +18,10 @@ from station.procedures.matching.swarm import SwarmResult
 
 AGREE, DISAGREE = "agree", "disagree"
 
-WASSERSTEIN_ALPHA = 0.05
-"""The final positions disagree when the Wasserstein rank test's p-value is below this."""
+SWARM_ALPHA = 0.05
+"""The swarm's final positions or successes disagree when the rank test that joins them
+(``swarm.SwarmTest``) has a p-value below this; the check whose own p-value is the least of
+the two is the one that fails."""
 
 SWARM_SHARE_MIN = 0.6
 """The swarm disagrees when its robots spend less than this share of the time inside their
@@ -30,10 +32,6 @@ ROBOT_SHARE_MIN = 0.1
 and less than every simulated copy of it does (single simulated robots go as low as about
 0.15 when their ensemble splits between two ways around an obstacle)."""
 
-SUCCESS_PERCENTILES = (2.5, 97.5)
-"""The successes disagree when the real time to half success lies outside this range of the
-ensemble's distribution (mid-rank percentiles; two-sided 5%, as the rank test)."""
-
 MOTION_TOLERANCE = 0.25
 """A robot's motion disagrees when its measured straight speed or left or right pivot rate
 differs from what the simulator assumed by more than this share (from at least
@@ -43,14 +41,16 @@ did."""
 NAMED_AT_MOST = 5
 """A check's text names at most this many robots (match.json has them all)."""
 
-MOTION_MIN_SEGMENTS = 2
-"""Segments needed before a measured rate counts, and that the simulated copies must show
-(median per run) for a robot that never moved to count as stuck."""
+MOTION_MIN_SEGMENTS = 3
+"""Segments needed before a measured rate counts (the median of three outlasts one odd
+segment), and that the simulated copies must show (median per run) for a robot that never
+moved to count as stuck."""
 
 STUCK_SHARE = 0.25
-"""A robot with no measured segment counts as stuck only when it also got less than this
-share as far from its start as its copies did (one that reached the minimum early and
-stopped there got far enough; segments shorter than ``min_segment_s`` are not measured)."""
+"""A robot with no measured segment counts as stuck when it also got less than this share as
+far from its start as its copies did, or less far than every simulated copy of it (a robot
+too slow for a segment to be measured, at a quarter of its speed, still moves a little; one
+that reached the minimum early and stopped there got as far as its copies)."""
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,10 @@ def motion_outliers(motion: RobotMotion) -> np.ndarray:
     stuck = (
         (motion.segments == 0)
         & (motion.sim_segments >= MOTION_MIN_SEGMENTS)
-        & (motion.moved_mm < STUCK_SHARE * motion.sim_moved_mm)
+        & (
+            (motion.moved_mm < STUCK_SHARE * motion.sim_moved_mm)
+            | (motion.moved_mm < motion.sim_least_moved_mm)
+        )
     )
     return motion.uid[off | stuck]
 
@@ -127,7 +130,7 @@ def _motion_text(motion: RobotMotion, uids: np.ndarray) -> str:
             parts.append(
                 f"uid {int(motion.uid[k])} never drove or pivoted and got "
                 f"{motion.moved_mm[k]:.0f} mm from its start (its copies "
-                f"{motion.sim_moved_mm[k]:.0f} mm)"
+                f"{motion.sim_moved_mm[k]:.0f} mm, the least {motion.sim_least_moved_mm[k]:.0f})"
             )
             continue
         rates = [
@@ -143,23 +146,45 @@ def _motion_text(motion: RobotMotion, uids: np.ndarray) -> str:
     return "; ".join(parts) + _more(len(rows))
 
 
+def swarm_fails(swarm: SwarmResult) -> tuple[bool, bool]:
+    """Whether the final positions and the successes fail: the joint test's p-value is below
+    SWARM_ALPHA, and the check's own p-value is the least of the two."""
+    test = swarm.test
+    joint = test.p_value < SWARM_ALPHA
+    least = min(test.final_p, test.successes_p)
+    return bool(joint and test.final_p <= least), bool(joint and test.successes_p <= least)
+
+
+def _successes_text(swarm: SwarmResult) -> str:
+    """The successes in a line: the count and time to half success against the ensemble's,
+    the curve test's p-value."""
+    succ = swarm.successes
+    half = succ.real.half_s[0]
+    when = f"half at {half:.0f} s" if np.isfinite(half) else "half never"
+    return (
+        f"successes: {int(succ.real.count[0])} robots (the simulated runs' median "
+        f"{np.median(succ.sim.count):g}, percentile {succ.percentile_count:.0f}), {when} "
+        f"(percentile {succ.percentile_half:.0f}); success-curve p-value {succ.test.p_value:.3f}"
+    )
+
+
 def judge(envelope: EnvelopeResult, motion: RobotMotion, swarm: SwarmResult) -> Verdict:
     """The headline from the final-position, envelope, success and motion checks."""
     test = swarm.final.test
     share = envelope.swarm_share_inside
     strays = envelope_outliers(envelope)
     movers = motion_outliers(motion)
-    half = swarm.successes.percentile_half
-    low, high = SUCCESS_PERCENTILES
+    final_fails, successes_fails = swarm_fails(swarm)
+    joint = f"joint p = {swarm.test.p_value:.3f} (final positions and successes)"
     checks = (
         Check(
             "final_positions",
             test.p_value,
-            f"p >= {WASSERSTEIN_ALPHA:g}",
-            bool(test.p_value < WASSERSTEIN_ALPHA),
+            f"joint p >= {SWARM_ALPHA:g}, or this p not the least",
+            final_fails,
             f"final positions: Wasserstein p-value {test.p_value:.3f} "
             f"({test.real_mm:.1f} mm from the simulated runs, which are "
-            f"{np.median(test.baseline_mm):.1f} mm from each other)",
+            f"{np.median(test.baseline_mm):.1f} mm from each other); {joint}",
         ),
         Check(
             "swarm_envelope_share",
@@ -177,11 +202,11 @@ def judge(envelope: EnvelopeResult, motion: RobotMotion, swarm: SwarmResult) -> 
             f"robots almost never inside their envelope: {_uids(strays)}",
         ),
         Check(
-            "half_success_percentile",
-            half,
-            f"{low:g}..{high:g}",
-            bool(np.isfinite(half) and not low <= half <= high),
-            f"time to half success at percentile {half:.0f} of the ensemble's",
+            "successes",
+            swarm.successes.test.p_value,
+            f"joint p >= {SWARM_ALPHA:g}, or this p not the least",
+            successes_fails,
+            f"{_successes_text(swarm)}; {joint}",
         ),
         Check(
             "robot_motion",

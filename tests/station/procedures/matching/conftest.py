@@ -70,13 +70,13 @@ def farthest_robot() -> int:
 
 
 MEMBERS = 25  # runs 0..24 behave
-FAULTS = {25: 0.0, 26: 0.5}  # runs with a broken robot: dead motors, half speed
+FAULTS = {25: 0.0, 26: 0.5, 27: 0.25}  # runs with a broken robot: dead, half, quarter speed
 
 
 @pytest.fixture(scope="session")
 def pool() -> pd.DataFrame:
-    """27 simulated runs of the trial in one batch: runs 0..24 as the simulator runs them,
-    runs 25 and 26 with the farthest robot broken (FAULTS)."""
+    """28 simulated runs of the trial in one batch: runs 0..24 as the simulator runs them,
+    runs 25 to 27 with the farthest robot broken (FAULTS)."""
     return simulate(MEMBERS + len(FAULTS), 0, broken=FAULTS)
 
 

@@ -47,7 +47,7 @@ def test_runs_of_the_simulator_itself_agree_for_most_members(pool):
     assert headlines.count("agree") >= 6, headlines
 
 
-@pytest.mark.parametrize("run", sorted(FAULTS), ids=["dead motors", "half speed"])
+@pytest.mark.parametrize("run", sorted(FAULTS), ids=["dead motors", "half speed", "quarter speed"])
 def test_a_broken_robot_is_named_and_the_match_disagrees(pool, ensemble, run):
     broken, factor = farthest_robot(), FAULTS[run]
     result = compare(as_real(pool, run), ensemble, context())
@@ -57,12 +57,14 @@ def test_a_broken_robot_is_named_and_the_match_disagrees(pool, ensemble, run):
     assert "robot_motion" in failing
     motion = result.motion
     row = int(np.flatnonzero(motion.uid == broken)[0])
-    if factor == 0.0:
+    if factor < 0.3:  # dead, or too slow for a segment: less far than any copy
         assert motion.segments[row] == 0
+        assert motion.moved_mm[row] < motion.sim_least_moved_mm[row]
+        assert f"uid {broken} never drove or pivoted" in result.verdict.failing[-1].text
     else:
         for measured in (motion.straight, motion.left, motion.right):
             if measured.segments[row]:
-                assert measured.error[row] == pytest.approx(-0.5, abs=0.05)
+                assert measured.error[row] == pytest.approx(factor - 1, abs=0.05)
     others = np.delete(np.arange(len(motion.uid)), row)
     driven = motion.straight.segments[others] >= 2  # the others drive as the model says
     assert np.allclose(motion.straight.error[others][driven], 0.0, atol=0.1)

@@ -13,13 +13,13 @@ from tests.station.procedures.matching.conftest import as_real, context
 
 TOP_KEYS = {
     "schema", "headline", "checks", "summary", "alignment", "context", "settings", "envelope",
-    "motion", "successes", "convergence", "final_positions", "files", "trial",
+    "motion", "successes", "swarm_test", "convergence", "final_positions", "files", "trial",
 }  # fmt: skip
 ROBOT_ENVELOPE_KEYS = {
     "uid", "share_inside", "share_percentile", "member_share_median", "median_distance_mm",
     "rmse_mm", "max_distance_mm", "median_spread_mm", "distance_to_spread",
 }  # fmt: skip
-ROBOT_MOTION_KEYS = {"uid", "sim_segments", "moved_mm", "sim_moved_mm"} | {
+ROBOT_MOTION_KEYS = {"uid", "sim_segments", "moved_mm", "sim_moved_mm", "sim_least_moved_mm"} | {
     f"{kind}_{figure}"
     for kind in ("straight", "left", "right")
     for figure in ("rate", "segments", "assumed", "error", "sim_rate")
@@ -41,11 +41,11 @@ def test_match_json_holds_every_section_under_its_documented_keys(written):
     result, files, out = written
     data = json.loads(files.json.read_text(), parse_constant=refuse_constants)
     assert set(data) == TOP_KEYS
-    assert data["schema"] == "kilostation.match/1"
+    assert data["schema"] == "kilostation.match/2"
     assert data["headline"] == result.headline
     assert [c["name"] for c in data["checks"]] == [
         "final_positions", "swarm_envelope_share", "robot_envelope_outliers",
-        "half_success_percentile", "robot_motion",
+        "successes", "robot_motion",
     ]  # fmt: skip
     robots = len(result.aligned.uid)
     assert data["alignment"]["robots"] == robots and data["alignment"]["ensemble_runs"] == 24
@@ -65,6 +65,9 @@ def test_match_json_holds_every_section_under_its_documented_keys(written):
     assert set(successes["real"]) == {"count", "first_s", "half_s", "robot_times_s"}
     assert len(successes["ensemble"]["half_s"]) == 24
     assert set(successes["percentiles"]) == {"count", "first_s", "half_s"}
+    assert set(successes["curve_test"]) == {"distance", "baseline", "baseline_median", "p_value"}
+    assert len(successes["curve_test"]["baseline"]) == 24
+    assert set(data["swarm_test"]) == {"final_positions_p", "successes_p", "p_value"}
     series = data["convergence"]["series"]
     assert set(series) == {
         "t_s", "real_best", "real_mean", "sim_best_mean", "sim_best_p10", "sim_best_p90",
