@@ -221,11 +221,12 @@ def close_to_the_preset(seed: int, **options) -> LiveLabConfig:
 
 
 def lab_match(tmp_path: Path, seed: int, faults: dict[int, float]) -> dict:
-    """A matched trial of CS-CPVM (90 lab s, 20 runs) on such a lab; match.json's content."""
+    """A matched trial of CS-CPVM (90 lab s, 40 runs: enough for the swarm's joint rank test
+    to be able to fail) on such a lab; match.json's content."""
     spec = {"program": "cs-cpvm", "duration_s": 90.0, "sample_hz": 10, "seed": seed}
     spec = trial_spec_from_dict({**spec, "robots": {"count": 10}})
     config = close_to_the_preset(seed, faults=faults)
-    assert matched_lab_trial(config, spec, tmp_path, 20, "test") == 0
+    assert matched_lab_trial(config, spec, tmp_path, 40, "test") == 0
     return json.loads((tmp_path / "match.json").read_text())
 
 

@@ -110,24 +110,27 @@ def labels(speed: np.ndarray, turn: np.ndarray, settings: MatchSettings) -> np.n
     return out
 
 
-def nearest_neighbour_mm(track: Track) -> np.ndarray:
-    """Each robot's centre distance to the nearest other known robot (mm), (runs, samples,
-    robots); inf when no other robot is known. Computed in chunks of (run, sample) rows."""
-    x = track.x_mm.reshape(-1, track.x_mm.shape[-1])
-    y = track.y_mm.reshape(x.shape)
+def near_another(track: Track, distance_mm: float) -> np.ndarray:
+    """Where a robot's centre is within ``distance_mm`` of another known robot's, (runs,
+    samples, robots); computed in float32 chunks of (run, sample) rows."""
+    x = track.x_mm.reshape(-1, track.x_mm.shape[-1]).astype(np.float32)
+    y = track.y_mm.reshape(x.shape).astype(np.float32)
     robots = x.shape[1]
-    out = np.full(x.shape, np.inf)
+    out = np.zeros(x.shape, dtype=bool)
+    limit = np.float32(distance_mm) ** 2
     chunk = max(1, NEIGHBOUR_CHUNK // max(1, robots * robots))
     for begin in range(0, len(x), chunk):  # chunks of rows, each vectorised over all robots
         rows = slice(begin, begin + chunk)
-        d = np.hypot(x[rows, :, None] - x[rows, None, :], y[rows, :, None] - y[rows, None, :])
-        d[:, np.arange(robots), np.arange(robots)] = np.inf
-        out[rows] = np.fmin.reduce(d, axis=2)
-    return np.where(np.isnan(out), np.inf, out).reshape(track.x_mm.shape)
+        dx = x[rows, :, None] - x[rows, None, :]
+        dy = y[rows, :, None] - y[rows, None, :]
+        close = dx * dx + dy * dy < limit  # NaN (unknown) compares False
+        close[:, np.arange(robots), np.arange(robots)] = False
+        out[rows] = close.any(axis=2)
+    return out.reshape(track.x_mm.shape)
 
 
 NEIGHBOUR_CHUNK = 4_000_000
-"""Pair distances computed at once by ``nearest_neighbour_mm``."""
+"""Pair distances computed at once by ``near_another``."""
 
 
 def in_contact(
@@ -135,7 +138,7 @@ def in_contact(
 ) -> np.ndarray:
     """Where a robot may touch another robot or the wall of an arena centred at the origin
     (``arena_mm``: width, height; None: no wall), (runs, samples, robots)."""
-    touching = nearest_neighbour_mm(track) < settings.contact_mm
+    touching = near_another(track, settings.contact_mm)
     if arena_mm is not None:
         width, height = arena_mm
         margin = np.fmin(0.5 * width - np.abs(track.x_mm), 0.5 * height - np.abs(track.y_mm))

@@ -2,8 +2,11 @@
 
 The real run disagrees with the simulation when any check fails; each check compares one
 number with a named threshold, and every check is reported whether it fails or not. The
-thresholds keep the false alarms of a run that is itself a simulated one rare (about one
-run in seven with 50 simulated runs and 30 robots, most of it the two rank tests at 5%).
+swarm's two rank tests (final positions, successes) are joined into one (``SwarmTest``), so
+they cost the false alarms of one: 2 in N + 1 with N simulated runs at SWARM_ALPHA (3.9% with
+50), and none can fail with fewer than 2 / SWARM_ALPHA - 1 runs. The robots' checks are
+thresholds that a simulated run's robots do not reach. Measured by benchmarks/bench_match.py
+(50 runs, 15 robots, 150 s of CS-CPVM): false alarms 13% before these choices, about 4% after.
 """
 
 from __future__ import annotations
@@ -155,6 +158,12 @@ def swarm_fails(swarm: SwarmResult) -> tuple[bool, bool]:
     return bool(joint and test.final_p <= least), bool(joint and test.successes_p <= least)
 
 
+def too_few_runs(swarm: SwarmResult) -> bool:
+    """Whether the ensemble is too small for the joint test to reach SWARM_ALPHA at all (its
+    least p-value is 2 / (N + 1))."""
+    return 2 / (len(swarm.final.test.baseline_mm) + 1) >= SWARM_ALPHA
+
+
 def _successes_text(swarm: SwarmResult) -> str:
     """The successes in a line: the count and time to half success against the ensemble's,
     the curve test's p-value."""
@@ -176,6 +185,8 @@ def judge(envelope: EnvelopeResult, motion: RobotMotion, swarm: SwarmResult) -> 
     movers = motion_outliers(motion)
     final_fails, successes_fails = swarm_fails(swarm)
     joint = f"joint p = {swarm.test.p_value:.3f} (final positions and successes)"
+    if too_few_runs(swarm):
+        joint += f", which cannot fall below {SWARM_ALPHA:g} with so few simulated runs"
     checks = (
         Check(
             "final_positions",
