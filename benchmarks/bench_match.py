@@ -197,10 +197,11 @@ def verdicts(args: argparse.Namespace) -> None:
         args.pools, args.per_pool, args.duration = 1, 5, 120.0
     tally: dict[str, list[int]] = {}
     started = time.perf_counter()
-    for pool in range(args.pools):
+    for pool in range(args.first_pool, args.first_pool + args.pools):
         one_pool(args, pool, tally)
         print(
-            f"pool {pool + 1}/{args.pools} done ({time.perf_counter() - started:.0f} s)", flush=True
+            f"pool {pool + 1 - args.first_pool}/{args.pools} done ({time.perf_counter() - started:.0f} s)",
+            flush=True,
         )
     print(
         f"{args.runs} simulated runs x {args.robots} robots x {args.duration:g} s, "
@@ -247,6 +248,9 @@ def main() -> None:
     parser.add_argument("--pools", type=int, default=20, help="ensembles (verdicts)")
     parser.add_argument(
         "--per-pool", type=int, default=10, help="trials per condition and pool (verdicts)"
+    )
+    parser.add_argument(
+        "--first-pool", type=int, default=0, help="the first pool's seed (verdicts: to add pools)"
     )
     parser.add_argument("--quick", action="store_true", help="a small size (verdicts)")
     parser.add_argument("--verbose", action="store_true", help="print each false alarm's checks")

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from station.procedures.matching.align import Aligned, Track
+from station.procedures.matching.align import UNKNOWN_STATE, Aligned, Track
 from station.procedures.matching.context import MatchSettings
 from station.procedures.matching.stats import group_medians
 
@@ -219,6 +219,18 @@ def segments_per_run(found: Segments, runs: int, robots: int) -> np.ndarray:
     )
 
 
+def seen_as(track: Track, known: np.ndarray) -> Track:
+    """The track unknown wherever ``known`` (broadcast to its shape) is False: simulated runs
+    as the camera saw the real robot, so that both are measured on the same samples."""
+    hide = ~np.broadcast_to(known, track.x_mm.shape)
+    return Track(
+        np.where(hide, np.nan, track.x_mm),
+        np.where(hide, np.nan, track.y_mm),
+        np.where(hide, np.nan, track.theta_rad),
+        np.where(hide, UNKNOWN_STATE, track.state),
+    )
+
+
 def compare_motion(
     aligned: Aligned,
     assumed_speed: np.ndarray,
@@ -228,12 +240,14 @@ def compare_motion(
 ) -> RobotMotion:
     """The real robots' measured straight speeds (against ``assumed_speed``, mm/s) and left and
     right pivot rates (against ``assumed_pivots`` (robots, 2), deg/s), and the first
-    ``settings.motion_sim_runs`` simulated runs measured the same way; free motion only
-    (``arena_mm``: the arena's width and height, centred at the origin; None: no wall)."""
+    ``settings.motion_sim_runs`` simulated runs measured the same way, on the samples where
+    the real robot was seen; free motion only (``arena_mm``: the arena's width and height,
+    centred at the origin; None: no wall)."""
     robots = len(aligned.uid)
     step = aligned.step_s
     real = segments(aligned.t_s, aligned.real, settings, step, arena_mm)
-    measured = aligned.sim.first_runs(settings.motion_sim_runs)
+    copies = seen_as(aligned.sim, aligned.real.known)
+    measured = copies.first_runs(settings.motion_sim_runs)
     sim = segments(aligned.t_s, measured, settings, step, arena_mm)
     assumed = {STRAIGHT: assumed_speed, LEFT: assumed_pivots[:, 0], RIGHT: assumed_pivots[:, 1]}
     out = {}
@@ -247,7 +261,7 @@ def compare_motion(
             sim_rate=robot_rates(sim, robots, kind)[0],
         )
     per_run = segments_per_run(sim, measured.x_mm.shape[0], robots)
-    far = farthest_from_start(aligned.sim)
+    far = farthest_from_start(copies)
     return RobotMotion(
         uid=aligned.uid,
         straight=out[STRAIGHT],

@@ -44,10 +44,13 @@ did."""
 NAMED_AT_MOST = 5
 """A check's text names at most this many robots (match.json has them all)."""
 
-MOTION_MIN_SEGMENTS = 3
-"""Segments needed before a measured rate counts (the median of three outlasts one odd
-segment), and that the simulated copies must show (median per run) for a robot that never
-moved to count as stuck."""
+MOTION_MIN_SEGMENTS = 2
+"""Segments of free motion needed before a measured rate counts (contacts are not measured,
+so two segments are the motors' own)."""
+
+STUCK_SIM_SEGMENTS = 1
+"""Segments the simulated copies must show (median per run) for a robot that never moved to
+count as stuck: they could have been seen moving on the samples the camera saw."""
 
 STUCK_SHARE = 0.25
 """A robot with no measured segment counts as stuck when it also got less than this share as
@@ -97,7 +100,7 @@ def motion_outliers(motion: RobotMotion) -> np.ndarray:
         )
     stuck = (
         (motion.segments == 0)
-        & (motion.sim_segments >= MOTION_MIN_SEGMENTS)
+        & (motion.sim_segments >= STUCK_SIM_SEGMENTS)
         & (
             (motion.moved_mm < STUCK_SHARE * motion.sim_moved_mm)
             | (motion.moved_mm < motion.sim_least_moved_mm)
