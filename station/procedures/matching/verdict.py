@@ -6,7 +6,8 @@ swarm's two rank tests (final positions, successes) are joined into one (``Swarm
 they cost the false alarms of one: 2 in N + 1 with N simulated runs at SWARM_ALPHA (3.9% with
 50), and none can fail with fewer than 2 / SWARM_ALPHA - 1 runs. The robots' checks are
 thresholds that a simulated run's robots do not reach. Measured by benchmarks/bench_match.py
-(50 runs, 15 robots, 150 s of CS-CPVM): false alarms 13% before these choices, about 4% after.
+(50 runs, 15 robots, 150 s of CS-CPVM, 144 trials): false alarms 13.2% before these choices
+(two rank tests at 5% each and motion measured through contacts), 4.9% after.
 """
 
 from __future__ import annotations

@@ -131,4 +131,3 @@ def test_only_free_motion_is_measured_not_a_robot_held_by_another_or_by_the_wall
     without_wall = compare_motion(aligned, speeds, pivots, settings)
     assert without_wall.straight.segments[2] >= 7  # the slow legs along the wall count too
     assert motion_outliers(without_wall).tolist() == [2]
-
