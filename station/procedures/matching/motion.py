@@ -4,7 +4,10 @@ Each trajectory is cut into segments from its speed and heading rate, both estim
 centred window of ``rate_window_s``: a sample is *straight* when the robot moves at least
 ``straight_min_mm_s`` while turning at most ``straight_max_deg_s``, a *left* or *right pivot*
 when it turns at least ``pivot_min_deg_s`` counter-clockwise or clockwise (a Kilobot pivots
-about a rear leg, so its centre moves too), and *other* otherwise (still, pushed, unknown).
+about a rear leg, so its centre moves too), and *other* otherwise (still, unknown). Only free
+motion is measured: a sample where the robot's centre is within ``contact_mm`` of another
+known robot's or within ``wall_mm`` of the arena's wall is *other* too (a pushed or blocked
+robot moves unlike its motors).
 A segment is a run of equal labels; it is trimmed by half a window at both ends (where the
 window mixed two motions) and measured only if at least ``min_segment_s`` remain: its speed
 is the net displacement over its duration (mm/s), its pivot rate the net heading change
@@ -19,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from station.procedures.matching.align import Aligned, Track
+from station.procedures.matching.align import UNKNOWN_STATE, Aligned, Track
 from station.procedures.matching.context import MatchSettings
 from station.procedures.matching.stats import group_medians
 
@@ -63,6 +66,7 @@ class RobotMotion:
     sim_segments: np.ndarray  # segments measured per simulated run (all kinds), median
     moved_mm: np.ndarray  # the real robot's farthest distance from where it was first seen
     sim_moved_mm: np.ndarray  # the same of its simulated copies (median over runs)
+    sim_least_moved_mm: np.ndarray  # the least of its copies' in every simulated run
 
     @property
     def segments(self) -> np.ndarray:
@@ -106,12 +110,57 @@ def labels(speed: np.ndarray, turn: np.ndarray, settings: MatchSettings) -> np.n
     return out
 
 
-def segments(t_s: np.ndarray, track: Track, settings: MatchSettings, step_s: float) -> Segments:
-    """Every measured straight and pivot segment of every run and robot."""
+def near_another(track: Track, distance_mm: float) -> np.ndarray:
+    """Where a robot's centre is within ``distance_mm`` of another known robot's, (runs,
+    samples, robots); computed in float32 chunks of (run, sample) rows."""
+    x = track.x_mm.reshape(-1, track.x_mm.shape[-1]).astype(np.float32)
+    y = track.y_mm.reshape(x.shape).astype(np.float32)
+    robots = x.shape[1]
+    out = np.zeros(x.shape, dtype=bool)
+    limit = np.float32(distance_mm) ** 2
+    chunk = max(1, NEIGHBOUR_CHUNK // max(1, robots * robots))
+    for begin in range(0, len(x), chunk):  # chunks of rows, each vectorised over all robots
+        rows = slice(begin, begin + chunk)
+        dx = x[rows, :, None] - x[rows, None, :]
+        dy = y[rows, :, None] - y[rows, None, :]
+        close = dx * dx + dy * dy < limit  # NaN (unknown) compares False
+        close[:, np.arange(robots), np.arange(robots)] = False
+        out[rows] = close.any(axis=2)
+    return out.reshape(track.x_mm.shape)
+
+
+NEIGHBOUR_CHUNK = 4_000_000
+"""Pair distances computed at once by ``near_another``."""
+
+
+def in_contact(
+    track: Track, settings: MatchSettings, arena_mm: tuple[float, float] | None
+) -> np.ndarray:
+    """Where a robot may touch another robot or the wall of an arena centred at the origin
+    (``arena_mm``: width, height; None: no wall), (runs, samples, robots)."""
+    touching = near_another(track, settings.contact_mm)
+    if arena_mm is not None:
+        width, height = arena_mm
+        margin = np.fmin(0.5 * width - np.abs(track.x_mm), 0.5 * height - np.abs(track.y_mm))
+        touching |= margin < settings.wall_mm  # NaN (unknown) compares False
+    return touching
+
+
+def segments(
+    t_s: np.ndarray,
+    track: Track,
+    settings: MatchSettings,
+    step_s: float,
+    arena_mm: tuple[float, float] | None = None,
+) -> Segments:
+    """Every measured straight and pivot segment of every run and robot, in free motion only
+    (away from other robots and from the wall of ``arena_mm``, when given)."""
     half = half_window(step_s, settings.rate_window_s)
     speed, turn = rates(t_s, track, half)
     runs, samples, robots = speed.shape
-    flat = np.moveaxis(labels(speed, turn, settings), 1, -1).reshape(-1)  # run, robot, sample
+    found = labels(speed, turn, settings)
+    found[in_contact(track, settings, arena_mm)] = OTHER
+    flat = np.moveaxis(found, 1, -1).reshape(-1)  # run, robot, sample
     starts_flag = np.ones(flat.size, dtype=bool)
     starts_flag[1:] = flat[1:] != flat[:-1]
     starts_flag[::samples] = True
@@ -170,20 +219,36 @@ def segments_per_run(found: Segments, runs: int, robots: int) -> np.ndarray:
     )
 
 
+def seen_as(track: Track, known: np.ndarray) -> Track:
+    """The track unknown wherever ``known`` (broadcast to its shape) is False: simulated runs
+    as the camera saw the real robot, so that both are measured on the same samples."""
+    hide = ~np.broadcast_to(known, track.x_mm.shape)
+    return Track(
+        np.where(hide, np.nan, track.x_mm),
+        np.where(hide, np.nan, track.y_mm),
+        np.where(hide, np.nan, track.theta_rad),
+        np.where(hide, UNKNOWN_STATE, track.state),
+    )
+
+
 def compare_motion(
     aligned: Aligned,
     assumed_speed: np.ndarray,
     assumed_pivots: np.ndarray,
     settings: MatchSettings,
+    arena_mm: tuple[float, float] | None = None,
 ) -> RobotMotion:
     """The real robots' measured straight speeds (against ``assumed_speed``, mm/s) and left and
     right pivot rates (against ``assumed_pivots`` (robots, 2), deg/s), and the first
-    ``settings.motion_sim_runs`` simulated runs measured the same way."""
+    ``settings.motion_sim_runs`` simulated runs measured the same way, on the samples where
+    the real robot was seen; free motion only (``arena_mm``: the arena's width and height,
+    centred at the origin; None: no wall)."""
     robots = len(aligned.uid)
     step = aligned.step_s
-    real = segments(aligned.t_s, aligned.real, settings, step)
-    measured = aligned.sim.first_runs(settings.motion_sim_runs)
-    sim = segments(aligned.t_s, measured, settings, step)
+    real = segments(aligned.t_s, aligned.real, settings, step, arena_mm)
+    copies = seen_as(aligned.sim, aligned.real.known)
+    measured = copies.first_runs(settings.motion_sim_runs)
+    sim = segments(aligned.t_s, measured, settings, step, arena_mm)
     assumed = {STRAIGHT: assumed_speed, LEFT: assumed_pivots[:, 0], RIGHT: assumed_pivots[:, 1]}
     out = {}
     for kind in KINDS:
@@ -196,6 +261,7 @@ def compare_motion(
             sim_rate=robot_rates(sim, robots, kind)[0],
         )
     per_run = segments_per_run(sim, measured.x_mm.shape[0], robots)
+    far = farthest_from_start(copies)
     return RobotMotion(
         uid=aligned.uid,
         straight=out[STRAIGHT],
@@ -203,5 +269,6 @@ def compare_motion(
         right=out[RIGHT],
         sim_segments=np.median(per_run, axis=0),
         moved_mm=farthest_from_start(aligned.real)[0],
-        sim_moved_mm=np.median(farthest_from_start(measured), axis=0),
+        sim_moved_mm=np.median(far[: settings.motion_sim_runs], axis=0),
+        sim_least_moved_mm=far.min(axis=0),
     )
