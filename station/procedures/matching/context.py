@@ -35,8 +35,8 @@ def _per_robot(
         out = np.array(rows, dtype=float).reshape(len(uids), width)
     else:
         out = np.full((len(uids), width), float(value))
-    if not np.all(np.isfinite(out)) or np.any(out <= 0):
-        raise MatchError(f"{name}: every value must be a positive number, got {out.tolist()}")
+    if not np.all(np.isfinite(out)) or np.any(out < 0):  # 0: a robot the model holds still
+        raise MatchError(f"{name}: every value must be a number >= 0, got {out.tolist()}")
     return out
 
 

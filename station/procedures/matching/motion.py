@@ -231,6 +231,14 @@ def seen_as(track: Track, known: np.ndarray) -> Track:
     )
 
 
+def relative_error(rate: np.ndarray, assumed: np.ndarray) -> np.ndarray:
+    """(rate - assumed) / assumed; where the model holds a robot still (assumed 0), +inf for
+    a measured rate (it moved all the same), NaN where nothing was measured."""
+    held = assumed == 0
+    out = (rate - assumed) / np.where(held, 1.0, assumed)
+    return np.where(held & np.isfinite(rate), np.inf, out)
+
+
 def compare_motion(
     aligned: Aligned,
     assumed_speed: np.ndarray,
@@ -257,7 +265,7 @@ def compare_motion(
             rate=rate,
             segments=count,
             assumed=assumed[kind],
-            error=(rate - assumed[kind]) / assumed[kind],
+            error=relative_error(rate, assumed[kind]),
             sim_rate=robot_rates(sim, robots, kind)[0],
         )
     per_run = segments_per_run(sim, measured.x_mm.shape[0], robots)

@@ -57,3 +57,13 @@ def test_the_thesis_preset_assumes_seven_mm_s_and_180_degrees_in_256_ticks():
     speed, pivot = assumed_rates(World(WorldConfig(robots=4), runs=2), run=1)
     assert speed == pytest.approx(dict.fromkeys(range(4), 7.0))
     assert [pivot[u] == pytest.approx((180.0 * 31 / 256,) * 2) for u in range(4)] == [True] * 4
+
+
+def test_a_robot_the_model_says_cannot_move_is_an_assumption_not_an_error():
+    """A profile whose motor values lie below the robot's pivot band gives speed 0 (the weak
+    robot of a lab's day): the match must go on; only a negative or NaN value is refused."""
+    uids = np.array([3, 8])
+    assert context(assumed_speed_mm_s={3: 7.0, 8: 0.0}).assumed_speeds(uids).tolist() == [7.0, 0.0]
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(MatchError, match="assumed straight speed: every value must be"):
+            context(assumed_speed_mm_s={3: 7.0, 8: bad}).assumed_speeds(uids)

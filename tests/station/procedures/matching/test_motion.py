@@ -14,6 +14,7 @@ from station.procedures.matching.motion import (
     rates,
     segments,
 )
+from station.procedures.matching.verdict import motion_outliers
 from station.procedures.matching.synthetic import add_noise, table, walk
 
 ROBOTS = 8
@@ -131,3 +132,17 @@ def test_only_free_motion_is_measured_not_a_robot_held_by_another_or_by_the_wall
     without_wall = compare_motion(aligned, speeds, pivots, settings)
     assert without_wall.straight.segments[2] >= 7  # the slow legs along the wall count too
     assert motion_outliers(without_wall).tolist() == [2]
+
+
+def test_a_robot_that_drove_where_the_model_said_it_cannot_is_off_by_an_infinite_share():
+    rng = np.random.default_rng(14)
+    poses = walk(rng, 1, 2, 120.0, 10.0, np.array([7.0, 7.0]), np.array([20.0, 20.0]))
+    camera = table(add_noise(poses, rng, mm=0.5, deg=1.0))
+    aligned = align(camera, camera)
+    with np.errstate(all="raise"):  # no division warning leaks
+        motion = compare_motion(
+            aligned, np.array([7.0, 0.0]), np.full((2, 2), 20.0), MatchSettings()
+        )
+    assert abs(motion.straight.error[0]) < 0.1
+    assert motion.straight.error[1] == np.inf
+    assert motion_outliers(motion).tolist() == [motion.uid[1]]
