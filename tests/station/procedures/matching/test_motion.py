@@ -14,8 +14,8 @@ from station.procedures.matching.motion import (
     rates,
     segments,
 )
-from station.procedures.matching.verdict import motion_outliers
 from station.procedures.matching.synthetic import add_noise, table, walk
+from station.procedures.matching.verdict import motion_outliers
 
 ROBOTS = 8
 SPEEDS = np.linspace(5.0, 12.0, ROBOTS)  # mm/s
