@@ -93,9 +93,11 @@ def matched_trial(
     settings,
     what: str,
     release: Callable[[], None] | None = None,
+    keep: dict | None = None,
 ) -> int:
     """The matched trial on ``backend`` into ``out`` (``release`` called once the real run is
-    recorded: the swarm let go before the simulated runs); the exit status."""
+    recorded: the swarm let go before the simulated runs); the exit status. ``keep`` gets the
+    match's outcome under ``what`` (None when it did not get that far)."""
     from station.procedures.trials.matched import SIMULATING_PHASE, MatchedHooks, run_matched_trial
 
     with long_work(
@@ -121,11 +123,16 @@ def matched_trial(
             phase=phase, progress=work.reach, real_done=real_done, notify=work.write, stop=work.stop
         )
         result = run_matched_trial(backend, spec, out, registry, settings, hooks)
+    if keep is not None:
+        keep[what] = result.outcome
     return report_match(result, what, late_stop=work.stop.requested)
 
 
-def matched_kept_run(spec, kept, out: Path, registry, settings, what: str, spec_name: str):
-    """The match of a kept real run into ``out``, with its progress bar; the exit status."""
+def matched_kept_run(
+    spec, kept, out: Path, registry, settings, what: str, spec_name: str, keep: dict | None = None
+):
+    """The match of a kept real run into ``out``, with its progress bar; the exit status
+    (``keep`` as for ``matched_trial``)."""
     from station.procedures.trials.matched import MatchedHooks, match_kept_run
 
     with long_work(
@@ -144,6 +151,8 @@ def matched_kept_run(spec, kept, out: Path, registry, settings, what: str, spec_
 
         hooks = MatchedHooks(phase=phase, progress=work.reach, notify=notify, stop=work.stop)
         result = match_kept_run(spec, kept, out, registry, settings, hooks, spec_name=spec_name)
+    if keep is not None:
+        keep[what] = result.outcome
     return report_match(result, what, late_stop=work.stop.requested)
 
 

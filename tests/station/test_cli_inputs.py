@@ -83,8 +83,8 @@ HUGE = [
     (["pso-study", "--out", "{out}", "--particles", "100000000000"], "100000000000 particles"),
     (["swarm-study", "--out", "{out}", "--runs", "100000000000"], "swarm-study of 100000000000"),
     (["sweep", "{spec}", "--out", "{out}"], "sweep"),
-    (["demo", "--out", "{out}", "--runs", "100000000000"], "demo of 100000000000 runs x 30"),
-    (["demo", "--out", "{out}", "--robots", "1000", "--duration", "1000000"], "demo of 50 runs"),
+    (["demo", "--out", "{out}", "--runs", "100000000000"], "demo of 100000000000 runs x 8"),
+    (["demo", "--out", "{out}", "--robots", "1000", "--duration", "1000000"], "demo of 20 runs"),
     (
         [
             "trial",

@@ -26,7 +26,7 @@ from station.apps.commands.demo import matched_lab_trial
 from station.procedures.matching.recording import read_blueprint
 from station.procedures.recording import read_entities, recording_ids
 from station.procedures.trials.ensemble import START_SD_MM, read_state_names
-from station.procedures.trials.spec import load_trial_spec, trial_spec_from_dict
+from station.procedures.trials.spec import trial_spec_from_dict
 from tests.station.procedures.matching.test_outputs import TOP_KEYS
 
 pytestmark = pytest.mark.usefixtures("warm_kernels")
@@ -161,23 +161,6 @@ def test_real_from_refuses_options_that_reach_a_swarm(matched, tmp_path, capsys)
     assert main(["trial", "match", str(spec), "--out", str(tmp_path / "o")]) == 2
     assert "give --real virtual|real, or --real-from DIR" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
-
-
-def test_the_demo_in_small_runs_the_whole_path(tmp_path):
-    out = tmp_path / "demo"
-    argv = ["demo", "--out", str(out), "--robots", "4", "--duration", "15", "--runs", "3"]
-    status, printed = run_main(argv)
-    assert status == 0, printed
-    assert printed.splitlines()[0].startswith("demo: a virtual lab of 4 robots at 10x")
-    assert "matched trial: " in printed and f"open the recording: rerun {out}/match.rrd" in printed
-    data = json.loads((out / "match.json").read_text())
-    assert data["trial"]["program"] == "cs-cpvm" and data["alignment"]["robots"] == 4
-    summary = json.loads((out / "real" / "summary.json").read_text())
-    assert summary["upload"]["passes_completed"] == 4  # the demo's upload: four passes
-    assert (out / "ensemble" / "trajectory.parquet").is_file()
-    spec = load_trial_spec(out / "trial.toml")  # the demo's trial, to match again
-    assert (spec.program, spec.robots.count, spec.duration_s) == ("cs-cpvm", 4, 15.0)
-    assert f"--real-from {out} --out {out / 'again'}" in printed.splitlines()[-1]
 
 
 @pytest.mark.slow

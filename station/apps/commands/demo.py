@@ -1,13 +1,12 @@
-"""``kilostation demo``: the main job on the embedded default, a matched trial on a virtual lab.
+"""``kilostation demo``: the lab's day on a virtual lab, every step checked.
 
-A virtual lab of 30 robots starts in this process (its OHC on a pty, its camera served as an
-HTTP MJPEG stream); the station calibrates the arena from the camera's view of the cleared
-arena, uploads CS-CPVM through the pty, runs the thesis's parabolic-well trial on the lab's
-robots (RUN, tracking, pause), closes the lab, simulates the same trial 50 times from the
-robots' first tracked poses and compares the two (``trial match``'s outputs). The lab's robots
-differ robot to robot as real ones do (hidden truths: motors, sensors, one or two weak
-robots); the simulator assumes the Kilobot preset. The particle study of the thesis is
-``kilostation pso-study``.
+A virtual lab starts in this process (its OHC on a pty, its camera served as an HTTP MJPEG
+stream, robots with hidden truths, one of them weak); the station picks the time scale this
+machine carries, places the robots clear of the corner tags, calibrates the arena, the
+roster, the motors and one listener's distance table, uploads CS-CPVM with verification,
+runs the parabolic-well trial and matches it with the Kilobot preset and then with the
+profiles (``station.apps.lab_day``). The particle study of the thesis is ``kilostation
+pso-study``.
 """
 
 from __future__ import annotations
@@ -19,16 +18,11 @@ from pathlib import Path
 from station.apps.options import MAX_LAB_ROBOTS, integer, positive_seconds, seed, time_scale
 
 DEMO_PROGRAM = "cs-cpvm"
-DEMO_ROBOTS = 30
-DEMO_DURATION_S = 500.0  # the thesis's trial on the parabolic well
-DEMO_RUNS = 50
-DEMO_TIME_SCALE = 10.0  # a 500 s trial in under a minute of wall time on two cores
+DEMO_ROBOTS = 8
+DEMO_DURATION_S = 120.0  # lab seconds of the trial on the parabolic well
+DEMO_RUNS = 20
 DEMO_SEED = 1
-# At time scales of 10-20 a loaded machine can hold up the virtual OHC's reader, and the pty
-# keeps no timing: packets that arrive together while a boot page is being written are lost.
-# The real backend's pacing for a time-scaled lab (300 ms) and four passes instead of three
-# leave every robot a whole image.
-DEMO_UPLOAD_PASSES = 4
+DEMO_SURVEY_S = 120.0  # lab seconds the listener listens
 demo_robots = integer(2, MAX_LAB_ROBOTS)
 demo_runs = integer(2, what="a number of simulated runs")
 
@@ -37,21 +31,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``demo`` subcommand."""
     parser = subparsers.add_parser(
         "demo",
-        help="run the main job: a matched trial of 30 robots on a virtual lab",
+        help="run the lab's day on a virtual lab: place, calibrate, upload, trial, match",
         description=(
-            "Starts a virtual lab of 30 robots (OHC on a pty, camera over HTTP), uploads "
-            "CS-CPVM through the pty, runs the parabolic-well trial on it (500 lab s, "
-            f"{DEMO_TIME_SCALE:g}x real time), simulates the same trial 50 times from the "
-            "robots' first tracked poses and compares them: OUT/match.json, OUT/report.md "
-            "with OUT/figures, OUT/match.rrd (open it with rerun), OUT/real and OUT/ensemble. "
-            "Prints the headline (agree or disagree) and why. The options make a smaller demo."
+            f"Starts a virtual lab of {DEMO_ROBOTS} robots (OHC on a pty, camera over HTTP, one "
+            "weak robot), picks the time scale this machine tracks every frame at, places the "
+            "robots clear of the corner tags, calibrates the arena, the roster, the motors and "
+            "one listener's distance table (OUT/lab), uploads CS-CPVM and checks every robot "
+            f"is programmed, runs the parabolic-well trial ({DEMO_DURATION_S:g} lab s) and "
+            f"matches it with {DEMO_RUNS} simulated runs, with the Kilobot preset (OUT/match.json,"
+            " OUT/report.md, OUT/match.rrd, OUT/real, OUT/ensemble) and with the profiles "
+            "(OUT/profiles). Prints both headlines; exits 0 when the day went as planned (the "
+            "weak robot named), 3 naming the step that failed."
         ),
     )
     parser.add_argument(
         "--out",
         type=Path,
         default=Path("demo-output"),
-        help="output folder (its match files are replaced)",
+        help="output folder (its match files and lab folder are replaced)",
     )
     parser.add_argument(
         "--robots", type=demo_robots, default=DEMO_ROBOTS, help=f"robots ({DEMO_ROBOTS})"
@@ -68,42 +65,50 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--time-scale",
         type=time_scale,
-        default=DEMO_TIME_SCALE,
-        help=f"lab seconds per wall second ({DEMO_TIME_SCALE:g})",
+        default=None,
+        help="lab seconds per wall second (default: probed, the fastest with every frame tracked)",
     )
     parser.add_argument("--seed", type=seed, default=DEMO_SEED, help=f"seed ({DEMO_SEED})")
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """The demo: a lab, a real run on it, the ensemble, the comparison, the summary."""
+    """The demo: the lab's day, each step checked, then how to compare again."""
+    import shutil
     import time
 
-    from station.apps.trials import check_match_fits
+    from station.apps.lab_day import DayPlan, run_day
+    from station.apps.trials import check_match_fits, matched_kept_run, matched_trial
     from station.outputs import prepare_output_dir
 
     spec = demo_spec(args.out, args.robots, args.duration, args.seed)
     check_match_fits(spec, args.runs, "demo", "--runs, --robots or --duration")
     out = prepare_output_dir(args.out, "--out")
+    shutil.rmtree(out / "lab", ignore_errors=True)  # the day calibrates afresh
     started = time.monotonic()
     print(
-        f"demo: a virtual lab of {args.robots} robots at {args.time_scale:g}x real time; "
-        f"{DEMO_PROGRAM} on the parabolic well for {args.duration:g} lab s, then "
-        f"{args.runs} simulated runs of the same trial",
+        f"demo: the lab's day on a virtual lab of {args.robots} robots: place, calibrate, "
+        f"upload {DEMO_PROGRAM}, {args.duration:g} lab s on the parabolic well, "
+        f"{args.runs} simulated runs with the preset, then with the profiles",
         flush=True,
     )
-    status = matched_lab_trial(
-        lab_config(args.robots, args.time_scale, args.seed),
-        write_demo_spec(out, args.robots, args.duration, args.seed),
-        out,
-        args.runs,
-        what="demo",
+    plan = DayPlan(
+        robots=args.robots,
+        duration_s=args.duration,
+        runs=args.runs,
+        seed=args.seed,
+        out=out,
+        time_scale=args.time_scale,
+        survey_s=DEMO_SURVEY_S,
     )
+    spec = write_demo_spec(out, args.robots, args.duration, args.seed)
+    status = run_day(plan, spec, matched_trial, matched_kept_run)
     if status == 0:
         print(
             f"demo: done in {time.monotonic() - started:.0f} s. To compare again with other "
             f"simulator settings, edit [sim] in {out / 'trial.toml'} and run: kilostation "
-            f"trial match {out / 'trial.toml'} --real-from {out} --out {out / 'again'}"
+            f"trial match {out / 'trial.toml'} --real-from {out} --profiles {out / 'lab'} "
+            f"--out {out / 'again'}"
         )
     return status
 
@@ -111,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
 SPEC_TEXT = """\
 # The demo's trial (kilostation demo): {program} on the parabolic well, as the thesis ran it.
 program = "{program}"
+upload = false             # the day uploads it and checks every robot before the trial
 duration_s = {duration_s!r}
 sample_hz = 10
 seed = {seed}
@@ -158,13 +164,6 @@ def write_demo_spec(out: Path, robots: int, duration_s: float, seed: int):
     return load_trial_spec(path)
 
 
-def lab_config(robots: int, scale: float, seed: int, **options):
-    """The demo's lab: physical robots (hidden truths) on the parabolic well, placed at random."""
-    from sim_backend.virtual_lab.lab import LiveLabConfig
-
-    return LiveLabConfig(robots=robots, time_scale=scale, seed=seed, **options)
-
-
 def matched_lab_trial(config, spec, out: Path, runs: int, what: str = "demo") -> int:
     """A lab of ``config`` in this process, the real run of ``spec`` on it through its pty and
     camera stream (the arena calibrated from its cleared view), the lab closed, then the match
@@ -189,9 +188,7 @@ def matched_lab_trial(config, spec, out: Path, runs: int, what: str = "demo") ->
         seed=config.seed,
     )
     calibration = cleared_arena_calibration(camera)
-    upload = default_upload_config(config.time_scale).model_copy(
-        update={"passes": DEMO_UPLOAD_PASSES}
-    )
+    upload = default_upload_config(config.time_scale)
     with VirtualLab(config, registry) as lab:
         print(f"{what}: the lab's OHC is on {lab.port}, its camera at {lab.camera_url}", flush=True)
         backend = open_swarm(
