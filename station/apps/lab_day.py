@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from station.apps.interrupts import EXIT_INTERRUPTED
 from station.errors import StationError
 
 EXIT_STEP_FAILED = 3  # a step of the day did not do what it meant to
@@ -42,6 +43,7 @@ NEIGHBOUR_TOLERANCE_MM = 5.0  # how near their places they must end
 MOTOR_SHARE = 0.05  # a calibrated robot's motors: within 5% of the targets ...
 MOTOR_DRIFT_DEG_10CM = 1.0  # ... and 1 degree per 10 cm of drift
 ROSTER_BITS = 16  # uid bits read
+UPLOAD_ATTEMPTS = 3  # uploads of the trial's program until every robot is programmed
 
 
 class StepFailed(StationError):
@@ -99,14 +101,15 @@ def start_grid(robots: int) -> np.ndarray:
     return np.column_stack([x, y])
 
 
-def start_poses(robots: int, seed: int, arena) -> tuple[tuple[float, float, float], ...]:
-    """Where the robots are set down: the loose grid at random headings, robot 1 beside the
-    first corner tag (its body within the tags' margin), facing the arena's centre."""
+def start_poses(robots: int, arena) -> tuple[tuple[float, float, float], ...]:
+    """Where the robots are set down: the loose grid, all facing along x (the roster's
+    straight drive then keeps them apart), robot 1 beside the first corner tag (its body
+    within the tags' margin), facing the arena's centre."""
     xy = start_grid(robots)
     corner = arena.corner_tags[0]
     inward = -np.sign(corner)
     xy[0] = corner + inward * np.array([arena.corner_tag_size_mm / 2 + 16.5 + 5.0, 0.0])
-    theta = np.random.default_rng([seed, 0xDA7]).uniform(-math.pi, math.pi, robots)
+    theta = np.zeros(robots)
     theta[0] = math.atan2(-xy[0, 1], -xy[0, 0])
     return tuple((float(x), float(y), float(t)) for (x, y), t in zip(xy, theta, strict=True))
 
@@ -117,7 +120,7 @@ def lab_config(plan: DayPlan, scale: float):
     from station.procedures.placement import Arena
 
     arena = Arena()
-    poses = start_poses(plan.robots, plan.seed, arena)
+    poses = start_poses(plan.robots, arena)
     return LiveLabConfig(robots=plan.robots, time_scale=scale, seed=plan.seed, poses=poses)
 
 
@@ -474,18 +477,28 @@ def calibrate_distance(day: LabDay) -> None:
 
 @step("upload cs-cpvm")
 def upload_program(day: LabDay, backend, name: str) -> None:
-    """The trial's program uploaded with verification: every robot seen programmed."""
-    result = backend.upload(day.program(name))
-    if not result.verified:
-        raise StepFailed("upload cs-cpvm", "the camera could not verify the upload")
-    missing = {uid: "not programmed" for uid, ok in result.programmed.items() if ok is not True}
+    """The trial's program uploaded with verification until every robot is seen programmed
+    (UPLOAD_ATTEMPTS uploads at most, as ``calibrate motors`` does with its program)."""
+    for attempt in range(1, UPLOAD_ATTEMPTS + 1):
+        result = backend.upload(day.program(name))
+        if not result.verified:
+            raise StepFailed("upload cs-cpvm", "the camera could not verify the upload")
+        missing = {
+            uid: "not programmed" if ok is False else "not verified (not seen)"
+            for uid, ok in result.programmed.items()
+            if ok is not True
+        }
+        if not missing:
+            break
+        warn(f"upload {name}: {_named(missing)} after upload {attempt} of {UPLOAD_ATTEMPTS}")
     if missing:
         raise StepFailed("upload cs-cpvm", _named(missing))
     line = (
         f"upload {name}: {len(result.programmed)} of {len(result.programmed)} robots verified "
-        f"programmed in {result.passes_completed} passes ({result.elapsed_s:.0f} lab s)"
+        f"programmed ({attempt} uploads, {result.passes_completed} passes in the last)"
     )
-    day.done("upload", line, programmed=result.programmed, passes=result.passes_completed)
+    day.done("upload", line, programmed=result.programmed, uploads=attempt,
+             passes=result.passes_completed)  # fmt: skip
 
 
 def _plain(value: Any) -> Any:
@@ -526,17 +539,18 @@ def run_day(plan: DayPlan, spec, matched_trial: Callable, matched_kept_run: Call
     warm_kernels(spec, registry)  # before the lab in this process films anything
     day = LabDay(plan, registry)
     started = time.monotonic()
+    status = EXIT_INTERRUPTED
     try:
         status = _the_day(day, spec, matched_trial, matched_kept_run)
     except StepFailed as failure:
         say(f"FAILED at {failure}")
         day.record["failed"] = {"step": failure.step, "why": str(failure)}
         status = EXIT_STEP_FAILED
-    finally:
+    finally:  # also on Ctrl-C: what the steps did is kept
         day.close_lab()
         day.record["wall_s"] = round(time.monotonic() - started, 1)
-    day.record["exit_status"] = status
-    day.save(plan.out)
+        day.record["exit_status"] = status
+        day.save(plan.out)
     if status == 0:
         say(
             f"the day went as planned in {day.record['wall_s']:.0f} s; wrote {plan.out / 'day.json'}"

@@ -15,7 +15,7 @@ from station.apps.cli import main
 from station.procedures.trials.spec import load_trial_spec
 from vision_tracker.roster import Roster
 
-ROBOTS = 4
+ROBOTS = 6
 
 
 def run_main(argv: list[str]) -> tuple[int, str]:
@@ -29,10 +29,10 @@ def run_main(argv: list[str]) -> tuple[int, str]:
 @pytest.mark.slow
 def test_the_lab_day_checks_every_step_and_names_the_weak_robot(tmp_path):
     out = tmp_path / "demo"
-    argv = ["demo", "--out", str(out), "--robots", str(ROBOTS), "--duration", "20", "--runs", "3"]
+    argv = ["demo", "--out", str(out), "--robots", str(ROBOTS), "--duration", "30", "--runs", "3"]
     status, printed = run_main(argv)
-    day = json.loads((out / "day.json").read_text())
     assert status == 0, printed
+    day = json.loads((out / "day.json").read_text())
     assert day["exit_status"] == 0 and "failed" not in day
     steps = day["steps"]
     scale = steps["time scale"]
@@ -64,4 +64,17 @@ def test_the_lab_day_checks_every_step_and_names_the_weak_robot(tmp_path):
     assert printed.count("matched trial: ") == 2
     assert "the day went as planned in" in printed
     spec = load_trial_spec(out / "trial.toml")  # the demo's trial, to match again
-    assert (spec.program, spec.robots.count, spec.duration_s) == ("cs-cpvm", ROBOTS, 20.0)
+    assert (spec.program, spec.robots.count, spec.duration_s) == ("cs-cpvm", ROBOTS, 30.0)
+
+
+def test_a_time_scale_the_machine_cannot_carry_fails_the_day_naming_the_step(tmp_path):
+    out = tmp_path / "demo"
+    argv = ["demo", "--out", str(out), "--robots", "3", "--duration", "10", "--runs", "2"]
+    status, printed = run_main([*argv, "--time-scale", "400"])
+    assert status == 3, printed
+    day = json.loads((out / "day.json").read_text())
+    assert day["exit_status"] == 3 and day["steps"]["time scale"]["scale"] == 400
+    failed = day["failed"]
+    assert failed["step"] in ("place clear-corners", "calibrate arena", "calibrate roster")
+    assert f"demo: FAILED at {failed['why']}" in printed.splitlines()
+    assert not (out / "match.json").exists()  # no trial without a calibrated swarm
