@@ -245,17 +245,19 @@ class LabDay:
 
 
 def step(name: str) -> Callable:
-    """A step of the day: its failures (the station's errors) become StepFailed(name)."""
+    """A step of the day: its failures (the station's, calibration's and the backend's
+    errors: a camera stream that stops, a lost port) become StepFailed(name)."""
 
     def wrap(function: Callable) -> Callable:
         def run(day: LabDay, *args: Any) -> Any:
             from calibration.errors import CalibrationError, Interrupted
+            from station.backend import BackendError
 
             try:
                 return function(day, *args)
             except Interrupted:
                 raise KeyboardInterrupt from None
-            except (StationError, CalibrationError) as error:
+            except (StationError, CalibrationError, BackendError) as error:
                 if isinstance(error, StepFailed):
                     raise
                 raise StepFailed(name, str(error)) from None

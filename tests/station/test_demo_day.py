@@ -76,5 +76,6 @@ def test_a_time_scale_the_machine_cannot_carry_fails_the_day_naming_the_step(tmp
     assert day["exit_status"] == 3 and day["steps"]["time scale"]["scale"] == 400
     failed = day["failed"]
     assert failed["step"] in ("place clear-corners", "calibrate arena", "calibrate roster")
+    assert "calibrate motors" not in day["steps"]  # the day ended at the step that failed
     assert f"demo: FAILED at {failed['why']}" in printed.splitlines()
     assert not (out / "match.json").exists()  # no trial without a calibrated swarm
