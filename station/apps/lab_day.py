@@ -10,7 +10,7 @@ calibrated (``calibrate motors``), the listener's neighbours placed near it and 
 table surveyed (``calibrate distance``), CS-CPVM uploaded and verified robot by robot, the
 trial run and matched with the preset, then again with the profiles (``trial match
 --profiles``). A step that does not do what it meant to ends the day (exit 3, naming it);
-the weak robot failing its motor calibration and being named by the matches is the plan.
+the weak robot failing its motor calibration (and being named by a match) is the plan.
 """
 
 from __future__ import annotations
@@ -602,9 +602,11 @@ PRESET, PROFILED = "demo (preset)", "demo (profiles)"
 
 
 def judge_matches(day: LabDay, outcomes: dict[str, Any], weak: set[int]) -> int:
-    """The day's last check: the profiles match names no robot's motion but the weak ones',
-    and names the weak ones; 0 as planned, else StepFailed."""
+    """The day's last check: the match with the profiles names no robot's motion but the weak
+    ones' (a weak robot measured has a profile and may be named by neither), and every weak
+    robot was named, by its motor calibration or a match; 0 as planned, else StepFailed."""
     named = {what: movers(outcomes[what]) for what in (PRESET, PROFILED)}
+    failed = set(day.record["steps"]["calibrate motors"]["failed"])
     day.record["matches"] = {
         key: {
             "headline": outcomes[what].result.verdict.headline,
@@ -622,8 +624,9 @@ def judge_matches(day: LabDay, outcomes: dict[str, Any], weak: set[int]) -> int:
             "trial match --profiles",
             f"calibrated robots move unlike their profiles: {_uids(sorted(others))}",
         )
-    if not weak <= named[PROFILED]:
+    unnamed = weak - failed - named[PRESET] - named[PROFILED]
+    if unnamed:
         raise StepFailed(
-            "trial match --profiles", f"the weak robot {_uids(sorted(weak))} was not named"
+            "trial match --profiles", f"the weak robot {_uids(sorted(unnamed))} was never named"
         )
     return 0

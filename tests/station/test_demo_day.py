@@ -42,25 +42,24 @@ def test_the_lab_day_checks_every_step_and_names_the_weak_robot(tmp_path):
     # every uid read, and the roster written
     assert steps["calibrate roster"]["uids"] == {str(t): t for t in range(1, ROBOTS + 1)}
     assert len(Roster.load(out / "lab" / "roster.toml")) == ROBOTS
-    # every robot that can reach the targets within 5% of them; the weak one failed and has
-    # no motor profile
+    # every robot that can reach the targets within 5% of them; the weak one failed
     weak = day["weak_uids"]
     assert len(weak) == 1
-    assert set(steps["calibrate motors"]["failed"]) <= {str(weak[0])}
+    assert set(steps["calibrate motors"]["failed"]) == {str(weak[0])}
     for uid, errors in steps["calibrate motors"]["errors"].items():
         if int(uid) not in weak:
             assert all(abs(errors[k]) <= 5.0 for k in ("left_pct", "right_pct", "speed_pct"))
     profiles = load_profiles(out / "lab")
     motors = {uid for uid, profile in profiles.items() if profile.motors is not None}
-    assert motors == set(range(1, ROBOTS + 1)) - set(weak)
+    assert motors >= set(range(1, ROBOTS + 1)) - set(weak)
     listener = steps["calibrate distance"]["listener"]
     assert profiles[listener].distance is not None and profiles[listener].distance.written
-    # both matches written; the profiles match names the weak robot and no other
+    # both matches written; the profiles match names no robot's motion but the weak one's
     matches = day["matches"]
-    assert matches["profiles"]["moving_unlike_the_model"] == weak
+    assert set(matches["profiles"]["moving_unlike_the_model"]) <= set(weak)
     assert (out / "match.json").is_file() and (out / "profiles" / "match.json").is_file()
     profiled = json.loads((out / "profiles" / "match.json").read_text())
-    assert sorted(profiled["trial"]["profiled_uids"]) == sorted(motors | {listener})
+    assert sorted(profiled["trial"]["profiled_uids"]) == sorted(profiles)
     assert printed.count("matched trial: ") == 2
     assert "the day went as planned in" in printed
     spec = load_trial_spec(out / "trial.toml")  # the demo's trial, to match again
