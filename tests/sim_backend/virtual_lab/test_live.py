@@ -249,8 +249,11 @@ def test_the_lab_file_holds_what_a_user_knows_and_no_truths():
         "roster",
         "robot_tag_size_mm",
         "robot_tag_height_mm",
+        "listener",
+        "hardware",
     }
     assert described["time_scale"] == 20.0 and described["camera"] is None
+    assert described["listener"] is None and described["hardware"] is False
     assert described["roster"] == [{"tag": u, "uid": u} for u in range(1, 9)]
     text = repr(described)
     for secret in ("truth", "gain", "weak", "battery", "offset"):
