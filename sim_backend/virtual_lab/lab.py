@@ -72,6 +72,9 @@ class LiveLabConfig(VirtualLabConfig):
         "(0: dead motors, 0.5: half speed); hidden like every truth",
     )
     programs: tuple[str, ...] = Field((), description="extra program files or folders")
+    emulate: bool = Field(
+        False, description="run every robot's flash on an emulated ATmega328P (simavr)"
+    )
     camera: bool = Field(True, description="film the world")
     camera_fps: float = Field(10.0, gt=0, le=TICKS_PER_SECOND, description="lab frames per s")
     serve_camera: bool = Field(True, description="serve the frames as MJPEG on 127.0.0.1")
@@ -132,8 +135,9 @@ class VirtualLab:
         shares = np.array(list(config.faults.values()), dtype=float)
         registry = self._registry if self._registry is not None else load_registry(config.programs)
         world = config.world.model_copy(update={"seed": config.seed})
-        # Before anyone has the port: a first RUN would compile them with the lab frozen.
-        warm_programs(world, registry, truths=config.truths, seed=config.seed)
+        if not config.emulate:  # emulated robots run their flash, not the registry's kernels
+            # Before anyone has the port: a first RUN would compile them with the lab frozen.
+            warm_programs(world, registry, truths=config.truths, seed=config.seed)
         with self._ohc.lock:
             swarm = self._ohc.swarm
             self.truths: PhysicalTruths | None = (
@@ -150,6 +154,7 @@ class VirtualLab:
                 truths=self.truths,
                 seed=config.seed,
                 swarm=swarm,
+                emulate=config.emulate,
             )
             if self.truths is None:
                 profiles = self.live.world.profiles
@@ -195,6 +200,10 @@ class VirtualLab:
         if self._debug is not None:
             self._debug.close()
         self._ohc.close()
+        live = getattr(self, "live", None)
+        if live is not None:
+            with self._ohc.lock:
+                live.close()
 
     @property
     def closed(self) -> bool:
@@ -274,7 +283,8 @@ class VirtualLab:
 
     def status(self) -> dict[str, Any]:
         """The OHC's status plus the lab time (the world advanced to it), programs per robot,
-        unknown images and the camera's counters."""
+        unknown images and the camera's counters; with ``emulate``, the emulation's speed
+        (``emulation``: emulated lab and robot seconds per wall second spent emulating)."""
         self._check()
         status = self._ohc.status()
         with self._ohc.lock:
@@ -284,6 +294,8 @@ class VirtualLab:
             names = self.live.program_names()
             unknown = self.live.unknown_images()
             tick = self.live.tick
+            emulated = self.live.emulated
+            emulation = None if emulated is None else emulated.speed().as_dict()
         counts: dict[str, int] = {}
         for name in names:
             counts[name or "none"] = counts.get(name or "none", 0) + 1
@@ -302,6 +314,8 @@ class VirtualLab:
                 "frames_dropped": camera.dropped if camera else 0,
             },
         }
+        if emulation is not None:
+            status["emulation"] = emulation
         return status
 
     def describe(self) -> dict[str, Any]:

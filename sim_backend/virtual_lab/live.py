@@ -22,6 +22,11 @@ motor profiles are set from them), the world senses ideally (exact light, every 
 the truths' range with its true distance) and ``senses.py`` turns that into each robot's
 readings. Without truths the world is the configured one, with the factory calibration its
 motion preset gives written to the robots' EEPROM.
+
+With ``emulate`` every robot's RUNNING is its flash run on an emulated ATmega328P, whatever
+the image (``sim_backend.emulation``): the board is loaded and reset to 0x0000 when the
+program starts, its ADC reads the robot's light sensor and battery, its motor duties and LED
+are the robot's. Emulated robots neither send nor hear IR messages yet.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ import numpy as np
 from ohc_protocol.messages import DATA_BYTES
 from ohc_protocol.program import MAX_PROGRAM_BYTES
 from sim_backend.controllers.interface import Action, Controller, Robots, Sensing
+from sim_backend.emulation.drive import EmulatedRobots
 from sim_backend.programs import ProgramRegistry
 from sim_backend.world.config import TICKS_PER_SECOND, WorldConfig
 from sim_backend.world.errors import WorldRunError
@@ -75,6 +81,7 @@ class LiveWorld:
         truths: PhysicalTruths | None = None,
         seed: int = 0,
         swarm: Swarm | None = None,
+        emulate: bool = False,
     ) -> None:
         uid_array = np.asarray(uids, dtype=np.uint16)
         n = uid_array.size
@@ -102,7 +109,13 @@ class LiveWorld:
         self._setups = swarm.setups.copy()
         self._ohc_inbox: list[tuple[np.ndarray, np.ndarray, int]] = []  # (robots, data, type)
         self.on_debug_line: DebugSink | None = None
+        self.emulated: EmulatedRobots | None = EmulatedRobots(n) if emulate else None
         self.world.attach(_KilolibDrive(self))
+
+    def close(self) -> None:
+        """Free the emulated boards (if any). Idempotent."""
+        if self.emulated is not None:
+            self.emulated.close()
 
     # ----- time ----------------------------------------------------------------------------
     @property
@@ -165,6 +178,8 @@ class LiveWorld:
 
     def unknown_images(self) -> np.ndarray:
         """Robots (robots,) bool whose flash holds an uploaded image the registry does not know."""
+        if self.emulated is not None:  # every image runs
+            return np.zeros(self.swarm.n, dtype=bool)
         known = np.array([b is not None for b in self._flash_bundles()], dtype=bool)
         return (self.swarm.program_pages > 0) & ~known
 
@@ -208,6 +223,12 @@ class LiveWorld:
         transmit = np.zeros((1, n), np.bool_)
         state = np.zeros((1, n), np.int8)
         ohc, self._ohc_inbox = self._ohc_inbox, []
+        if self.emulated is not None:
+            running = swarm.state == RUNNING
+            light = self._sensed(sensing).light[0]
+            duties, led = self.emulated.step(tick, running, light, swarm.voltage)
+            motors[0, running] = duties[running]
+            swarm.led[running] = led[running]
         if self._cohorts:
             running = swarm.state == RUNNING
             ohc = [(robots & running, data, kind) for robots, data, kind in ohc]
@@ -256,6 +277,9 @@ class LiveWorld:
         rows = np.flatnonzero(started)
         self.ir_low[rows] = ee.read_table(swarm.eeprom[rows], ee.IR_LOW)
         self.ir_high[rows] = ee.read_table(swarm.eeprom[rows], ee.IR_HIGH)
+        if self.emulated is not None:
+            self.emulated.start(rows, swarm.flash[rows], swarm.eeprom[rows], tick)
+            return
         for cohort in self._cohorts:
             cohort.alive &= ~np.isin(cohort.members, rows)
         self._cohorts = [c for c in self._cohorts if c.alive.any()]
