@@ -49,7 +49,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "e.g. `kilostation ohc ... --port PATH`) and the camera stream's URL, then print "
             "the robots' states, programs, upload progress and the camera's rate about once "
             "a second until Ctrl-C. Uploaded images of registered programs run their "
-            "controllers; other images run nothing."
+            "controllers; other images run nothing. With --emulate every robot runs the exact "
+            "bytes uploaded to it on an emulated ATmega328P (simavr), any image."
         ),
     )
     parser.add_argument(
@@ -126,6 +127,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(for calibrate distance --debug-port)",
     )
     parser.add_argument(
+        "--emulate",
+        action="store_true",
+        help="run every robot's flash on an emulated ATmega328P (simavr): any uploaded image "
+        "runs, known or not; emulated robots neither send nor hear IR messages yet",
+    )
+    parser.add_argument(
         "--refresh",
         type=positive_seconds,
         default=1.0,
@@ -157,6 +164,13 @@ def format_status(status: dict[str, Any], camera_fps: float | None = None) -> st
         rate = f"{camera_fps:.1f}" if camera_fps is not None else "-"
         parts.append(
             f"camera: {rate}/{camera['fps']:g} fps, {camera['frames_dropped']} frames dropped"
+        )
+    emulation = status.get("emulation")
+    if emulation is not None:
+        parts.append(
+            f"emulation: {emulation['lab_s_per_wall_s']:.2f} emulated s per wall s, "
+            f"{emulation['running']}/{emulation['robots']} robots running, "
+            f"{emulation['robot_s_per_wall_s']:.1f} robot-s per wall s"
         )
     ohc = status["ohc"]
     doing = f"repeating {ohc['broadcast']}" if ohc["broadcast"] else "quiet"
@@ -248,6 +262,7 @@ def run(args: argparse.Namespace) -> int:
         "camera": not args.no_camera,
         "camera_fps": args.camera_fps,
         "programs": tuple(str(path) for path in args.programs),
+        "emulate": args.emulate,
     }
     if args.placement is not None or args.poses is not None or args.spacing_mm is not None:
         values["poses"] = _placement(args)
@@ -261,7 +276,8 @@ def run(args: argparse.Namespace) -> int:
         with StopRequest(
             "stopping the virtual lab", signals=(signal.SIGINT, signal.SIGTERM)
         ) as stop:
-            print(f"virtual OHC with {args.robots} robots on {lab.port}", flush=True)
+            emulated = " (emulated ATmega328P)" if args.emulate else ""
+            print(f"virtual OHC with {args.robots} robots{emulated} on {lab.port}", flush=True)
             print(f"camera: {lab.camera_url or 'off'}; time scale {lab.clock.scale:g}", flush=True)
             if args.describe is not None:
                 print(f"wrote lab file {lab.write_description(args.describe)}", flush=True)
