@@ -11,6 +11,7 @@ import pytest
 from ohc_protocol.messages import Message, MessageType
 from sim_backend.emulation.boards import Boards
 from sim_backend.programs import builtin_registry
+from sim_backend.virtual_lab.led_patterns import exposed_levels
 from sim_backend.virtual_lab.live import LiveWorld
 from sim_backend.virtual_lab.swarm import Swarm
 from sim_backend.virtual_lab.true_motion import true_figures
@@ -77,13 +78,16 @@ def test_straight_values_drive_at_the_true_speed(tmp_path):
 
 
 @pytest.mark.parametrize("rgb", [(3, 0, 0), (1, 2, 3), (0, 3, 1)])
-def test_the_led_bits_show_the_colour(tmp_path, rgb):
+def test_the_led_bits_show_the_colour_to_the_lab_and_the_camera(tmp_path, rgb):
     r, g, b = rgb
     live = emulated()
     live.install(build(tmp_path, "board_io", COLOUR=r | g << 2 | b << 4))
     run_all(live, 0.1)
     live.advance_to(0.2)
     assert live.swarm.leds().tolist() == [list(rgb)] * len(UIDS)
+    # what the camera films: the levels over its exposure ending now
+    filmed = exposed_levels(live.swarm, live.t_s, 0.03)
+    assert filmed.tolist() == [list(map(float, rgb))] * len(UIDS)
 
 
 def test_the_light_channel_reads_the_field_at_the_robot_and_6_the_battery(tmp_path):
