@@ -35,6 +35,8 @@ void kb_load(kb_board *board, const uint8_t *flash, uint32_t flash_size,
              const uint8_t *eeprom, uint32_t eeprom_size);
 void kb_read_flash(kb_board *board, uint8_t *out, uint32_t size);
 void kb_read_eeprom(kb_board *board, uint8_t *out, uint32_t size);
+void kb_read_eeproms(kb_board **boards, int n, const uint8_t *selected, uint8_t *out,
+                     uint32_t size);
 void kb_set_inputs(kb_board **boards, int n, const int16_t *light, const int16_t *battery);
 uint64_t kb_run(kb_board **boards, int n, const uint8_t *active, uint64_t target,
                 uint64_t quantum);

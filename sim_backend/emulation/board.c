@@ -70,6 +70,8 @@ void kb_load(kb_board *board, const uint8_t *flash, uint32_t flash_size, const u
     avr_reset(avr);
     avr->pc = 0;
     avr->state = cpu_Running;
+    /* Off the charger: the charger's status line on PIND0 reads high (low while charging). */
+    avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 0), 1);
 }
 
 void kb_read_flash(kb_board *board, uint8_t *out, uint32_t size) {
@@ -80,6 +82,13 @@ void kb_read_eeprom(kb_board *board, uint8_t *out, uint32_t size) {
     avr_eeprom_desc_t desc = {NULL, 0, size};
     avr_ioctl(board->avr, AVR_IOCTL_EEPROM_GET, &desc);
     if (desc.ee) memcpy(out, desc.ee, size);
+}
+
+/* The EEPROMs of the ``selected`` boards into ``out`` (n, size): what their programs wrote. */
+void kb_read_eeproms(kb_board **boards, int n, const uint8_t *selected, uint8_t *out,
+                     uint32_t size) {
+    for (int i = 0; i < n; i++)
+        if (selected[i]) kb_read_eeprom(boards[i], out + (size_t)i * size, size);
 }
 
 /* ADC inputs (levels in counts 0..1023) for every board: light on 7, battery on 6. */

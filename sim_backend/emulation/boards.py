@@ -149,3 +149,21 @@ class Boards:
         out = np.zeros(kilolib.EEPROM_SIZE, dtype=np.uint8)
         self._lib.kb_read_eeprom(self._open[row], self._array("uint8_t[]", out), out.size)
         return out
+
+    def eeproms_into(self, rows: np.ndarray, out: np.ndarray) -> None:
+        """Copy the EEPROMs of the boards selected by ``rows`` (n,) bool into those rows of
+        ``out`` (n, 1024) uint8, in place."""
+        selected = np.ascontiguousarray(rows, dtype=np.uint8)
+        if not selected.any():
+            return
+        if out.dtype != np.uint8 or out.shape != (self.n, kilolib.EEPROM_SIZE):
+            raise ValueError(f"eeproms_into: out must be uint8 ({self.n}, {kilolib.EEPROM_SIZE})")
+        if not out.flags.c_contiguous:
+            raise ValueError("eeproms_into: out must be C-contiguous")
+        self._lib.kb_read_eeproms(
+            self._open,
+            self.n,
+            self._array("uint8_t[]", selected),
+            self._array("uint8_t[]", out),
+            kilolib.EEPROM_SIZE,
+        )

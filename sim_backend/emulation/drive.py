@@ -4,9 +4,11 @@ A robot's board is loaded with its flash and EEPROM and reset to 0x0000 when the
 kilolib model starts its program (the first RUN after power-on, a RESET, a RUN after an
 upload); it runs while the model says RUNNING and is held (its clock moved on, nothing
 executed) otherwise. Each tick its ADC reads the robot's own light sensor and battery, and
-its motor duties and LED become the robot's. Not yet emulated (the next slices): IR (an
+its motor duties and LED become the robot's, and what it writes to EEPROM the lab's image
+(read while it runs: the board owns a running robot's EEPROM). PIND0 reads high: the robots
+sit off the charger. Not yet emulated (the next slices): IR (an
 emulated robot neither sends nor hears), the bootloader and OHC images, the kilolib states
-(the station's model keeps them), the IR receiver's and temperature ADC channels, charging.
+(the station's model keeps them), the IR receiver's and temperature ADC channels.
 """
 
 from __future__ import annotations
@@ -67,10 +69,16 @@ class EmulatedRobots:
         self.boards.load(rows, flash, eeprom, cycle_at(tick))
 
     def step(
-        self, tick: int, running: np.ndarray, light: np.ndarray, battery: np.ndarray
+        self,
+        tick: int,
+        running: np.ndarray,
+        light: np.ndarray,
+        battery: np.ndarray,
+        eeprom: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Run tick ``tick`` of the ``running`` robots with these ADC levels; their motor
-        duties (n, 2) and LED levels (n, 3) at the tick's end."""
+        duties (n, 2) and LED levels (n, 3) at the tick's end. What their programs wrote to
+        EEPROM is copied into their rows of ``eeprom`` (the lab's images, n x 1024)."""
         boards = self.boards
         active = running & boards.loaded
         self._running = int(active.sum())
@@ -80,6 +88,7 @@ class EmulatedRobots:
         if active.any():
             self._wall_s += time.perf_counter() - began
             self._ticks += 1
+            boards.eeproms_into(active, eeprom)
         return boards.outputs()
 
     def speed(self) -> EmulationSpeed:

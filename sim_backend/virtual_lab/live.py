@@ -226,7 +226,7 @@ class LiveWorld:
         if self.emulated is not None:
             running = swarm.state == RUNNING
             light = self._sensed(sensing).light[0]
-            duties, led = self.emulated.step(tick, running, light, swarm.voltage)
+            duties, led = self.emulated.step(tick, running, light, swarm.voltage, swarm.eeprom)
             motors[0, running] = duties[running]
             swarm.led[running] = led[running]
         if self._cohorts:

@@ -135,3 +135,17 @@ def test_a_paused_board_is_held_and_resumes_where_it_was(tmp_path):
     live.advance_to(1.2)
     assert word(boards, 0, GPIOR0, GPIOR1) != count
     assert (live.swarm.setup_runs == 1).all()  # resumed, not reset
+
+
+def test_what_a_program_writes_to_eeprom_reaches_the_labs_image_and_pind0_reads_off_charger(
+    tmp_path,
+):
+    live = emulated()
+    live.install(build(tmp_path, "eeprom_writer"))
+    assert (live.swarm.eeprom[:, 0x200:0x202] == 0xFF).all()
+    run_all(live, 0.1)
+    live.advance_to(0.3)
+    assert live.swarm.eeprom[:, 0x200].tolist() == [0xA5] * len(UIDS)
+    assert live.swarm.eeprom[:, 0x201].tolist() == [uid + 1 for uid in UIDS]  # read its uid
+    boards = live.emulated.boards
+    assert [boards.register(row, GPIOR0) for row in range(len(UIDS))] == [1] * len(UIDS)
