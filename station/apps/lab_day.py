@@ -29,6 +29,7 @@ import numpy as np
 
 from station.apps.interrupts import EXIT_INTERRUPTED
 from station.errors import StationError
+from station.procedures.calibration.motor_plan import CALIBRATED_DRIFT_DEG_10CM, CALIBRATED_SHARE
 
 EXIT_STEP_FAILED = 3  # a step of the day did not do what it meant to
 PROBE_SCALE = 8.0  # the time scale the probe tries first
@@ -40,8 +41,6 @@ SCALE_MARGIN = 0.8  # the chosen scale leaves this share of the measured capacit
 GRID_SPACING_MM = 150.0  # where the robots are set down: apart enough for every procedure
 NEIGHBOUR_MM = (40.0, 55.0, 70.0, 85.0)  # the listener's neighbours in the survey (centres)
 NEIGHBOUR_TOLERANCE_MM = 5.0  # how near their places they must end
-MOTOR_SHARE = 0.05  # a calibrated robot's motors: within 5% of the targets ...
-MOTOR_DRIFT_DEG_10CM = 1.0  # ... and 1 degree per 10 cm of drift
 ROSTER_BITS = 16  # uid bits read
 UPLOAD_ATTEMPTS = 3  # uploads of the trial's program until every robot is programmed
 
@@ -387,7 +386,7 @@ def calibrate_motors(day: LabDay) -> dict[int, str]:
         result = calibrate(
             backend, day.program("calibration"), session, settings, day.provenance(backend)
         )
-    within = result.within(MOTOR_SHARE, MOTOR_DRIFT_DEG_10CM)
+    within = result.within(CALIBRATED_SHARE, CALIBRATED_DRIFT_DEG_10CM)
     weak = set(day.weak_uids)
     off = {
         int(uid): result.outcomes.get(int(uid)) or "outside 5% of the targets"
@@ -400,7 +399,7 @@ def calibrate_motors(day: LabDay) -> dict[int, str]:
     calibrated = len(result.uids) - len(failed) + len(result.before)
     line = (
         f"calibrate motors: {calibrated} of {len(result.uids) + len(result.before)} robots "
-        f"within {100 * MOTOR_SHARE:g}% and {MOTOR_DRIFT_DEG_10CM:g} deg/10 cm in "
+        f"within {100 * CALIBRATED_SHARE:g}% and {CALIBRATED_DRIFT_DEG_10CM:g} deg/10 cm in "
         f"{result.lab_s:.0f} lab s"
         + (f"; failed as planned (weak): {_named(failed)}" if failed else "")
     )
