@@ -67,6 +67,7 @@ class RobotMotion:
     moved_mm: np.ndarray  # the real robot's farthest distance from where it was first seen
     sim_moved_mm: np.ndarray  # the same of its simulated copies (median over runs)
     sim_least_moved_mm: np.ndarray  # the least of its copies' in every simulated run
+    sim_copies: int  # the simulated runs behind sim_least_moved_mm
 
     @property
     def segments(self) -> np.ndarray:
@@ -279,4 +280,5 @@ def compare_motion(
         moved_mm=farthest_from_start(aligned.real)[0],
         sim_moved_mm=np.median(far[: settings.motion_sim_runs], axis=0),
         sim_least_moved_mm=far.min(axis=0),
+        sim_copies=int(far.shape[0]),
     )

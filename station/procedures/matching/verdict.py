@@ -57,7 +57,13 @@ STUCK_SHARE = 0.25
 """A robot with no measured segment counts as stuck when it also got less than this share as
 far from its start as its copies did, or less far than every simulated copy of it (a robot
 too slow for a segment to be measured, at a quarter of its speed, still moves a little; one
-that reached the minimum early and stopped there got as far as its copies)."""
+that reached the minimum early and stopped there got as far as its copies). The second rule
+needs STUCK_MIN_COPIES copies at least."""
+
+STUCK_MIN_COPIES = 19
+"""A robot exchangeable with its N simulated copies gets less far than every one of them with
+probability 1 / (N + 1): from 19 copies on that is 5% at most; with fewer the rule would name
+robots by chance (3 runs: one robot in four), so it is not applied."""
 
 
 @dataclass(frozen=True)
@@ -104,7 +110,10 @@ def motion_outliers(motion: RobotMotion) -> np.ndarray:
         & (motion.sim_segments >= STUCK_SIM_SEGMENTS)
         & (
             (motion.moved_mm < STUCK_SHARE * motion.sim_moved_mm)
-            | (motion.moved_mm < motion.sim_least_moved_mm)
+            | (
+                (motion.moved_mm < motion.sim_least_moved_mm)
+                & (motion.sim_copies >= STUCK_MIN_COPIES)
+            )
         )
     )
     return motion.uid[off | stuck]

@@ -4,9 +4,10 @@ tests together keep the false alarms of one."""
 import numpy as np
 
 from station.procedures.matching import MatchContext, compare
+from station.procedures.matching.motion import Measured, RobotMotion
 from station.procedures.matching.stats import least_p_test, pool_p_values
 from station.procedures.matching.synthetic import table, walk
-from station.procedures.matching.verdict import SWARM_ALPHA
+from station.procedures.matching.verdict import STUCK_MIN_COPIES, SWARM_ALPHA, motion_outliers
 
 ROBOTS = 20
 
@@ -73,3 +74,35 @@ def test_the_swarm_s_two_rank_tests_joined_keep_the_false_alarms_of_one():
     assert abs(rate["alone"] - 2 / 51) < 0.015, rate
     assert abs(rate["joined"] - 2 / 51) < 0.015, rate
     assert rate["either"] > 1.5 * rate["joined"], rate
+
+
+def test_less_far_than_every_copy_names_a_robot_only_with_enough_copies():
+    """Below every one of N exchangeable copies happens by chance one time in N + 1: with
+    the demo's 3 runs it would name one robot in four that moved as its copies did."""
+    motion = stuck_candidate(copies=3)
+    assert motion_outliers(motion).tolist() == []
+    motion = stuck_candidate(copies=STUCK_MIN_COPIES)
+    assert motion_outliers(motion).tolist() == [7]
+
+
+def stuck_candidate(copies: int) -> RobotMotion:
+    """One robot (uid 7) with no measured segment that got 30 mm from its start, its copies
+    40 mm (median; not four times as far) and 31 mm at least."""
+    none = Measured(
+        rate=np.array([np.nan]),
+        segments=np.array([0]),
+        assumed=np.array([7.0]),
+        error=np.array([np.nan]),
+        sim_rate=np.array([7.0]),
+    )
+    return RobotMotion(
+        uid=np.array([7]),
+        straight=none,
+        left=none,
+        right=none,
+        sim_segments=np.array([3.0]),
+        moved_mm=np.array([30.0]),
+        sim_moved_mm=np.array([40.0]),
+        sim_least_moved_mm=np.array([31.0]),
+        sim_copies=copies,
+    )
