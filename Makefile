@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean clean-kernels
+.PHONY: demo test lint lab-day bench clean clean-kernels
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,11 @@ lint: $(STAMP)
 # The suite on every core (pytest-xdist), each test file on one worker (its fixtures shared).
 test: lint
 	$(BIN)/python -m pytest -q -n auto --dist loadfile
+
+# The lab's day end to end (kilostation demo on 6 robots, every step checked): 3 minutes or
+# more, so make test leaves it out and says so in one line.
+lab-day: $(STAMP)
+	KILOSTATION_LAB_DAY=1 $(BIN)/python -m pytest -q tests/station/test_demo_day.py
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done

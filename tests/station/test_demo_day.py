@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
 
 import pytest
 
@@ -16,6 +17,12 @@ from station.procedures.trials.spec import load_trial_spec
 from vision_tracker.roster import Roster
 
 ROBOTS = 6
+LAB_DAY = "KILOSTATION_LAB_DAY"  # set by ``make lab-day``: the whole day, about 3 min at 8x
+whole_day = pytest.mark.skipif(
+    not os.environ.get(LAB_DAY),
+    reason=f"the lab's whole day takes 3 min or more (10 at a busy machine's 1x): "
+    f"make lab-day runs it ({LAB_DAY}=1)",
+)
 
 
 def run_main(argv: list[str]) -> tuple[int, str]:
@@ -27,6 +34,7 @@ def run_main(argv: list[str]) -> tuple[int, str]:
 
 
 @pytest.mark.slow
+@whole_day
 def test_the_lab_day_checks_every_step_and_names_the_weak_robot(tmp_path):
     out = tmp_path / "demo"
     argv = ["demo", "--out", str(out), "--robots", str(ROBOTS), "--duration", "30", "--runs", "3"]
