@@ -343,8 +343,13 @@ def c_program(
     name: str | None = None,
     colour_states: Mapping[int, int] | None = None,
     success_state: int | None = None,
+    state_names: tuple[str, ...] | None = None,
 ) -> NativeController:
-    """A C program as program bundles make it (``defines``: its compile-time options)."""
-    return NativeController(
+    """A C program as program bundles make it (``defines``: its compile-time options;
+    ``colour_states``: its state code by LED colour, the states named by ``state_names``)."""
+    controller = NativeController(
         source, defines, colour_states=colour_states, success_state=success_state, name=name
     )
+    if state_names is not None:
+        controller.state_names = tuple(state_names)
+    return controller

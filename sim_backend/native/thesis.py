@@ -8,17 +8,14 @@ states, so a native run is read exactly like a vectorised one.
 
 from __future__ import annotations
 
-from sim_backend.controllers.pvm import (
-    COLLISION_WAIT,
-    SEARCH_FORWARD,
-    SEARCH_TURN,
-    STATE_NAMES,
-    SUCCEEDED,
-    TURN_AROUND,
-    PVMConfig,
-)
+from sim_backend.controllers.pvm import STATE_NAMES, SUCCEEDED, PVMConfig
 from sim_backend.native.controller import NativeController
 from sim_backend.programs.builds import FIRMWARE
+from sim_backend.programs.led_states import (  # rgb: tests and programs spell colours by it
+    PVM_FAMILY_LED_STATES,
+    led_state_codes,
+    rgb,  # noqa: F401
+)
 
 SOURCES = {
     "pvm": "pvm.c",
@@ -29,18 +26,9 @@ SOURCES = {
 }
 
 
-def rgb(r: int, g: int, b: int) -> int:
-    """kilolib's RGB(r, g, b) colour code."""
-    return (r & 3) | (g & 3) << 2 | (b & 3) << 4
-
-
-# firmware/lib/pvm_family.c: the LED colour of each search state.
+# firmware/lib/pvm_family.c: the LED colour of each search state (one home: led_states).
 STATE_COLOURS = {
-    rgb(0, 1, 0): SEARCH_FORWARD,
-    rgb(0, 0, 1): SEARCH_TURN,
-    rgb(1, 0, 1): TURN_AROUND,
-    rgb(1, 0, 0): COLLISION_WAIT,
-    rgb(1, 1, 1): SUCCEEDED,
+    code: STATE_NAMES.index(name) for code, name in led_state_codes(PVM_FAMILY_LED_STATES).items()
 }
 INITIAL_TURNS = {"random": "PVM_TURN_RANDOM", "left": "PVM_TURN_LEFT", "right": "PVM_TURN_RIGHT"}
 

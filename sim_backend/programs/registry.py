@@ -11,7 +11,9 @@ A user adds a program with a small TOML file::
 
 or, for a program in C, ``c_source = "random_walk.c"`` (relative to the TOML file) instead of
 ``controller``: the simulator then runs the C source itself (sim_backend/native), with
-``[options]`` as its compile-time options.
+``[options]`` as its compile-time options. An ``[led_states]`` table names the program's
+states by the kilolib colour its LED shows in them (``"RGB(0,1,0)" = "forward"``;
+sim_backend.programs.led_states), so a camera's trial reads the program's state.
 
 The station's own programs are built in: the four thesis controllers and RW-PVM (simulated by
 the vectorised Python controllers, or by their C sources), the calibration, survey and
@@ -37,7 +39,14 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from ohc_protocol.errors import OHCError
 from ohc_protocol.files import describe_problems, load_toml_file, validate_file
@@ -45,6 +54,7 @@ from ohc_protocol.program import Program, load_hex
 from sim_backend.controllers.interface import Controller
 from sim_backend.errors import SimError
 from sim_backend.programs.builds import FIRMWARE, read_manifest
+from sim_backend.programs.led_states import PVM_FAMILY_LED_STATES, check_led_states, led_state_codes
 
 IMAGES = Path(__file__).parent / "images"
 ENV_VAR = "KILOSTATION_PROGRAMS"
@@ -71,6 +81,7 @@ class ProgramBundle:
     c_controller: str | None = None  # "module:callable" of the simulator running the C source
     c_options: Mapping[str, Any] = field(default_factory=dict)  # its options
     expected_sha256: str | None = None  # the hash ``programs build`` registered for the image
+    led_states: Mapping[str, str] = field(default_factory=dict)  # "RGB(r,g,b)" -> state name
 
     @cached_property
     def program(self) -> Program:
@@ -101,6 +112,10 @@ class ProgramBundle:
     def make_controller(self, **overrides: Any) -> Controller:
         """A fresh simulator controller for this program (options, then ``overrides``)."""
         return self._instantiate(self.controller, {**self.options, **overrides})
+
+    def state_names(self) -> tuple[str, ...]:
+        """What the codes of the program's state mean (its simulator controller's names)."""
+        return tuple(getattr(self.make_controller(), "state_names", ()))
 
     def make_c_controller(self, **overrides: Any) -> Controller:
         """The simulator running the program's C source (its options, then ``overrides``)."""
@@ -157,12 +172,19 @@ class ProgramFile(BaseModel):
     c_source: str | None = Field(None, min_length=1)
     description: str = ""
     options: dict[str, Any] = Field(default_factory=dict)
+    led_states: dict[str, str] = Field(default_factory=dict)
 
     @model_validator(mode="after")
     def _controller_or_c_source(self) -> ProgramFile:
         if self.controller is None and self.c_source is None:
             raise ValueError("give controller (a Python controller) or c_source (a C program)")
         return self
+
+    @field_validator("led_states")
+    @classmethod
+    def _kilolib_colours(cls, value: dict[str, str]) -> dict[str, str]:
+        led_state_codes(value)  # a ValueError names the colour
+        return value
 
 
 class ProgramRegistry:
@@ -331,6 +353,7 @@ def builtin_registry() -> ProgramRegistry:
                 c_controller=NATIVE_PVM_FACTORY,
                 c_options={"algorithm": name},
                 expected_sha256=sha,
+                led_states=PVM_FAMILY_LED_STATES,
             )
         )
     for name, file, description in STATION_PROGRAMS:
@@ -359,6 +382,18 @@ def load_program_file(path: Path) -> ProgramBundle:
     spec = validate_file(ProgramFile, data, path, what="program file", error=ProgramRegistryError)
     if spec.controller is not None:  # a controller module that is missing: now, not mid-trial
         _import_callable(spec.controller, f"program file {path}: controller")
+    bundle = _file_bundle(spec, path)
+    if spec.led_states:  # names the program does not have: now, not when a trial is read
+        try:
+            check_led_states(spec.led_states, bundle.state_names())
+        except ValueError as error:
+            raise ProgramRegistryError(f"program file {path}: led_states: {error}") from None
+    return bundle
+
+
+def _file_bundle(spec: ProgramFile, path: Path) -> ProgramBundle:
+    """The bundle a validated program file describes. A C program's ``led_states`` are its
+    states: the simulator names the program's state by the colour it shows."""
     if spec.c_source is None:
         return ProgramBundle(
             name=spec.name,
@@ -367,9 +402,19 @@ def load_program_file(path: Path) -> ProgramBundle:
             options=dict(spec.options),
             description=spec.description,
             source=str(path),
+            led_states=dict(spec.led_states),
         )
     c_source = (path.parent / spec.c_source).resolve()
-    c_options = {"source": str(c_source), "defines": dict(spec.options), "name": spec.name}
+    c_options: dict[str, Any] = {
+        "source": str(c_source),
+        "defines": dict(spec.options),
+        "name": spec.name,
+    }
+    if spec.led_states:
+        names = tuple(dict.fromkeys(spec.led_states.values()))
+        codes = led_state_codes(spec.led_states)
+        c_options["colour_states"] = {code: names.index(n) for code, n in codes.items()}
+        c_options["state_names"] = names
     return ProgramBundle(
         name=spec.name,
         hex_path=(path.parent / spec.hex).resolve(),
@@ -380,6 +425,7 @@ def load_program_file(path: Path) -> ProgramBundle:
         c_source=c_source,
         c_controller=C_PROGRAM_FACTORY,
         c_options=c_options,
+        led_states=dict(spec.led_states),
     )
 
 

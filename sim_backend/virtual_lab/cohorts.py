@@ -24,6 +24,7 @@ import numpy as np
 from ohc_protocol.messages import DATA_BYTES
 from sim_backend.controllers.interface import Controller, Robots, Sensing
 from sim_backend.programs import ProgramBundle
+from sim_backend.programs.led_states import state_levels
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -57,6 +58,7 @@ class Cohort:
     state: np.ndarray = field(init=False)
     eeprom: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(init=False, default=None)
     lines: tuple[np.ndarray, tuple[str, ...]] | None = field(init=False, default=None)
+    led_levels: np.ndarray | None = field(init=False, default=None)  # by state code (led_states)
 
     def __post_init__(self) -> None:
         k = self.members.size
@@ -66,7 +68,16 @@ class Cohort:
         self.message_type = np.zeros((1, k), np.uint8)
         self.transmit = np.zeros((1, k), np.bool_)
         self.state = np.zeros((1, k), np.int8)
+        if self.bundle.led_states:  # a stand-in shows its state's colour, as its C program does
+            names = tuple(getattr(self.controller, "state_names", ()))
+            self.led_levels = state_levels(self.bundle.led_states, names)
         self.controller.reset(self.robots)
+
+    def leds(self, active: np.ndarray) -> np.ndarray | None:
+        """The r, g, b levels the ``active`` members show for their state (None: unknown)."""
+        if self.led_levels is None:
+            return None
+        return self.led_levels[self.state[0, active]]
 
     def step(self, tick: int, running: np.ndarray, sensing: Sensing) -> np.ndarray:
         """One tick for the members RUNNING in ``running`` (robots,); returns that member mask."""

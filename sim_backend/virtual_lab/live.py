@@ -241,6 +241,8 @@ class LiveWorld:
                 message_type[0, rows] = cohort.message_type[0, active]
                 transmit[0, rows] = cohort.transmit[0, active]
                 state[0, rows] = cohort.state[0, active]
+                if (shown := cohort.leds(active)) is not None:
+                    swarm.led[rows] = shown
                 self._side_effects(cohort, tick)
         return Action(
             motors=motors,

@@ -139,6 +139,8 @@ class Observation(PoseBatch):
     ``led_levels``: the camera's reading before rounding (robots, 3: r, g, b, each 0..3 real,
     NaN: not read; None: no camera), where a flash shorter than the exposure shows faintly;
     ``program_state``: the program's own state code, named by ``program_states``;
+    ``camera_program_state``: the program's state as the camera read it from each robot's LED
+    through the program's ``led_states`` (int8, -1: no state), also named by ``program_states``;
     ``success_t_s``: when the program declared success (lab s of the clock; NaN: not yet);
     ``tracked``: whether the poses came through the camera and the tracker.
     """
@@ -148,6 +150,7 @@ class Observation(PoseBatch):
     led_confidence: np.ndarray | None = None
     led_levels: np.ndarray | None = None
     program_state: np.ndarray | None = None
+    camera_program_state: np.ndarray | None = None
     program_states: tuple[str, ...] = ()
     success_t_s: np.ndarray | None = None
     tracked: bool = False

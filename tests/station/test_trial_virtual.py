@@ -12,9 +12,16 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 import pytest
 from intelhex import IntelHex
 
+from sim_backend.controllers.pvm import STATE_NAMES
+from sim_backend.programs.led_states import (
+    MIN_LED_CONFIDENCE,
+    PVM_FAMILY_LED_STATES,
+    led_state_codes,
+)
 from sim_backend.virtual_lab.camera import CameraFrame
 from sim_backend.virtual_lab.lab import LiveLabConfig, VirtualLab
 from station.apps.cli import main
@@ -22,6 +29,7 @@ from station.backend.real import RealBackend, lab_connection
 from station.procedures.recording import read_entities
 from station.procedures.trials.runner import run_trial
 from station.procedures.trials.spec import trial_spec_from_dict
+from station.procedures.trials.trajectory import table_program_states
 from tests.station.labs import roster_and_calibration
 from vision_tracker.pipeline import TRAJECTORY_COLUMNS
 from vision_tracker.tracker import PREDICTED, SEEN
@@ -29,6 +37,7 @@ from vision_tracker.tracker import PREDICTED, SEEN
 pytestmark = pytest.mark.usefixtures("warm_kernels")
 
 ROBOTS = 5
+PVM_COLOURS = led_state_codes(PVM_FAMILY_LED_STATES)
 SCALE = 10.0
 SPEC = {
     "program": "cpvm",
@@ -92,9 +101,20 @@ def test_a_trial_on_the_virtual_backend_through_the_cli(tmp_path, capsys):
     argv = ["trial", "run", str(write_spec(tmp_path)), "--backend", "virtual", "--out", str(out)]
     assert main([*argv, "--time-scale", str(SCALE)]) == 0
     assert f"trial run: cpvm, {ROBOTS} robots on virtual, " in capsys.readouterr().out
-    trajectory = pd.read_parquet(out / "trajectory.parquet")
-    assert list(trajectory.columns) == [*TRAJECTORY_COLUMNS, "led", "led_confidence"]
+    table = pq.read_table(out / "trajectory.parquet")
+    trajectory = table.to_pandas()
+    columns = [*TRAJECTORY_COLUMNS, "led", "led_confidence", "program_state"]
+    assert list(trajectory.columns) == columns
     assert sorted(trajectory["uid"].unique()) == list(range(1, ROBOTS + 1))
+    # CPVM's states as the camera read them from the LEDs, named as the simulator names them
+    assert table_program_states(table) == STATE_NAMES
+    read = trajectory[trajectory["program_state"] >= 0]
+    assert len(read) > 0.5 * len(trajectory) and set(read["program_state"]) <= {0, 1, 2, 3, 4}
+    colours = {code: STATE_NAMES.index(name) for code, name in PVM_COLOURS.items()}
+    assert (read["led"].map(colours) == read["program_state"]).all()
+    assert (read["led_confidence"] >= MIN_LED_CONFIDENCE).all()
+    unsure = trajectory[trajectory["led_confidence"].fillna(0) < MIN_LED_CONFIDENCE]
+    assert (unsure["program_state"] == -1).all()
     times = trajectory["t_s"].unique()
     assert times.min() >= 1.0 - 1e-6 and times.max() <= 12.0 + 1e-6 and len(times) > 5
     assert (np.diff(times) > 0).all()

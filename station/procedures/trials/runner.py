@@ -35,6 +35,7 @@ from ohc_protocol.kilolib import TICKS_PER_SECOND
 from ohc_protocol.program import Program, load_hex
 from sim_backend.errors import SimError
 from sim_backend.programs import ProgramBundle, ProgramRegistry, load_registry
+from sim_backend.programs.led_states import state_table, states_from_leds
 from sim_backend.world.light import LightField
 from station.backend import (
     Backend,
@@ -138,7 +139,8 @@ def run_trial(
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    program, _ = trial_program(spec, registry or load_registry())
+    program, bundle = trial_program(spec, registry or load_registry())
+    read_states = camera_states(bundle)
     uids = _trial_uids(backend, spec)
     field = light_field(spec.field, spec.arena)
     success = CameraSuccess(uids, field_minimum(field), spec.success, spec.sample_interval_s)
@@ -178,6 +180,7 @@ def run_trial(
                     stop,
                     _watchers(progress, on_sample, success),
                     poses_at_run,
+                    read_states,
                 ),
             )
             writer.on_flush = None
@@ -326,8 +329,34 @@ def _watchers(
     return watch
 
 
-def _drive(backend, spec, program, uids, state, sinks, stop, watch, poses_at_run) -> None:
-    """Upload, start, observe, end: the trial proper."""
+def camera_states(bundle: ProgramBundle | None) -> Callable[[PoseBatch], PoseBatch]:
+    """What gives a batch the program's state read from the LEDs by the camera
+    (``camera_program_state``, the trajectory's ``program_state``): the program's
+    ``led_states`` applied to each robot's ``led`` (a batch whose state the backend knows,
+    or that no camera read, or of a program without ``led_states``, unchanged)."""
+    if bundle is None or not bundle.led_states:
+        return lambda batch: batch
+    names = bundle.state_names()
+    table = state_table(bundle.led_states, names)
+
+    def read(batch: PoseBatch) -> PoseBatch:
+        if (
+            not isinstance(batch, Observation)
+            or batch.program_state is not None
+            or batch.led is None
+            or batch.led_confidence is None
+        ):
+            return batch
+        codes = states_from_leds(batch.led, batch.led_confidence, table)
+        return dataclasses.replace(batch, camera_program_state=codes, program_states=names)
+
+    return read
+
+
+def _drive(
+    backend, spec, program, uids, state, sinks, stop, watch, poses_at_run, read_states
+) -> None:
+    """Upload, start, observe, end: the trial proper (``read_states``: camera_states')."""
     writer, recorder, success = sinks
     if spec.upload:
         state.phase = "the upload"
@@ -336,7 +365,7 @@ def _drive(backend, spec, program, uids, state, sinks, stop, watch, poses_at_run
     wanted = np.asarray(uids, dtype=np.int64)
 
     def take(batch: PoseBatch) -> None:
-        batch = _only(batch, wanted)
+        batch = read_states(_only(batch, wanted))
         state.t_s = batch.t_s - state.t0
         state.last = batch
         success.update(state.t_s, batch.uid, batch.x_mm, batch.y_mm, batch.t_s)

@@ -3,9 +3,12 @@
 Columns (DESIGN's): run, t_s, tick, uid, x_mm, y_mm, theta_rad, state, then where the backend
 knows them light (int16, -1 before the first reading), led (kilolib's RGB code), where a
 camera read the LEDs led_confidence (0..1, NaN: not read, led then 0) and, when a
-simulated swarm is also tracked, track (the tracker's seen / predicted / lost code). ``state``
-is the program's own state where the backend knows it (the simulator), else the tracker's;
-the file's metadata names the codes.
+simulated swarm is also tracked, track (the tracker's seen / predicted / lost code), and on a
+camera's run of a program with ``led_states`` program_state (int8: the program's state the
+camera read from the LED, -1: none, as an unknown colour or an unsure reading gives).
+``state`` is the program's own state where the backend knows it (the simulator), else the
+tracker's; the file's metadata names the codes (``kilostation.state_names``, and
+``kilostation.program_states`` for program_state).
 
 Rows go out at least every ``flush_every_s`` lab seconds, each flush a finished Parquet file
 of its own (``trajectory.segments/part-NNNNNN.parquet``, renamed into place whole), so a
@@ -38,6 +41,7 @@ TRAJECTORY_FILE = "trajectory.parquet"  # a finished trial's trajectory
 SEGMENTS_DIR = "trajectory.segments"  # a running (or cut off) trial's: one file per flush
 SEGMENT_GLOB = "part-*.parquet"
 STATE_NAMES_KEY = "kilostation.state_names"
+PROGRAM_STATES_KEY = "kilostation.program_states"  # what program_state's codes mean
 
 
 def row_columns(batch: PoseBatch) -> tuple[str, ...]:
@@ -52,6 +56,8 @@ def row_columns(batch: PoseBatch) -> tuple[str, ...]:
             extra.append("led_confidence")
         if batch.program_state is not None and batch.tracked:
             extra.append("track")
+        if batch.camera_program_state is not None:
+            extra.append("program_state")
     return BASE_COLUMNS + tuple(extra)
 
 
@@ -82,6 +88,7 @@ _TYPES = {
     "led": pa.uint8(),
     "led_confidence": pa.float64(),
     "track": pa.int8(),
+    "program_state": pa.int8(),
 }
 
 
@@ -122,6 +129,7 @@ class TrajectoryWriter:
         self.kept_t_s = 0.0
         self.columns: tuple[str, ...] | None = None
         self.state_names: tuple[str, ...] = ()
+        self.program_states: tuple[str, ...] = ()  # names of program_state's codes
         self.failure: OSError | None = None
         self._pending: list[dict[str, np.ndarray]] = []
         self._pending_t = 0.0
@@ -135,6 +143,8 @@ class TrajectoryWriter:
         if self.columns is None:
             self.columns = row_columns(batch)
             self.state_names = state_names(batch)
+            if "program_state" in self.columns:
+                self.program_states = tuple(batch.program_states)
             self._flushed_t = t_s
         n = len(batch)
         values = {
@@ -201,6 +211,8 @@ class TrajectoryWriter:
 
     def _schema(self) -> pa.Schema:
         meta = {STATE_NAMES_KEY: json.dumps(list(self.state_names))}
+        if self.program_states:
+            meta[PROGRAM_STATES_KEY] = json.dumps(list(self.program_states))
         return pa.schema([(c, _TYPES[c]) for c in self.columns], metadata=meta)
 
 
@@ -284,6 +296,12 @@ def table_state_names(table: pa.Table) -> tuple[str, ...]:
     return tuple(json.loads(raw)) if raw else ()
 
 
+def table_program_states(table: pa.Table) -> tuple[str, ...]:
+    """What the ``program_state`` codes of a trajectory table mean, or () if it has none."""
+    raw = (table.schema.metadata or {}).get(PROGRAM_STATES_KEY.encode())
+    return tuple(json.loads(raw)) if raw else ()
+
+
 def remove_trajectory(folder: str | Path) -> None:
     """Remove a trial folder's trajectory, finished or in segments."""
     folder = Path(folder)
@@ -295,8 +313,8 @@ def _extra(batch: PoseBatch, column: str, n: int) -> np.ndarray:
     """An extra column of one batch (its default where this batch does not know it)."""
     if column == "track":
         return np.asarray(batch.state, np.int8)
-    value = getattr(batch, column, None)
+    value = getattr(batch, "camera_program_state" if column == "program_state" else column, None)
     if value is None:
-        missing = {"light": -1, "led_confidence": np.nan}.get(column, 0)
+        missing = {"light": -1, "led_confidence": np.nan, "program_state": -1}.get(column, 0)
         return np.full(n, missing, _TYPES[column].to_pandas_dtype())
     return np.asarray(value).astype(_TYPES[column].to_pandas_dtype())

@@ -143,3 +143,44 @@ def test_stand_in_images_are_unique_and_start_with_a_halt():
     assert len(images) == 4
     assert all(len(image) == 256 and image[:2] == b"\xff\xcf" for image in images)
     assert np.frombuffer(stand_in_image("a"), np.uint8).std() > 30  # not a constant fill
+
+
+def with_led_states(toml: Path, table: str) -> Path:
+    """The program file with an ``[led_states]`` table appended."""
+    toml.write_text(toml.read_text() + f"[led_states]\n{table}\n")
+    return toml
+
+
+def test_led_states_name_the_states_a_program_shows_by_colour(tmp_path):
+    with_led_states(write_program(tmp_path), '"RGB(0,1,0)" = "forward"\n"RGB(1,1,1)" = "success"')
+    bundle = load_registry([tmp_path], environ={}).get("walk")
+    assert bundle.led_states == {"RGB(0,1,0)": "forward", "RGB(1,1,1)": "success"}
+    assert builtin_registry().get("cs-cpvm").led_states["RGB(1,1,1)"] == "success"
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ('"RGB(0,4,0)" = "forward"', r"led_states.*'RGB\(0,4,0\)' is not a kilolib colour"),
+        ('"green" = "forward"', "'green' is not a kilolib colour"),
+        ('"RGB(0,1,0)" = "dancing"', "led_states: state 'dancing' is not one of the program's"),
+        ('"RGB(0,1,0)" = "forward"\n"RGB( 0,1,0)" = "turn"', "given twice"),
+    ],
+)
+def test_bad_led_states_are_one_error_naming_the_file_and_key(tmp_path, table, message):
+    toml = with_led_states(write_program(tmp_path), table)
+    with pytest.raises(ProgramRegistryError, match=message) as caught:
+        load_registry([toml], environ={})
+    assert "walk.toml" in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_a_c_program_s_led_states_are_the_states_its_simulator_names(tmp_path):
+    (tmp_path / "mine.hex").write_text(stand_in_hex("mine"))
+    (tmp_path / "mine.c").write_text("int main(void) { return 0; }\n")
+    (tmp_path / "mine.toml").write_text(
+        'name = "mine"\nhex = "mine.hex"\nc_source = "mine.c"\n'
+        '[led_states]\n"RGB(0,0,3)" = "waiting"\n"RGB(3,0,0)" = "moving"\n"RGB(0,3,0)" = "waiting"\n'
+    )
+    controller = load_registry([tmp_path], environ={}).get("mine").make_controller()
+    assert controller.state_names == ("waiting", "moving")
+    assert controller.colour_state[[48, 3, 12, 0]].tolist() == [0, 1, 0, -1]
