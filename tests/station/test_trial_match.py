@@ -128,6 +128,13 @@ def test_match_json_the_report_and_the_figures_read_back(matched):
         assert f"]({name})" in report
     assert f"matched trial: {data['headline'].upper()}" in report
     assert "## Trial" in report and "- ensemble_runs: 4" in report
+    # CPVM's states as the camera read them from the LEDs, against the ensemble's
+    states = data["states"]
+    assert states["names"] == ["forward", "turn", "turn-around", "collision-wait", "success"]
+    assert states["real_known_share"] > 0.5
+    assert sum(row["real_share"] for row in states["states"]) == pytest.approx(1.0)
+    assert states["states"][0]["real_first_s"] is not None  # every robot starts forward
+    assert "## Program states (LEDs read by the camera)" in report
 
 
 def test_the_recording_holds_real_and_simulated_side_by_side(matched):

@@ -10,6 +10,7 @@ from station.procedures.matching.align import Aligned, align
 from station.procedures.matching.context import MatchContext, MatchSettings
 from station.procedures.matching.envelope import EnvelopeResult, compare_envelope
 from station.procedures.matching.motion import RobotMotion, compare_motion
+from station.procedures.matching.states import StateResult, compare_states
 from station.procedures.matching.swarm import SwarmResult, compare_swarm
 from station.procedures.matching.verdict import Verdict, judge
 
@@ -25,6 +26,7 @@ class MatchResult:
     motion: RobotMotion
     swarm: SwarmResult
     verdict: Verdict
+    states: StateResult | None = None  # the program's states, where the real run has them
 
     @property
     def headline(self) -> str:
@@ -37,8 +39,13 @@ def compare(
     ensemble: pd.DataFrame,
     context: MatchContext,
     settings: MatchSettings | None = None,
+    program_states: tuple[pd.DataFrame, tuple[str, ...]] | None = None,
 ) -> MatchResult:
-    """Compare a real run (one run) with an ensemble of simulated runs of the same trial."""
+    """Compare a real run (one run) with an ensemble of simulated runs of the same trial.
+
+    ``program_states``: the real run with its ``state`` the program's (as the camera read it,
+    in the ensemble's codes) and the codes' names; their shares and first times are
+    compared too (``MatchResult.states``), outside the headline."""
     settings = settings or MatchSettings()
     aligned = align(real, ensemble, context.offset_s, settings.step_s, settings.max_gap_s)
     envelope = compare_envelope(
@@ -52,6 +59,11 @@ def compare(
         context.arena_mm,
     )
     swarm = compare_swarm(aligned, context, settings)
+    states = None
+    if program_states is not None:
+        table, names = program_states
+        read = align(table, ensemble, context.offset_s, aligned.step_s, settings.max_gap_s)
+        states = compare_states(read, names)
     return MatchResult(
         context=context,
         settings=settings,
@@ -60,4 +72,5 @@ def compare(
         motion=motion,
         swarm=swarm,
         verdict=judge(envelope, motion, swarm),
+        states=states,
     )

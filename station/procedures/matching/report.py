@@ -34,6 +34,14 @@
   sim_mean_mean, sim_mean_p10, sim_mean_p90}.
 - ``final_positions``: uids, real_mm ([x, y] per uid), wasserstein_mm (the real run's mean
   W1 to the simulated runs), baseline_mm (each simulated run's), baseline_median_mm, p_value.
+- ``states``: null unless the real run carries ``program_state`` (its LEDs read through the
+  program's led_states); else {names, real_known_share (the share of the real robot-samples
+  whose state was read), states: [{name, real_share, ensemble_share_p2_5,
+  ensemble_share_p97_5, share_outside, real_first_s, ensemble_first_p2_5_s,
+  ensemble_first_p97_5_s, ensemble_reached_share, first_outside}]} (matching/states.py: the
+  share of time in each state and the time the swarm first reached it, real against the
+  ensemble's 2.5 and 97.5 percentiles; a first time never reached is null; a state neither
+  side reached is inside; not a check of the headline).
 - ``files``: the names of the other outputs, relative to match.json.
 - ``trial``: what the caller says about the trial that was matched (``trial match``: the
   program, the ensemble's runs, start and motion model, where the runs are kept); {} if none.
@@ -56,6 +64,7 @@ from station.procedures.matching.compare import MatchResult
 from station.procedures.matching.figures import write_figures
 from station.procedures.matching.motion import RobotMotion
 from station.procedures.matching.recording import write_recording
+from station.procedures.matching.states import StateResult
 
 SCHEMA = "kilostation.match/2"
 MOTION_KINDS = ("straight", "left", "right")
@@ -218,10 +227,67 @@ def result_dict(
             "baseline_median_mm": _nanmedian(final.test.baseline_mm),
             "p_value": final.test.p_value,
         },
+        "states": _states_dict(result.states),
         "files": files or {},
         "trial": dict(trial or {}),
     }
     return plain(data)
+
+
+def _states_dict(states: StateResult | None) -> dict | None:
+    """match.json's ``states`` (module docstring), None without the program's states."""
+    if states is None:
+        return None
+    rows = []
+    for k, name in enumerate(states.names):
+        rows.append(
+            {
+                "name": name,
+                "real_share": states.real_share[k],
+                "ensemble_share_p2_5": states.share_band[k, 0],
+                "ensemble_share_p97_5": states.share_band[k, 1],
+                "share_outside": bool(states.share_outside[k]),
+                "real_first_s": states.real_first_s[k],
+                "ensemble_first_p2_5_s": states.first_band[k, 0],
+                "ensemble_first_p97_5_s": states.first_band[k, 1],
+                "ensemble_reached_share": float(np.isfinite(states.sim_first_s[:, k]).mean()),
+                "first_outside": bool(states.first_outside[k]),
+            }
+        )
+    return {"names": states.names, "real_known_share": states.real_known_share, "states": rows}
+
+
+def _states_table(states: StateResult | None) -> list[str]:
+    """report.md's section on the program's states (none without them)."""
+    if states is None:
+        return []
+    lines = [
+        "## Program states (LEDs read by the camera)",
+        "",
+        f"The camera read a state for {_pct(states.real_known_share)} of the robot-samples. "
+        "Share of time in each state and the time the swarm first reached it, real against the ensemble's 2.5-97.5% range; not part of the headline.",
+        "",
+        "| state | share real | share ensemble | first reached real (s) "
+        "| first reached ensemble (s) | |",
+        "|---|---:|---:|---:|---:|---|",
+    ]
+    for k, name in enumerate(states.names):
+        share, first = states.share_band[k], states.first_band[k]
+        flags = [
+            w
+            for w, bad in (("share", states.share_outside[k]), ("first", states.first_outside[k]))
+            if bad
+        ]
+        lines.append(
+            f"| {name} | {_pct(states.real_share[k])} | {_pct(share[0])}-{_pct(share[1])} "
+            f"| {_never(states.real_first_s[k])} | {_never(first[0])}-{_never(first[1])} "
+            f"| {'outside: ' + ', '.join(flags) if flags else 'inside'} |"
+        )
+    return [*lines, ""]
+
+
+def _never(value: float) -> str:
+    return "never" if np.isinf(value) else _num(value)
 
 
 def _motion_columns(motion: RobotMotion) -> dict[str, np.ndarray]:
@@ -342,6 +408,7 @@ def report_markdown(
     }
     for name, file in figures.items():
         lines += [f"## {titles.get(name, name)}", "", f"![{name}]({file})", ""]
+    lines += _states_table(result.states)
     lines += ["## Robots", "", *_robot_table(result), ""]
     if trial:
         lines += ["## Trial", "", *(f"- {key}: {value}" for key, value in trial.items()), ""]

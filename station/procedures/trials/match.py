@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from ohc_protocol.files import load_json_file
@@ -59,6 +60,7 @@ from station.procedures.trials.trajectory import (
     join_segments,
     read_trajectory,
     remove_trajectory,
+    table_program_states,
     table_state_names,
     trajectory_source,
 )
@@ -81,6 +83,7 @@ class RealRun:
     table: pd.DataFrame
     state_names: tuple[str, ...]
     summary: dict[str, Any]
+    program_states: tuple[str, ...] = ()  # names of its program_state codes (the camera's)
 
     @property
     def interrupted(self) -> bool:
@@ -128,6 +131,7 @@ def read_real_run(folder: str | Path) -> RealRun:
     try:
         arrow = read_trajectory(folder)
         table, names = arrow.to_pandas(), table_state_names(arrow)
+        program_states = table_program_states(arrow)
     except (OSError, ValueError) as error:  # pyarrow's errors are both
         raise MatchTrialError(f"{path}: not a trajectory file ({error})") from None
     missing = [c for c in REQUIRED_COLUMNS if c not in table]
@@ -140,7 +144,8 @@ def read_real_run(folder: str | Path) -> RealRun:
         if summary_path.is_file()
         else {}
     )
-    return RealRun(folder, table, names, summary if isinstance(summary, dict) else {})
+    summary = summary if isinstance(summary, dict) else {}
+    return RealRun(folder, table, names, summary, program_states)
 
 
 def keep_real_run(real: RealRun, out: Path) -> RealRun:
@@ -158,7 +163,7 @@ def keep_real_run(real: RealRun, out: Path) -> RealRun:
     for name in (TRAJECTORY_FILE, RECORDING_FILE, SUMMARY_FILE):
         if (real.folder / name).is_file():
             shutil.copy2(real.folder / name, target / name)
-    return RealRun(target, real.table, real.state_names, real.summary)
+    return RealRun(target, real.table, real.state_names, real.summary, real.program_states)
 
 
 def clear_match_files(out: Path) -> None:
@@ -173,6 +178,24 @@ def compared_table(real: RealRun) -> pd.DataFrame:
     if real.from_camera:
         table = table.assign(state=UNKNOWN_STATE)
     return table
+
+
+def program_state_table(
+    real: RealRun, table: pd.DataFrame, state_names: tuple[str, ...]
+) -> tuple[pd.DataFrame, tuple[str, ...]] | None:
+    """``table`` with its ``state`` the program's as the camera read it (``program_state``),
+    in the simulator's codes ``state_names`` (a name the simulator lacks: unknown), and
+    those names; None when the real run has no such column or the simulator names none."""
+    if "program_state" not in table or not real.program_states or not state_names:
+        return None
+    codes = np.array(
+        [state_names.index(n) if n in state_names else UNKNOWN_STATE for n in real.program_states]
+        + [UNKNOWN_STATE],
+        np.int16,
+    )
+    read = table["program_state"].fillna(UNKNOWN_STATE).to_numpy(np.int64)
+    read = np.where((read >= 0) & (read < len(real.program_states)), read, -1)
+    return table.assign(state=codes[read]), state_names
 
 
 def spec_differences(spec: TrialSpec, real: RealRun) -> list[str]:
@@ -276,7 +299,13 @@ def simulate_and_compare(
     table = table[table["uid"].isin(start.uid)]
     declared = None if real.from_camera else success_state(state_names)
     context = match_context(spec, world, offset_s, declared)
-    result = compare(table, ensemble, context, success_settings(spec, settings))
+    result = compare(
+        table,
+        ensemble,
+        context,
+        success_settings(spec, settings),
+        program_states=program_state_table(real, table, state_names),
+    )
     return Simulated(result, start, ensemble, state_names, declared)
 
 

@@ -13,7 +13,8 @@ from tests.station.procedures.matching.conftest import as_real, context
 
 TOP_KEYS = {
     "schema", "headline", "checks", "summary", "alignment", "context", "settings", "envelope",
-    "motion", "successes", "swarm_test", "convergence", "final_positions", "files", "trial",
+    "motion", "successes", "swarm_test", "convergence", "final_positions", "states", "files",
+    "trial",
 }  # fmt: skip
 ROBOT_ENVELOPE_KEYS = {
     "uid", "share_inside", "share_percentile", "member_share_median", "median_distance_mm",
@@ -42,6 +43,7 @@ def test_match_json_holds_every_section_under_its_documented_keys(written):
     data = json.loads(files.json.read_text(), parse_constant=refuse_constants)
     assert set(data) == TOP_KEYS
     assert data["schema"] == "kilostation.match/2"
+    assert data["states"] is None  # the real run carries no program states read by a camera
     assert data["headline"] == result.headline
     assert [c["name"] for c in data["checks"]] == [
         "final_positions", "swarm_envelope_share", "robot_envelope_outliers",
