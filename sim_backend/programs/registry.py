@@ -257,6 +257,7 @@ class ProgramRegistry:
             c_source=path,
             c_controller=controller,
             c_options=options,
+            led_states=dict(known.led_states) if known else {},
         )
         return ProgramRegistry([*self, bundle]), bundle
 

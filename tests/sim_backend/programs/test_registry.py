@@ -155,7 +155,12 @@ def test_led_states_name_the_states_a_program_shows_by_colour(tmp_path):
     with_led_states(write_program(tmp_path), '"RGB(0,1,0)" = "forward"\n"RGB(1,1,1)" = "success"')
     bundle = load_registry([tmp_path], environ={}).get("walk")
     assert bundle.led_states == {"RGB(0,1,0)": "forward", "RGB(1,1,1)": "success"}
-    assert builtin_registry().get("cs-cpvm").led_states["RGB(1,1,1)"] == "success"
+    registry = builtin_registry()
+    thesis = registry.get("cs-cpvm")
+    assert thesis.led_states["RGB(1,1,1)"] == "success"
+    _, from_source = registry.with_c_program(str(thesis.c_source))  # its C file, run as such
+    assert from_source.led_states == thesis.led_states
+    assert from_source.state_names() == thesis.state_names()
 
 
 @pytest.mark.parametrize(
