@@ -231,7 +231,7 @@ def lab_match(tmp_path: Path, seed: int, faults: dict[int, float]) -> dict:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [2, 3])
+@pytest.mark.parametrize("seed", [2])  # the seed CI failed on by a collision; more: bench_match
 def test_a_lab_close_to_the_preset_agrees(tmp_path, seed):
     data = lab_match(tmp_path, seed, {})
     assert data["headline"] == "agree", data["summary"]

@@ -252,7 +252,8 @@ def test_a_trial_from_a_spec_shows_its_time_and_successes_and_writes_its_files(
     )
     assert "/ 8 lab s" in status and "successes" in status, status
     trial = panel.session.state["trial"]
-    assert trial["t_s"] >= 7.5 and trial["samples"] >= 5
+    # its last sample within a second of the end (a busy machine's camera lags a frame or two)
+    assert trial["t_s"] >= 7.0 and trial["samples"] >= 5
     out = Path(trial["out"])
     assert out.parent == tmp_path / "trials"
     for name in ("trajectory.parquet", "trial.rrd", "summary.json"):

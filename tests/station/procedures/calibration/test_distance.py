@@ -112,7 +112,7 @@ def test_the_reception_fit_never_rises_and_keeps_what_already_falls(rates):
 def test_through_the_virtual_labs_pty_camera_stream_and_debug_serial_pty(tmp_path):
     from station.backend.real import VirtualBackend
 
-    lab = {"robots": 9, "seed": 2, "time_scale": 10.0}
+    lab = {"robots": 9, "seed": 2, "time_scale": 5.0}  # 10x: too few frames beside the suite
     lab["world"] = {"formation": {"kind": "grid", "spacing_mm": 50.0}}
     with VirtualBackend(lab_options=lab, notify=lambda text: None) as backend:
         port = backend.lab.wire_listener(5)  # as a lab wires one robot to the PC
@@ -122,7 +122,7 @@ def test_through_the_virtual_labs_pty_camera_stream_and_debug_serial_pty(tmp_pat
             port,
             quiet(tmp_path),
             **PROGRAMS,
-            options=DistanceOptions(survey_s=120.0, window_s=5.0),  # 10x on a busy machine
+            options=DistanceOptions(survey_s=120.0, window_s=5.0),  # 5x on a busy machine
         )
         row = [r.uid for r in backend.lab.robots].index(5)
         image = np.frombuffer(backend.lab.robots[row].eeprom, np.uint8)[None]
