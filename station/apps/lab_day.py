@@ -15,12 +15,11 @@ the weak robot failing its motor calibration (and being named by a match) is the
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -179,29 +178,11 @@ class LabDay:
         """A registered program's image."""
         return self.registry.get(name).program
 
-    @contextlib.contextmanager
-    def session(self, what: str, plan_s: float) -> Iterator[Any]:
+    def session(self, what: str, plan_s: float):
         """A calibration Session on the day's lab folder, with a progress bar and Ctrl-C."""
-        from station.apps.progress import long_work
-        from station.procedures.calibration.session import Session
+        from station.apps.progress import calibration_session
 
-        with long_work(
-            f"demo: {what}",
-            total=round(plan_s, 1),
-            unit="lab s",
-            stopping="stopping after this step; what was measured is kept",
-        ) as work:
-
-            def progress(lab_s: float, doing: str) -> None:
-                work.bar.set_postfix_str(doing, refresh=False)
-                work.update(round(lab_s, 2))
-
-            yield Session(
-                self.plan.lab_folder,
-                progress=progress,
-                cancel=work.stop,
-                notify=lambda text: work.write(f"demo: {what}: {text}"),
-            )
+        return calibration_session(self.plan.lab_folder, plan_s, f"demo: {what}")
 
     def kept_calibration(self):
         """The arena calibration the lab made before the robots were set down (``calibrate

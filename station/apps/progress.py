@@ -15,6 +15,7 @@ import contextlib
 import signal
 import sys
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 from typing import Any
 
 from station.apps.interrupts import EXIT_INTERRUPTED, StopRequest
@@ -87,3 +88,28 @@ def interrupted(command: str, then: str) -> int:
     how to go on; the exit status for it (130)."""
     print(f"kilostation {command}: interrupted; {then}", file=sys.stderr)
     return EXIT_INTERRUPTED
+
+
+@contextlib.contextmanager
+def calibration_session(lab_folder: Path, plan_s: float, label: str) -> Iterator[Any]:
+    """A calibration Session on ``lab_folder`` with a progress bar (lab seconds, rate, ETA),
+    its notes as lines starting ``label:``, and the one Ctrl-C mechanism (its cancel)."""
+    from station.procedures.calibration.session import Session
+
+    with long_work(
+        label,
+        total=round(plan_s, 1),
+        unit="lab s",
+        stopping="stopping after this step; what was measured is kept",
+    ) as work:
+
+        def progress(lab_s: float, doing: str) -> None:
+            work.bar.set_postfix_str(doing, refresh=False)
+            work.update(round(lab_s, 2))
+
+        yield Session(
+            Path(lab_folder),
+            progress=progress,
+            cancel=work.stop,
+            notify=lambda text: work.write(f"{label}: {text}"),
+        )

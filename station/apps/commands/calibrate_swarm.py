@@ -13,7 +13,6 @@ OHC and a camera (``--port``, ``--camera``, ``--calibration``, or ``--lab``).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -520,28 +519,11 @@ def _open(args: argparse.Namespace, swarm) -> Any:
     return open_swarm(swarm, world=world, lab_options=lab)
 
 
-@contextlib.contextmanager
 def progress_session(args: argparse.Namespace, plan_s: float, what: str):
-    """A calibration Session on the lab folder with a progress bar (lab seconds, rate, ETA)
-    and the one Ctrl-C mechanism (the session's cancel)."""
-    from station.apps.progress import long_work
-    from station.procedures.calibration.session import Session
+    """The calibration Session of ``calibrate WHAT`` on the lab folder (progress, Ctrl-C)."""
+    from station.apps.progress import calibration_session
 
-    with long_work(
-        f"calibrate {what}",
-        total=round(plan_s, 1),
-        unit="lab s",
-        stopping="stopping after this step; what was measured is kept",
-    ) as work:
-
-        def progress(lab_s: float, doing: str) -> None:
-            work.bar.set_postfix_str(doing, refresh=False)
-            work.update(round(lab_s, 2))
-
-        def notify(text: str) -> None:
-            work.write(f"calibrate {what}: {text}")
-
-        yield Session(Path(args.lab_folder), progress=progress, cancel=work.stop, notify=notify)
+    return calibration_session(Path(args.lab_folder), plan_s, f"calibrate {what}")
 
 
 def guarded(work, backend):
