@@ -25,10 +25,11 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
-# The lab's day end to end (kilostation demo on 6 robots, every step checked): 3 minutes or
-# more, so make test leaves it out and says so in one line.
+# The lab's day end to end (kilostation demo on 6 robots, every step checked: 3 minutes or
+# more) and trial fit's known-answer run on a live lab (its intervals hold their truths
+# about three runs in four): make test leaves both out and says so in one line each.
 lab-day: $(STAMP)
-	KILOSTATION_LAB_DAY=1 $(BIN)/python -m pytest -q tests/station/test_demo_day.py
+	KILOSTATION_LAB_DAY=1 $(BIN)/python -m pytest -q tests/station/test_demo_day.py tests/station/test_trial_fit.py
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done

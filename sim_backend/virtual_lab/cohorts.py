@@ -25,6 +25,7 @@ from ohc_protocol.messages import DATA_BYTES
 from sim_backend.controllers.interface import Controller, Robots, Sensing
 from sim_backend.programs import ProgramBundle
 from sim_backend.programs.led_states import state_levels
+from sim_backend.world.jit import call_with_kernel
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -90,8 +91,8 @@ class Cohort:
         runner = self.controller.fused_runner()
         if runner is not None:
             kernel, cstate, params = runner
-            _step_members(
-                kernel, local, active, sub.light, sub.inbox_count, sub.inbox_data, sub.inbox_type,
+            call_with_kernel(
+                _step_members, kernel, local, active, sub.light, sub.inbox_count, sub.inbox_data, sub.inbox_type,
                 sub.inbox_distance, cstate, params, self.robots.uid, self.robots.calibration,
                 self.motors, self.message, self.message_type, self.transmit, self.state,
             )  # fmt: skip

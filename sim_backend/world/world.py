@@ -43,6 +43,7 @@ from sim_backend.world.config import (
 from sim_backend.world.errors import WorldRunError
 from sim_backend.world.formation import check_poses, initial_poses
 from sim_backend.world.grid import ALL_PAIRS_BELOW, GridShape, start_entries
+from sim_backend.world.jit import call_with_kernel
 from sim_backend.world.light import (
     CALLABLE,
     LightField,
@@ -429,8 +430,8 @@ class World:
                 self.step()
             return
         kernel, cstate, cparams = runner
-        engine.run_fused(
-            kernel, self.steps, steps, self.x, self.y, self.th, self.ct, self.st, self.image, self.wp, self.ip,
+        call_with_kernel(  # compiled before it runs: a retry runs it once
+            engine.run_fused, kernel, self.steps, steps, self.x, self.y, self.th, self.ct, self.st, self.image, self.wp, self.ip,
             self.senses, self.curves, self.rng, self.next_slot, self.offers, self.out_msg, self.out_type, self.light,
             self.inbox_count, self.inbox_data, self.inbox_type, self.inbox_dist, self.inbox_crc,
             self.cell_of, self.start, self.order, self.motors, self.profiles, self.moving,

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
 
 import numpy as np
 import pytest
@@ -66,6 +67,11 @@ def lab_run(tmp_path_factory):
     return path, folder / "lab"
 
 
+@pytest.mark.skipif(
+    not os.environ.get("KILOSTATION_LAB_DAY"),
+    reason="the fit's known-answer run on a live virtual lab varies with the machine's timing, "
+    "and three 90% intervals all hold their truths about three runs in four: make lab-day runs it",
+)
 def test_the_fit_holds_the_labs_truths_and_its_match_agrees_where_the_presets_did_not(
     lab_run, tmp_path
 ):
