@@ -83,7 +83,7 @@ HUGE = [
     (["pso-study", "--out", "{out}", "--particles", "100000000000"], "100000000000 particles"),
     (["swarm-study", "--out", "{out}", "--runs", "100000000000"], "swarm-study of 100000000000"),
     (["sweep", "{spec}", "--out", "{out}"], "sweep"),
-    (["demo", "--out", "{out}", "--runs", "100000000000"], "demo of 100000000000 runs x 8"),
+    (["demo", "--out", "{out}", "--runs", "100000000000"], "demo of 100000000000 runs x 6"),
     (["demo", "--out", "{out}", "--robots", "1000", "--duration", "1000000"], "demo of 20 runs"),
     (
         [
